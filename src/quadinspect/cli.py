@@ -1,0 +1,70 @@
+"""The `quadinspect` command: `quadinspect GROUP [SUB] [--flags]`. Wiring only.
+
+Each entry maps a command to a typed function in the module that owns the concept; tyro turns the
+function's parameters (and their docstrings) into flags. Modules are imported lazily so `--help`
+and small commands start fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import tyro
+
+from quadinspect.errors import QuadinspectError
+
+# "group sub" -> "module:function". Keep sorted by group.
+COMMANDS: dict[str, str] = {
+    "bench sim": "quadinspect.sim.bench:bench_sim_command",
+    "motions capture": "quadinspect.motion.commands:capture_command",
+    "motions import": "quadinspect.motion.commands:import_command",
+    "motions list": "quadinspect.motion.commands:list_command",
+    "motions retarget": "quadinspect.motion.commands:retarget_command",
+    "motions show": "quadinspect.motion.commands:show_command",
+    "plan": "quadinspect.planning.commands:plan_command",
+    "scenario show": "quadinspect.terrain.commands:scenario_show_command",
+    "site build": "quadinspect.terrain.commands:site_build_command",
+}
+
+
+def _usage() -> str:
+    lines = ["usage: quadinspect COMMAND [--help] [flags]", "", "commands:"]
+    lines += [f"  quadinspect {name}" for name in COMMANDS]
+    return "\n".join(lines)
+
+
+def _resolve(argv: list[str]) -> tuple[str, list[str]]:
+    """Longest-prefix match of argv against the command table."""
+    for n in (2, 1):
+        name = " ".join(argv[:n])
+        if len(argv) >= n and name in COMMANDS:
+            return name, argv[n:]
+    raise QuadinspectError(f"unknown command {' '.join(argv[:2])!r}; run 'quadinspect --help' for the list")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `quadinspect` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return 0
+    try:
+        name, rest = _resolve(argv)
+        module, func = COMMANDS[name].split(":")
+        fn = getattr(importlib.import_module(module), func)
+        result = tyro.cli(fn, args=rest, prog=f"quadinspect {name}")
+        return int(result or 0)
+    except QuadinspectError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
+        print(f"error: {e.strerror or e}: {e.filename}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Motion clips: format, importers, expert capture controllers, retargeting, gait statistics."""

@@ -1,0 +1,1 @@
+"""Coverage planning (Algorithm 1). Pure numpy/shapely: imports nothing else from the package."""

@@ -1,0 +1,98 @@
+"""The description of a world a robot walks in: terrain heights plus static obstacles.
+
+Terrain generators (``quadinspect.terrain``) produce a :class:`World`; :mod:`quadinspect.sim.scene`
+turns it into a MuJoCo model and the sensors read its height grid directly (ray-marching the array is
+~40× cheaper than casting MuJoCo rays into a heightfield).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+ObstacleKind = Literal["box", "capsule", "cylinder"]
+
+
+@dataclass(kw_only=True)
+class Heightfield:
+    """A regular grid of ground heights.
+
+    ``heights[i, j]`` is the ground height (m) at world ``x = origin[0] + j * resolution``,
+    ``y = origin[1] + i * resolution`` (grid vertices; rows run along +y, columns along +x).
+    """
+
+    heights: np.ndarray
+    """[ny, nx] float heights in metres."""
+    resolution: float
+    """Grid spacing (m)."""
+    origin: tuple[float, float] = (0.0, 0.0)
+    """World (x, y) of ``heights[0, 0]`` (m)."""
+
+    def __post_init__(self) -> None:
+        h = np.asarray(self.heights, dtype=np.float64)
+        if h.ndim != 2 or min(h.shape) < 2:
+            raise ValueError(f"heightfield must be a 2D array of at least 2x2, got shape {h.shape}")
+        if not np.all(np.isfinite(h)):
+            raise ValueError("heightfield contains NaN or Inf")
+        if not self.resolution > 0:
+            raise ValueError(f"heightfield resolution must be > 0, got {self.resolution}")
+        self.heights = h
+
+    @property
+    def size(self) -> tuple[float, float]:
+        """Extent (x, y) in metres."""
+        ny, nx = self.heights.shape
+        return ((nx - 1) * self.resolution, (ny - 1) * self.resolution)
+
+    def height_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Bilinear ground height at world points (clamped to the grid edge outside it)."""
+        h = self.heights
+        ny, nx = h.shape
+        fx = np.clip((np.asarray(x) - self.origin[0]) / self.resolution, 0.0, nx - 1.000001)
+        fy = np.clip((np.asarray(y) - self.origin[1]) / self.resolution, 0.0, ny - 1.000001)
+        j = fx.astype(np.int64)
+        i = fy.astype(np.int64)
+        tx = fx - j
+        ty = fy - i
+        h00 = h[i, j]
+        h01 = h[i, j + 1]
+        h10 = h[i + 1, j]
+        h11 = h[i + 1, j + 1]
+        return (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
+
+
+@dataclass(kw_only=True)
+class Obstacle:
+    """A static solid: box, capsule or cylinder (MuJoCo geom semantics)."""
+
+    kind: ObstacleKind
+    pos: tuple[float, float, float]
+    """Centre in world frame (m)."""
+    size: tuple[float, ...]
+    """MuJoCo geom size: box half-extents (3); capsule/cylinder (radius, half-length)."""
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    """Orientation, wxyz. A capsule/cylinder's axis is its local z."""
+    component: str = "obstacle"
+    """What it represents (``guardrail``, ``rock``, ``hurdle`` …), reported in metadata."""
+    rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
+
+
+@dataclass(kw_only=True)
+class World:
+    """Terrain + obstacles + ground friction: everything static in a scene."""
+
+    heightfield: Heightfield | None = None
+    """Ground heights; None means a flat plane at z = 0."""
+    obstacles: list[Obstacle] = field(default_factory=list)
+    friction: float = 0.7
+    """Sliding friction of the ground and obstacles."""
+    bounds: tuple[float, float, float, float] = (-50.0, -50.0, 50.0, 50.0)
+    """Walkable area (xmin, ymin, xmax, ymax) in metres; the plane/heightfield covers at least this."""
+
+    def ground_height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Terrain height (without obstacles) at world points."""
+        if self.heightfield is None:
+            return np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape)
+        return self.heightfield.height_at(x, y)

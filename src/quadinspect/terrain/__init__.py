@@ -1,0 +1,1 @@
+"""Parametric scenario generators and the highway site."""
