@@ -17,7 +17,7 @@ from quadinspect.errors import QuadinspectError
 # "group sub" -> "module:function". Keep sorted by group.
 COMMANDS: dict[str, str] = {
     "bench sim": "quadinspect.sim.bench:bench_sim_command",
-    "motions capture": "quadinspect.motion.commands:capture_command",
+    "motions capture": "quadinspect.motion.capture:capture_command",
     "motions import": "quadinspect.motion.commands:import_command",
     "motions list": "quadinspect.motion.commands:list_command",
     "motions retarget": "quadinspect.motion.commands:retarget_command",
