@@ -1,0 +1,149 @@
+"""Build a MuJoCo model from a :class:`~quadinspect.sim.world.World` and a robot.
+
+The robot's own MjSpec is the starting point and the world is added to its worldbody: terrain as a
+plane or an hfield geom, obstacles as box/capsule/cylinder geoms in geom group
+:data:`OBSTACLE_GEOM_GROUP`. World geoms collide with the robot only (never with each other), which
+keeps the broad phase small.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from quadinspect.robots.go2 import WORLD_CONAFFINITY, WORLD_CONTYPE, go2_robot
+from quadinspect.robots.spec import RobotSpec
+from quadinspect.sim.world import World
+
+TERRAIN_GEOM_GROUP = 0
+"""Geom group of the plane / heightfield."""
+OBSTACLE_GEOM_GROUP = 1
+"""Geom group of obstacles; the ray sensors cast against this group only (terrain is ray-marched)."""
+
+_KINDS = {
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+}
+
+
+@dataclass(kw_only=True)
+class PhysicsConfig:
+    """Physics options shared by every scene."""
+
+    timestep: float = 0.002
+    """Physics (and PD) step in seconds: 500 Hz as in the paper."""
+    cone: str = "pyramidal"
+    """Friction cone; pyramidal measured ~13% faster than elliptic here with no loss of stability."""
+    integrator: str = "implicitfast"
+    """Implicit in velocity, so the PD damping term stays stable at 500 Hz."""
+    iterations: int = 20
+    """Constraint solver iterations; values below ~10 made the robot diverge (facts.md)."""
+    ls_iterations: int = 10
+    """Line-search iterations of the Newton solver."""
+
+
+def build_spec(
+    world: World,
+    robot: RobotSpec | None = None,
+    *,
+    foot_friction: float | None = None,
+    physics: PhysicsConfig | None = None,
+) -> mujoco.MjSpec:
+    """World + robot as an (uncompiled) MjSpec; see :func:`build_model`."""
+    robot = robot or go2_robot()
+    physics = physics or PhysicsConfig()
+    spec = robot.load_spec()
+    spec.option.timestep = physics.timestep
+    spec.option.cone = getattr(mujoco.mjtCone, f"mjCONE_{physics.cone.upper()}")
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{physics.integrator.upper()}")
+    spec.option.iterations = physics.iterations
+    spec.option.ls_iterations = physics.ls_iterations
+    spec.option.impratio = 1.0  # impratio only matters for elliptic cones
+    _add_terrain(spec, world)
+    for i, ob in enumerate(world.obstacles):
+        g = spec.worldbody.add_geom()
+        g.name = f"obstacle_{i}"
+        g.type = _KINDS[ob.kind]
+        g.size = list(ob.size) + [0.0] * (3 - len(ob.size))
+        g.pos = list(ob.pos)
+        g.quat = list(ob.quat)
+        g.rgba = list(ob.rgba)
+        _world_geom(g, world.friction, OBSTACLE_GEOM_GROUP)
+    if foot_friction is not None:
+        set_spec_foot_friction(spec, robot, foot_friction)
+    return spec
+
+
+def build_model(
+    world: World,
+    robot: RobotSpec | None = None,
+    *,
+    foot_friction: float | None = None,
+    physics: PhysicsConfig | None = None,
+) -> mujoco.MjModel:
+    """Compile ``robot`` (default Go2) standing in ``world`` into an MjModel.
+
+    ``foot_friction`` overrides the sliding friction of the foot geoms; feet get contact priority so
+    their friction, not the ground's, governs foot contacts (MuJoCo otherwise takes the max of the pair).
+    """
+    return build_spec(world, robot, foot_friction=foot_friction, physics=physics).compile()
+
+
+def _world_geom(g: mujoco.MjsGeom, friction: float, group: int) -> None:
+    g.contype, g.conaffinity = WORLD_CONTYPE, WORLD_CONAFFINITY
+    g.group = group
+    g.friction = [friction, 0.005, 0.0001]
+
+
+def _add_terrain(spec: mujoco.MjSpec, world: World) -> None:
+    hf = world.heightfield
+    g = spec.worldbody.add_geom()
+    g.name = "terrain"
+    g.rgba = [0.55, 0.52, 0.45, 1.0]
+    _world_geom(g, world.friction, TERRAIN_GEOM_GROUP)
+    if hf is None:
+        g.type = mujoco.mjtGeom.mjGEOM_PLANE
+        g.size = [0.0, 0.0, 1.0]  # infinite plane
+        return
+    h = hf.heights
+    ny, nx = h.shape
+    lo, hi = float(h.min()), float(h.max())
+    span = max(hi - lo, 1e-3)
+    sx, sy = hf.size
+    field = spec.add_hfield()
+    field.name = "terrain"
+    field.nrow, field.ncol = ny, nx
+    # MuJoCo hfield: elevation = pos.z + data * size[2]; data row i lies at y = -size[1] + 2 i size[1]/(nrow-1).
+    field.size = [sx / 2.0, sy / 2.0, span, 1.0]
+    field.userdata = ((h - lo) / span).astype(np.float32).ravel().tolist()
+    g.type = mujoco.mjtGeom.mjGEOM_HFIELD
+    g.hfieldname = "terrain"
+    g.pos = [hf.origin[0] + sx / 2.0, hf.origin[1] + sy / 2.0, lo]
+
+
+def foot_geom_ids(model: mujoco.MjModel, robot: RobotSpec, prefix: str = "") -> np.ndarray:
+    """Ids of the collision geoms attached to the robot's foot bodies."""
+    ids = []
+    for name in robot.foot_bodies:
+        b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, prefix + name)
+        ids += [g for g in range(model.ngeom) if model.geom_bodyid[g] == b and model.geom_contype[g]]
+    return np.array(ids, dtype=np.int64)
+
+
+def set_spec_foot_friction(spec: mujoco.MjSpec, robot: RobotSpec, mu: float) -> None:
+    """Give the foot geoms sliding friction ``mu`` and contact priority over the ground."""
+    feet = set(robot.foot_bodies)
+    for g in spec.geoms:
+        parent = g.parent
+        if parent is not None and parent.name in feet and g.contype:
+            g.friction = [mu, g.friction[1], g.friction[2]]
+            g.priority = 1
+
+
+def set_model_foot_friction(model: mujoco.MjModel, foot_geoms: np.ndarray, mu: float) -> None:
+    """Per-episode friction change on a compiled model (the foot geoms must carry priority 1)."""
+    model.geom_friction[foot_geoms, 0] = mu
+    model.geom_priority[foot_geoms] = 1
