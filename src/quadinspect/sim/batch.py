@@ -1,0 +1,480 @@
+"""N Go2 environments stepped together on all cores.
+
+Each env owns a persistent ``MjData`` and its own ``MjModel`` (its own scenario instance and foot
+friction). Envs are split over worker processes (fork) that share numpy arrays with the parent
+through anonymous shared memory; a policy step is one message per worker, after which each worker
+runs ``mj_step(model, data, nstep=substeps)`` per env — MuJoCo's C loop runs the 500 Hz PD
+(position actuators) — then computes the sensors, so sensing is parallel too. Measured here: worker
+processes with persistent MjData beat ``mujoco.rollout`` threads by 5–15% (facts.md); ``quadinspect
+bench sim`` measures both in the same run.
+
+A diverging env (NaN/Inf, a MuJoCo BADQACC instability warning, or velocities beyond physical
+limits) is put back to its last reset state inside the worker and flagged in :attr:`BatchedSim.diverged`;
+the caller ends that episode. Divergences are counted, never raised.
+"""
+
+from __future__ import annotations
+
+import math
+import mmap
+import multiprocessing as mp
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from quadinspect.robots.go2 import PDConfig, go2_robot
+from quadinspect.robots.spec import RobotSpec, joint_map
+from quadinspect.sim.scene import PhysicsConfig, build_spec, foot_geom_ids, set_model_foot_friction
+from quadinspect.sim.sensors import SensorConfig, SensorSuite, surface_raster
+from quadinspect.sim.world import World
+
+
+@dataclass(kw_only=True)
+class SimConfig:
+    """Batched simulator settings (paper Sec. III: PD 500 Hz, policy 100 Hz)."""
+
+    num_envs: int = 64
+    """Number of environments."""
+    substeps: int = 5
+    """Physics steps per policy step: 5 × 2 ms = 100 Hz policy."""
+    num_workers: int = -1
+    """Worker processes; -1 = one per CPU core, 0 = step in this process (debugging, tiny batches)."""
+    foot_friction_range: tuple[float, float] = (0.4, 1.0)
+    """Foot friction sampled per episode, U(lo, hi): 0.4–1.0 primitive, 0.2–0.7 skill, 0.7 site."""
+    max_joint_vel: float = 60.0
+    """Joint speed (rad/s) beyond which an env counts as diverged (Go2 motors top out near 30)."""
+    max_root_vel: float = 20.0
+    """Root linear speed (m/s) beyond which an env counts as diverged."""
+    seed: int = 0
+    """Seed of the friction sampling."""
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    pd: PDConfig = field(default_factory=PDConfig)
+
+
+class _Shared:
+    """Named numpy views over one anonymous shared mapping (inherited by forked workers)."""
+
+    def __init__(self, layout: dict[str, tuple[tuple[int, ...], type]]):
+        sizes = {k: int(np.prod(s)) * np.dtype(t).itemsize for k, (s, t) in layout.items()}
+        offsets, total = {}, 0
+        for k, n in sizes.items():
+            offsets[k] = total
+            total += (n + 63) // 64 * 64
+        self._buf = mmap.mmap(-1, max(total, 64))
+        self.arrays = {k: np.ndarray(s, dtype=t, buffer=self._buf, offset=offsets[k]) for k, (s, t) in layout.items()}
+
+
+class _EnvGroup:
+    """The envs of one worker: models, data, sensors; reads and writes the shared arrays."""
+
+    def __init__(self, sim: BatchedSim, ids: np.ndarray):
+        self.ids = ids
+        self.a = sim._shm.arrays
+        self.substeps = sim.cfg.substeps
+        self.max_joint_vel = sim.cfg.max_joint_vel
+        self.max_root_vel = sim.cfg.max_root_vel
+        self.models: list[mujoco.MjModel] = []
+        self.datas: list[mujoco.MjData] = []
+        self.sensors: list[SensorSuite | None] = []
+        self.foot_geoms: list[np.ndarray] = []
+        cache: dict[int, tuple[mujoco.MjModel, object]] = {}
+        for i in ids:
+            w = sim.worlds[sim.world_index[i]]
+            key = id(w)
+            if key not in cache:
+                spec = build_spec(w, sim.robot, foot_friction=1.0, physics=sim.cfg.physics)
+                _apply_pd(spec, sim.cfg.pd)
+                base = spec.compile()
+                raster = surface_raster(w, base) if sim.sensor_cfg is not None else None
+                cache[key] = (base, raster)
+            base, raster = cache[key]
+            m = base.__copy__()  # own copy: per-env friction without touching the others
+            d = mujoco.MjData(m)
+            self.models.append(m)
+            self.datas.append(d)
+            self.foot_geoms.append(foot_geom_ids(m, sim.robot))
+            self.sensors.append(SensorSuite(sim.sensor_cfg, w, m, raster) if sim.sensor_cfg is not None else None)
+        self.reset_state = [np.zeros(0)] * len(ids)
+        self.warn = [0] * len(ids)
+        self.foot_body = sim.jmap.foot_body
+        self.nfoot = len(self.foot_body)
+
+    # The per-env loop below runs once per policy step, not per physics substep.
+    def reset(self) -> None:
+        a = self.a
+        for k, i in enumerate(self.ids):
+            if not a["reset_mask"][i]:
+                continue
+            m, d = self.models[k], self.datas[k]
+            mujoco.mj_resetData(m, d)
+            d.qpos[:] = a["reset_qpos"][i]
+            d.qvel[:] = a["reset_qvel"][i]
+            d.ctrl[:] = a["ctrl"][i]
+            set_model_foot_friction(m, self.foot_geoms[k], float(a["foot_friction"][i]))
+            mujoco.mj_forward(m, d)
+            self.reset_state[k] = np.concatenate([d.qpos, d.qvel])
+            self.warn[k] = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+            self._read(k, i)
+
+    def step(self, sense: bool, depth: bool) -> int:
+        a = self.a
+        diverged = 0
+        for k, i in enumerate(self.ids):
+            m, d = self.models[k], self.datas[k]
+            d.ctrl[:] = a["ctrl"][i]
+            mujoco.mj_step(m, d, nstep=self.substeps)
+            bad = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) != self.warn[k]
+            qv = d.qvel
+            if (
+                bad
+                or not (np.isfinite(d.qpos).all() and np.isfinite(qv).all())
+                or np.abs(qv[6:]).max() > self.max_joint_vel
+                or qv[0] * qv[0] + qv[1] * qv[1] + qv[2] * qv[2] > self.max_root_vel**2
+            ):
+                diverged += 1
+                a["diverged"][i] = 1
+                st = self.reset_state[k]
+                mujoco.mj_resetData(m, d)
+                d.qpos[:] = st[: m.nq]
+                d.qvel[:] = st[m.nq :]
+                mujoco.mj_forward(m, d)
+                self.warn[k] = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+            else:
+                a["diverged"][i] = 0
+            self._read(k, i)
+        if sense:
+            self.sense(depth)
+        return diverged
+
+    def _read(self, k: int, i: int) -> None:
+        a, d = self.a, self.datas[k]
+        a["qpos"][i] = d.qpos
+        a["qvel"][i] = d.qvel
+        a["foot_pos"][i] = d.xpos[self.foot_body]
+        c = d.contact
+        contact = a["foot_contact"][i]
+        contact[:] = 0
+        if d.ncon:
+            geoms = c.geom[: d.ncon].ravel()
+            fg = self.foot_geoms[k]
+            for f in range(self.nfoot):
+                contact[f] = np.any(geoms == fg[f])
+
+    def sense(self, depth: bool) -> None:
+        a = self.a
+        for k, i in enumerate(self.ids):
+            s = self.sensors[k]
+            if s is None:
+                continue
+            d = self.datas[k]
+            pos = d.qpos[0:3]
+            q = d.qpos[3:7]
+            yaw = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] * q[2] + q[3] * q[3]))
+            if s.cfg.height_map is not None:
+                s.height_map(pos, yaw, a["height_map"][i])
+            if s.cfg.rays is not None:
+                s.rays(d, pos, yaw, a["rays"][i])
+            if depth and s.cfg.depth is not None:
+                s.depth(d, pos, d.xmat[1].reshape(3, 3), a["depth"][i])
+
+    def serve(self, conn) -> None:  # runs in the worker process
+        while True:
+            msg = conn.recv()
+            if msg[0] == "step":
+                conn.send(self.step(msg[1], msg[2]))
+            elif msg[0] == "reset":
+                self.reset()
+                if msg[1]:
+                    self.sense(True)
+                conn.send(0)
+            elif msg[0] == "close":
+                conn.send(0)
+                return
+
+
+def _apply_pd(spec: mujoco.MjSpec, pd: PDConfig) -> None:
+    """Re-apply PD gains (the robot spec builds with defaults; the sim config may override them)."""
+    for act in spec.actuators:
+        lim = abs(act.forcerange[1])
+        act.set_to_position(kp=pd.kp, kv=pd.kd)
+        act.forcelimited = True
+        act.forcerange = (-lim, lim)
+
+
+def _worker_main(sim: BatchedSim, ids: np.ndarray, conn) -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+    try:
+        group = _EnvGroup(sim, ids)
+        conn.send("ready")
+        group.serve(conn)
+    except Exception as e:  # report construction/step errors to the parent instead of hanging it
+        conn.send(("error", f"{type(e).__name__}: {e}"))
+
+
+class BatchedSim:
+    """Step ``num_envs`` robots, each in its own world (model), with PD at 500 Hz and sensors.
+
+    State is exposed as ``[num_envs, …]`` numpy views that stay valid for the simulator's life
+    (zero-copy: wrap with ``torch.from_numpy``). Call :meth:`reset` before the first :meth:`step`.
+    """
+
+    def __init__(
+        self,
+        worlds: World | Sequence[World],
+        cfg: SimConfig | None = None,
+        sensors: SensorConfig | None = None,
+        robot: RobotSpec | None = None,
+    ):
+        self.cfg = cfg = cfg or SimConfig()
+        self.robot = robot or go2_robot()
+        n = cfg.num_envs
+        if n < 1:
+            raise ValueError(f"num_envs must be >= 1, got {n}")
+        self.worlds = [worlds] if isinstance(worlds, World) else list(worlds)
+        if len(self.worlds) not in (1, n):
+            raise ValueError(f"give one world or one per env ({n}), got {len(self.worlds)}")
+        self.world_index = np.arange(n) if len(self.worlds) == n else np.zeros(n, dtype=np.int64)
+        self.sensor_cfg = sensors if sensors and (sensors.height_map or sensors.depth or sensors.rays) else None
+        probe = build_spec(self.worlds[0], self.robot, physics=cfg.physics).compile()
+        self.jmap = joint_map(probe, self.robot)
+        self.nq, self.nv = probe.nq, probe.nv
+        self.rng = np.random.default_rng(cfg.seed)
+        layout: dict[str, tuple[tuple[int, ...], type]] = {
+            "ctrl": ((n, probe.nu), np.float64),
+            "qpos": ((n, self.nq), np.float64),
+            "qvel": ((n, self.nv), np.float64),
+            "foot_pos": ((n, 4, 3), np.float64),
+            "foot_contact": ((n, 4), np.bool_),
+            "diverged": ((n,), np.bool_),
+            "reset_mask": ((n,), np.bool_),
+            "reset_qpos": ((n, self.nq), np.float64),
+            "reset_qvel": ((n, self.nv), np.float64),
+            "foot_friction": ((n,), np.float64),
+        }
+        sc = self.sensor_cfg
+        if sc is not None:
+            if sc.height_map is not None:
+                layout["height_map"] = ((n, *sc.height_map.shape), np.float32)
+            if sc.depth is not None:
+                layout["depth"] = ((n, sc.depth.height, sc.depth.width), np.float32)
+                period = 1.0 / (cfg.physics.timestep * cfg.substeps) / sc.depth.rate_hz
+                if abs(period - round(period)) > 1e-6 or round(period) < 1:
+                    raise ValueError(f"depth rate {sc.depth.rate_hz} Hz must divide the policy rate")
+                self._depth_period = int(round(period))
+            if sc.rays is not None:
+                layout["rays"] = ((n, sc.rays.num_rays), np.float32)
+        self._shm = _Shared(layout)
+        a = self._shm.arrays
+        self.ctrl_addr = self.jmap.actuator
+        self.divergence_count = 0
+        self.step_count = 0
+        self._stand = np.asarray(self.robot.stand_pose)
+        for i in range(n):  # default state before the first reset: standing at the world origin
+            a["reset_qpos"][i] = self.stand_qpos(self.worlds[self.world_index[i]])
+        a["ctrl"][:, self.ctrl_addr] = self._stand
+        workers = cfg.num_workers if cfg.num_workers >= 0 else (os.cpu_count() or 1)
+        workers = min(workers, n)
+        self._conns = []
+        self._procs = []
+        self._local: _EnvGroup | None = None
+        if workers == 0:
+            self._local = _EnvGroup(self, np.arange(n))
+        else:
+            ctx = mp.get_context("fork")
+            for ids in np.array_split(np.arange(n), workers):
+                parent, child = ctx.Pipe()
+                p = ctx.Process(target=_worker_main, args=(self, ids, child), daemon=True)
+                p.start()
+                self._conns.append(parent)
+                self._procs.append(p)
+            for c in self._conns:
+                msg = c.recv()
+                if msg != "ready":
+                    self.close()
+                    raise RuntimeError(f"simulation worker failed to start: {msg[1]}")
+
+    # --- views -----------------------------------------------------------------------------------------
+    @property
+    def num_envs(self) -> int:
+        return self.cfg.num_envs
+
+    @property
+    def qpos(self) -> np.ndarray:
+        """[N, nq] generalized positions (root pos, root quat wxyz, joints in model order)."""
+        return self._shm.arrays["qpos"]
+
+    @property
+    def qvel(self) -> np.ndarray:
+        """[N, nv] generalized velocities (root linear world frame, root angular body frame, joints)."""
+        return self._shm.arrays["qvel"]
+
+    @property
+    def root_pos(self) -> np.ndarray:
+        """[N, 3] root position, world frame (m)."""
+        return self.qpos[:, 0:3]
+
+    @property
+    def root_quat(self) -> np.ndarray:
+        """[N, 4] root orientation, wxyz."""
+        return self.qpos[:, 3:7]
+
+    @property
+    def root_lin_vel(self) -> np.ndarray:
+        """[N, 3] root linear velocity, world frame (m/s)."""
+        return self.qvel[:, 0:3]
+
+    @property
+    def root_ang_vel(self) -> np.ndarray:
+        """[N, 3] root angular velocity, body frame (rad/s)."""
+        return self.qvel[:, 3:6]
+
+    @property
+    def joint_pos(self) -> np.ndarray:
+        """[N, 12] joint angles in canonical order (rad). Go2's model order is canonical: a view."""
+        return self.qpos[:, self.jmap.qpos] if not _contiguous(self.jmap.qpos, 7) else self.qpos[:, 7:19]
+
+    @property
+    def joint_vel(self) -> np.ndarray:
+        """[N, 12] joint velocities in canonical order (rad/s)."""
+        return self.qvel[:, self.jmap.qvel] if not _contiguous(self.jmap.qvel, 6) else self.qvel[:, 6:18]
+
+    @property
+    def foot_pos(self) -> np.ndarray:
+        """[N, 4, 3] foot positions (FL, FR, RL, RR), world frame (m)."""
+        return self._shm.arrays["foot_pos"]
+
+    @property
+    def foot_contact(self) -> np.ndarray:
+        """[N, 4] whether each foot touches anything."""
+        return self._shm.arrays["foot_contact"]
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """[N] envs that diverged in the last step and were put back to their reset state."""
+        return self._shm.arrays["diverged"]
+
+    @property
+    def foot_friction(self) -> np.ndarray:
+        """[N] foot friction of the current episode."""
+        return self._shm.arrays["foot_friction"]
+
+    @property
+    def height_map(self) -> np.ndarray:
+        """[N, L, W] surface height minus root height (m), yaw-aligned (L along heading, W left→right)."""
+        return self._shm.arrays["height_map"]
+
+    @property
+    def depth(self) -> np.ndarray:
+        """[N, H, W] front depth image (m), refreshed at ``DepthConfig.rate_hz``."""
+        return self._shm.arrays["depth"]
+
+    @property
+    def rays(self) -> np.ndarray:
+        """[N, R] horizontal ray distances (m), ray 0 straight ahead, counter-clockwise."""
+        return self._shm.arrays["rays"]
+
+    # --- control ---------------------------------------------------------------------------------------
+    def stand_qpos(self, world: World, xy: tuple[float, float] = (0.0, 0.0), yaw: float = 0.0) -> np.ndarray:
+        """qpos of the robot standing at ``xy`` with heading ``yaw`` on the world's ground."""
+        q = np.zeros(self.nq)
+        z = float(world.ground_height(np.array(xy[0]), np.array(xy[1])))
+        q[0:3] = (xy[0], xy[1], z + self.robot.stand_height + 0.01)
+        q[3:7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        q[self.jmap.qpos] = self._stand
+        return q
+
+    def reset(
+        self,
+        env_ids: np.ndarray | Sequence[int] | None = None,
+        qpos: np.ndarray | None = None,
+        qvel: np.ndarray | None = None,
+        foot_friction: np.ndarray | float | None = None,
+    ) -> None:
+        """Put ``env_ids`` (default all) into a state and refresh their read-outs and sensors.
+
+        ``qpos``/``qvel`` are ``[len(env_ids), nq/nv]`` (default: the previous reset state, at rest);
+        friction defaults to a fresh sample from ``SimConfig.foot_friction_range``. PD targets are
+        set to the reset joint angles so the robot holds its pose.
+        """
+        a = self._shm.arrays
+        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64)
+        if ids.size == 0:
+            return
+        if qpos is not None:
+            qpos = np.asarray(qpos, dtype=np.float64).reshape(len(ids), self.nq)
+            if not np.isfinite(qpos).all():
+                raise ValueError("reset qpos contains NaN or Inf")
+            a["reset_qpos"][ids] = qpos
+        a["reset_qvel"][ids] = 0.0 if qvel is None else np.asarray(qvel).reshape(len(ids), self.nv)
+        if foot_friction is None:
+            lo, hi = self.cfg.foot_friction_range
+            foot_friction = self.rng.uniform(lo, hi, size=len(ids))
+        a["foot_friction"][ids] = foot_friction
+        a["ctrl"][ids[:, None], self.ctrl_addr[None, :]] = a["reset_qpos"][ids][:, self.jmap.qpos]
+        a["reset_mask"][:] = False
+        a["reset_mask"][ids] = True
+        a["diverged"][ids] = False
+        self._call(("reset", self.sensor_cfg is not None))
+        a["reset_mask"][:] = False
+
+    def step(self, joint_targets: np.ndarray) -> np.ndarray:
+        """Advance one policy step (``substeps`` physics steps) with PD targets ``[N, 12]`` (canonical
+        order, rad). Returns the ``diverged`` mask (those envs are already back in their reset state)."""
+        a = self._shm.arrays
+        a["ctrl"][:, self.ctrl_addr] = joint_targets
+        sense = self.sensor_cfg is not None
+        depth = sense and self.sensor_cfg.depth is not None and self.step_count % self._depth_period == 0
+        self.divergence_count += self._call(("step", sense, depth))
+        self.step_count += 1
+        return self.diverged
+
+    def _call(self, msg: tuple) -> int:
+        if self._local is not None:
+            if msg[0] == "step":
+                return self._local.step(msg[1], msg[2])
+            self._local.reset()
+            if msg[1]:
+                self._local.sense(True)
+            return 0
+        for c in self._conns:
+            c.send(msg)
+        total = 0
+        for c in self._conns:
+            r = c.recv()
+            if isinstance(r, tuple):
+                raise RuntimeError(f"simulation worker failed: {r[1]}")
+            total += r
+        return total
+
+    def close(self) -> None:
+        """Stop the workers (also called on garbage collection)."""
+        for c in self._conns:
+            try:
+                c.send(("close",))
+                c.recv()
+            except (BrokenPipeError, EOFError, OSError):
+                pass
+        for p in self._procs:
+            p.join(timeout=2)
+            if p.is_alive():
+                p.kill()
+        self._conns, self._procs = [], []
+
+    def __enter__(self) -> BatchedSim:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def _contiguous(idx: np.ndarray, start: int) -> bool:
+    return bool(np.array_equal(idx, np.arange(start, start + len(idx))))

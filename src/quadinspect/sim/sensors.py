@@ -1,0 +1,244 @@
+"""Exteroception: a yaw-aligned height map, a front depth map and a ring of horizontal rays.
+
+Terrain and obstacles take two paths, because that is what is cheap (facts.md): MuJoCo rays into a
+heightfield cost ~40 µs each, so the **terrain** is ray-marched in numpy on the height array, while
+**obstacles** (few primitive geoms in geom group ``OBSTACLE_GEOM_GROUP``) are hit with one
+``mj_multiRay`` call per sensor per env. The height map reads a precomputed raster holding the top
+surface of terrain and obstacles (what a downward-looking scanner sees; a bar overhead reads as the
+bar's top). All outputs are float32 and written into caller-provided arrays (no per-step allocation
+of the outputs).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from quadinspect.sim.scene import OBSTACLE_GEOM_GROUP
+from quadinspect.sim.world import World
+
+
+@dataclass(kw_only=True)
+class HeightMapConfig:
+    """2D grid of surface heights around the robot, aligned with its yaw."""
+
+    length: float = 1.6
+    """Extent along the robot's heading (m)."""
+    width: float = 1.0
+    """Extent across the heading (m)."""
+    resolution: float = 0.1
+    """Grid spacing (m); 1.6 × 1.0 at 0.1 gives 17 × 11 points."""
+    forward_offset: float = 0.0
+    """Shift of the grid centre ahead of the root (m)."""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (int(round(self.length / self.resolution)) + 1, int(round(self.width / self.resolution)) + 1)
+
+
+@dataclass(kw_only=True)
+class DepthConfig:
+    """Forward-looking depth camera (pinhole), fixed to the trunk."""
+
+    width: int = 16
+    """Horizontal pixels."""
+    height: int = 12
+    """Vertical pixels."""
+    fov_h_deg: float = 87.0
+    """Horizontal field of view (deg), as an Intel RealSense D435."""
+    fov_v_deg: float = 58.0
+    """Vertical field of view (deg)."""
+    max_range: float = 3.0
+    """Distance reported for no hit (m)."""
+    position: tuple[float, float, float] = (0.30, 0.0, 0.05)
+    """Camera position in the base frame (m), at the Go2's head."""
+    pitch_deg: float = 20.0
+    """Downward tilt of the optical axis (deg)."""
+    rate_hz: float = 20.0
+    """Update rate (Hz); between updates the last image is kept. Must divide the policy rate."""
+
+
+@dataclass(kw_only=True)
+class RayRingConfig:
+    """Horizontal rays over 360° around the robot (a 2D lidar)."""
+
+    num_rays: int = 72
+    """Rays, evenly spaced in yaw starting straight ahead, counter-clockwise."""
+    max_range: float = 5.0
+    """Distance reported for no hit (m)."""
+    height_offset: float = 0.0
+    """Height of the ray plane above the root (m)."""
+
+
+@dataclass(kw_only=True)
+class SensorConfig:
+    """Which sensors run; None switches one off."""
+
+    height_map: HeightMapConfig | None = None
+    depth: DepthConfig | None = None
+    rays: RayRingConfig | None = None
+    march_step: float = 0.1
+    """Ray-march step on the terrain (m); the crossing is refined linearly inside the step."""
+
+    @staticmethod
+    def all() -> SensorConfig:
+        """Every sensor with its defaults."""
+        return SensorConfig(height_map=HeightMapConfig(), depth=DepthConfig(), rays=RayRingConfig())
+
+
+@dataclass
+class SurfaceRaster:
+    """Top surface of terrain and obstacles on a regular grid (for the height map)."""
+
+    heights: np.ndarray
+    resolution: float
+    origin: tuple[float, float]
+
+    def lookup(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Bilinear surface height at world points (clamped to the raster)."""
+        h = self.heights
+        ny, nx = h.shape
+        fx = np.clip((x - self.origin[0]) / self.resolution, 0.0, nx - 1.000001)
+        fy = np.clip((y - self.origin[1]) / self.resolution, 0.0, ny - 1.000001)
+        j = fx.astype(np.intp)
+        i = fy.astype(np.intp)
+        tx = fx - j
+        ty = fy - i
+        return (h[i, j] * (1 - tx) + h[i, j + 1] * tx) * (1 - ty) + (h[i + 1, j] * (1 - tx) + h[i + 1, j + 1] * tx) * ty
+
+
+def surface_raster(world: World, model: mujoco.MjModel, resolution: float = 0.05) -> SurfaceRaster:
+    """Rasterise terrain + obstacle tops once per world (rays straight down onto obstacle footprints)."""
+    hf = world.heightfield
+    if hf is not None:
+        res, origin = hf.resolution, hf.origin
+        heights = hf.heights.astype(np.float64).copy()
+    else:
+        xmin, ymin, xmax, ymax = world.bounds
+        res, origin = resolution, (xmin, ymin)
+        nx = int(math.ceil((xmax - xmin) / res)) + 1
+        ny = int(math.ceil((ymax - ymin) / res)) + 1
+        heights = np.zeros((ny, nx))
+    if world.obstacles:
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        group = np.zeros(6, np.uint8)
+        group[OBSTACLE_GEOM_GROUP] = 1
+        gid = np.zeros(1, np.int32)
+        ny, nx = heights.shape
+        top = float(heights.max()) + 20.0
+        for g in range(model.ngeom):
+            if model.geom_group[g] != OBSTACLE_GEOM_GROUP:
+                continue
+            c, r = data.geom_xpos[g], model.geom_rbound[g]
+            j0, j1 = (np.clip(((c[0] - r - origin[0]) / res, (c[0] + r - origin[0]) / res), 0, nx - 1)).astype(int)
+            i0, i1 = (np.clip(((c[1] - r - origin[1]) / res, (c[1] + r - origin[1]) / res), 0, ny - 1)).astype(int)
+            for i in range(i0, i1 + 2 if i1 + 1 < ny else i1 + 1):
+                for j in range(j0, j1 + 2 if j1 + 1 < nx else j1 + 1):
+                    p = np.array([origin[0] + j * res, origin[1] + i * res, top])
+                    dist = mujoco.mj_ray(model, data, p, np.array([0.0, 0.0, -1.0]), group, 1, -1, gid)
+                    if dist >= 0:
+                        heights[i, j] = max(heights[i, j], top - dist)
+    return SurfaceRaster(heights=heights, resolution=res, origin=origin)
+
+
+class SensorSuite:
+    """Computes the configured sensors for one env (one model/data pair); reused every step."""
+
+    def __init__(self, cfg: SensorConfig, world: World, model: mujoco.MjModel, raster: SurfaceRaster | None = None):
+        self.cfg = cfg
+        self.world = world
+        self.model = model
+        self.raster = raster if raster is not None else surface_raster(world, model)
+        self.has_obstacles = bool(world.obstacles)
+        self.group = np.zeros(6, np.uint8)
+        self.group[OBSTACLE_GEOM_GROUP] = 1
+        hm = cfg.height_map
+        if hm is not None:
+            nl, nw = hm.shape
+            u = np.linspace(-hm.length / 2, hm.length / 2, nl) + hm.forward_offset
+            v = np.linspace(hm.width / 2, -hm.width / 2, nw)  # left to right
+            self._hm_u, self._hm_v = (a.ravel() for a in np.meshgrid(u, v, indexing="ij"))
+        rr = cfg.rays
+        if rr is not None:
+            a = np.arange(rr.num_rays) * (2 * math.pi / rr.num_rays)
+            self._ring_local = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
+            self._ring_geom = np.zeros(rr.num_rays, np.int32)
+            self._ring_dist = np.zeros(rr.num_rays)
+        dc = cfg.depth
+        if dc is not None:
+            # Pinhole directions in the camera frame (x forward, y left, z up), row 0 = top of image.
+            th = math.tan(math.radians(dc.fov_h_deg) / 2)
+            tv = math.tan(math.radians(dc.fov_v_deg) / 2)
+            ys = np.linspace(th, -th, dc.width)
+            zs = np.linspace(tv, -tv, dc.height)
+            zz, yy = np.meshgrid(zs, ys, indexing="ij")
+            d = np.stack([np.ones_like(yy), yy, zz], axis=-1).reshape(-1, 3)
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            p = math.radians(dc.pitch_deg)
+            rot = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+            self._depth_local = d @ rot.T  # pitched down about the camera y axis
+            self._depth_pos = np.asarray(dc.position)
+            self._depth_geom = np.zeros(len(d), np.int32)
+            self._depth_dist = np.zeros(len(d))
+
+    # --- terrain ray-march --------------------------------------------------------------------------
+    def _march(self, origin: np.ndarray, dirs: np.ndarray, max_range: float) -> np.ndarray:
+        """Distance along each unit ray to the terrain (max_range when no hit)."""
+        hf = self.world.heightfield
+        if hf is None:  # plane z = 0: closed form
+            vz = dirs[:, 2]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(vz < -1e-9, -origin[2] / vz, max_range)
+            return np.clip(np.where(t < 0, 0.0, t), 0.0, max_range)
+        step = self.cfg.march_step
+        ts = np.arange(0.0, max_range + step, step)
+        pts = origin[None, None, :] + ts[None, :, None] * dirs[:, None, :]  # [R, K, 3]
+        s = pts[..., 2] - hf.height_at(pts[..., 0], pts[..., 1])  # > 0 above ground
+        below = s <= 0
+        first = np.argmax(below, axis=1)
+        hit = below[np.arange(len(dirs)), first]
+        k = np.maximum(first, 1)
+        s0 = s[np.arange(len(dirs)), k - 1]
+        s1 = s[np.arange(len(dirs)), k]
+        frac = np.where(s0 - s1 > 1e-12, s0 / np.maximum(s0 - s1, 1e-12), 0.0)
+        t = ts[k - 1] + np.clip(frac, 0.0, 1.0) * step
+        t = np.where(first == 0, 0.0, t)  # origin already under the surface
+        return np.where(hit, np.minimum(t, max_range), max_range)
+
+    def _obstacles(
+        self, data: mujoco.MjData, origin: np.ndarray, dirs: np.ndarray, geom: np.ndarray, dist: np.ndarray, rng: float
+    ) -> np.ndarray:
+        if not self.has_obstacles:
+            return np.full(len(dirs), rng)
+        mujoco.mj_multiRay(self.model, data, origin, dirs.ravel(), self.group, 1, -1, geom, dist, None, len(dirs), rng)
+        return np.where(dist < 0, rng, np.minimum(dist, rng))
+
+    # --- sensors ---------------------------------------------------------------------------------------
+    def height_map(self, root_pos: np.ndarray, yaw: float, out: np.ndarray) -> None:
+        """Surface height minus root height (m) on the yaw-aligned grid, shape ``HeightMapConfig.shape``."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        x = root_pos[0] + c * self._hm_u - s * self._hm_v
+        y = root_pos[1] + s * self._hm_u + c * self._hm_v
+        out.reshape(-1)[:] = self.raster.lookup(x, y) - root_pos[2]
+
+    def rays(self, data: mujoco.MjData, root_pos: np.ndarray, yaw: float, out: np.ndarray) -> None:
+        """Distance (m) to the nearest terrain or obstacle along each horizontal ray."""
+        rr = self.cfg.rays
+        c, s = math.cos(yaw), math.sin(yaw)
+        d = self._ring_local
+        dirs = np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
+        o = root_pos + np.array([0.0, 0.0, rr.height_offset])
+        ob = self._obstacles(data, o, dirs, self._ring_geom, self._ring_dist, rr.max_range)
+        out[:] = np.minimum(ob, self._march(o, dirs, rr.max_range))
+
+    def depth(self, data: mujoco.MjData, root_pos: np.ndarray, root_rot: np.ndarray, out: np.ndarray) -> None:
+        """Distance (m) along each camera ray, image ``[height, width]``, row 0 at the top."""
+        dc = self.cfg.depth
+        dirs = self._depth_local @ root_rot.T
+        o = root_pos + root_rot @ self._depth_pos
+        ob = self._obstacles(data, o, dirs, self._depth_geom, self._depth_dist, dc.max_range)
+        out.reshape(-1)[:] = np.minimum(ob, self._march(o, dirs, dc.max_range))
