@@ -1,0 +1,159 @@
+"""Figure of a planned inspection route (paper Fig. 13), from files only.
+
+Reads ``route.json`` (written by ``quadinspect plan``) and, when the route names its site, the site's
+``site.json`` and height map (``heightmap_file``, default ``heightmap.npy``: ``[ny, nx]`` heights in
+metres, rows along +y, columns along +x, spanning ``bounds_m``). Draws the height map (or a plain
+background when there is none), the cell grid, the path with its waypoints, start and end, a few
+waypoint numbers, and the site edge and safety margin.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from quadinspect.errors import QuadinspectError  # noqa: E402
+
+MAX_PIXELS = 1200
+"""Height maps larger than this along an axis are subsampled for drawing (the figure is ~1000 px)."""
+
+
+def _read_json(path: Path, what: str) -> dict[str, Any]:
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise QuadinspectError(f"{path}: {what} not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise QuadinspectError(f"{path}: cannot read {what} ({e.__class__.__name__}: {e})") from None
+    if not isinstance(data, dict):
+        raise QuadinspectError(f"{path}: {what} must be a JSON object")
+    return data
+
+
+def load_heightmap(site_json: Path) -> tuple[np.ndarray, dict[str, Any]] | None:
+    """The site's height map and its site.json, or None when the site or its height map is absent."""
+    site_json = Path(site_json)
+    if not site_json.is_file():
+        return None
+    meta = _read_json(site_json, "site file")
+    hm_path = site_json.parent / str(meta.get("heightmap_file", "heightmap.npy"))
+    if not hm_path.is_file():
+        return None
+    try:
+        h = np.load(hm_path, allow_pickle=False)
+    except (OSError, ValueError) as e:
+        raise QuadinspectError(f"{hm_path}: cannot read height map ({e})") from None
+    if h.ndim != 2 or min(h.shape) < 2 or not np.issubdtype(h.dtype, np.number):
+        raise QuadinspectError(f"{hm_path}: height map must be a 2D numeric array, got {h.dtype} {h.shape}")
+    return h.astype(np.float64, copy=False), meta
+
+
+def _label_indices(n: int, count: int) -> list[int]:
+    """About ``count`` waypoints to number, evenly spread along the path, always the first and last.
+
+    Even spacing by index (not a fixed stride) keeps the labels off a single row of turning points.
+    """
+    if n == 0:
+        return []
+    return sorted({int(round(v)) for v in np.linspace(0, n - 1, max(2, min(count, n)))})
+
+
+def plot_route(route_json: Path, out_png: Path, *, label_count: int = 14) -> Path:
+    """Draw ``route_json`` over its site's height map into ``out_png``; returns ``out_png``."""
+    route = _read_json(Path(route_json), "route file")
+    try:
+        wp = np.asarray(route["waypoints"], dtype=np.float64).reshape(-1, 2)
+        bounds = [float(v) for v in route["bounds_m"]]
+        cell_bounds = [float(v) for v in route["cell_bounds_m"]]
+        xs = np.asarray(route["x_centres_m"], dtype=np.float64)
+        ys = np.asarray(route["y_centres_m"], dtype=np.float64)
+        cell = float(route["cell_m"])
+        margin = float(route["margin_m"])
+        blocked = [tuple(c) for c in route.get("blocked_cells", [])]
+    except (KeyError, TypeError, ValueError) as e:
+        raise QuadinspectError(f"{route_json}: malformed route file ({e.__class__.__name__}: {e})") from None
+
+    fig, ax = plt.subplots(figsize=(9, 8), dpi=120)
+    site = route.get("site_json")
+    hm = load_heightmap(Path(site)) if site else None
+    if hm is not None:
+        h, meta = hm
+        sy = max(1, int(np.ceil(h.shape[0] / MAX_PIXELS)))
+        sx = max(1, int(np.ceil(h.shape[1] / MAX_PIXELS)))
+        hb = meta.get("bounds_m", bounds)
+        im = ax.imshow(
+            h[::sy, ::sx],
+            origin="lower",  # row 0 = lowest y
+            extent=(hb[0], hb[2], hb[1], hb[3]),
+            cmap="terrain",
+            interpolation="nearest",
+        )
+        fig.colorbar(im, ax=ax, shrink=0.8, label="elevation (m)")
+    else:
+        ax.set_facecolor("#f2f2f2")
+
+    # Cell grid (thin) and known-blocked cells.
+    grid_style = {"colors": "k", "lw": 0.3, "alpha": 0.35}
+    ax.vlines(np.r_[xs - cell / 2, xs[-1] + cell / 2], cell_bounds[1], cell_bounds[3], **grid_style)
+    ax.hlines(np.r_[ys - cell / 2, ys[-1] + cell / 2], cell_bounds[0], cell_bounds[2], **grid_style)
+    for bx, by in blocked:
+        ax.add_patch(Rectangle((xs[bx] - cell / 2, ys[by] - cell / 2), cell, cell, color="k", alpha=0.5))
+
+    # Site edge and safety margin.
+    ax.add_patch(Rectangle((bounds[0], bounds[1]), bounds[2] - bounds[0], bounds[3] - bounds[1], fill=False, lw=1.2))
+    if margin > 0:
+        ax.add_patch(
+            Rectangle(
+                (bounds[0] + margin, bounds[1] + margin),
+                bounds[2] - bounds[0] - 2 * margin,
+                bounds[3] - bounds[1] - 2 * margin,
+                fill=False,
+                lw=0.8,
+                ls="--",
+                color="tab:orange",
+                label=f"safety margin {margin:g} m",
+            )
+        )
+
+    if len(wp):
+        ax.plot(wp[:, 0], wp[:, 1], "-", color="tab:blue", lw=1.0, zorder=3, label="planned path")
+        ax.plot(wp[:, 0], wp[:, 1], "o", color="tab:blue", ms=2.5, zorder=4)
+        ax.plot(*wp[0], marker="^", color="tab:green", ms=11, mec="k", zorder=5, ls="", label="start")
+        ax.plot(*wp[-1], marker="s", color="tab:red", ms=10, mec="k", zorder=5, ls="", label="end")
+        for i in _label_indices(len(wp), label_count):
+            ax.annotate(
+                str(i + 1),
+                wp[i],
+                xytext=(4, 4),
+                textcoords="offset points",
+                fontsize=7,
+                zorder=6,
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+            )
+
+    pad = max(cell / 2, 0.02 * (bounds[2] - bounds[0]))
+    ax.set_xlim(min(bounds[0], cell_bounds[0]) - pad, max(bounds[2], cell_bounds[2]) + pad)
+    ax.set_ylim(min(bounds[1], cell_bounds[1]) - pad, max(bounds[3], cell_bounds[3]) + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    shape = route.get("grid_shape", [len(ys), len(xs)])
+    ax.set_title(
+        f"Planned inspection path: {len(wp)} waypoints, {float(route.get('planned_length_m', 0)):.0f} m, "
+        f"{shape[1]} × {shape[0]} cells of {cell:g} m\n(numbers: visiting order)",
+        fontsize=11,
+    )
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.08), ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout()
+    out_png = Path(out_png)
+    fig.savefig(out_png)
+    plt.close(fig)
+    return out_png
