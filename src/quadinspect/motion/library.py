@@ -1,0 +1,107 @@
+"""The Go2 reference-motion library: retargeted clips plus a ``manifest.json`` describing them.
+
+A library is a directory of ``.npz`` clips and one ``manifest.json`` (a JSON object with ``clips``:
+a list of entries, one per clip, see :func:`manifest_entry`). ``quadinspect motions retarget``
+writes one into its output directory; the shipped library lives in the package at
+``quadinspect/motion/library/`` (built by ``scripts/build_motion_library.sh``) and is located through
+``importlib.resources``, so it works from a wheel install as well as from the source tree.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import json
+from pathlib import Path
+from typing import Any
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.motion.clip import Clip, load_clip
+
+MANIFEST_NAME = "manifest.json"
+MANIFEST_VERSION = 1
+LIBRARY_FIELDS: tuple[str, ...] = ("name", "robot", "gait", "duration_s", "mean_speed_mps", "keypoint_error_mm")
+"""Fields every manifest entry has (the ones ``quadinspect motions list`` shows); entries carry more."""
+
+
+def library_dir() -> Path:
+    """Directory of the shipped Go2 library inside the installed package."""
+    return Path(str(importlib.resources.files("quadinspect.motion").joinpath("library")))
+
+
+def manifest_entry(name: str, file: str, clip: Clip, report: dict[str, Any], command: str) -> dict[str, Any]:
+    """One manifest entry for a retargeted clip saved as ``file`` (relative to the library directory)."""
+    return {
+        "name": name,
+        "file": file,
+        "robot": clip.robot,
+        "source_robot": report["source_robot"],
+        "gait": clip.gait,
+        "source": clip.source,
+        "fps": clip.fps,
+        "frames": clip.num_frames,
+        "duration_s": clip.duration,
+        "mean_speed_mps": report["mean_speed_mps"],
+        "mean_yaw_rate_radps": report["mean_yaw_rate_radps"],
+        "keypoint_error_mm": report["keypoint_error_mm"],
+        "joint_limit_violations": report["joint_limit_violations"],
+        "foot_penetration_mm": report["foot_penetration_mm"],
+        "foot_skating_mm_s": report["foot_skating_mm_s"],
+        "scale": report["scale"],
+        "command": command,
+    }
+
+
+def load_manifest(directory: str | Path | None = None) -> list[dict[str, Any]]:
+    """Entries of ``directory``'s manifest (default: the shipped library), sorted by name.
+
+    A missing library gives an empty list; a malformed manifest raises QuadinspectError naming it.
+    """
+    path = Path(directory or library_dir()) / MANIFEST_NAME
+    if not path.is_file():
+        return []
+    try:
+        doc = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise QuadinspectError(f"{path}: not valid JSON ({e})") from e
+    clips = doc.get("clips") if isinstance(doc, dict) else None
+    if not isinstance(clips, list):
+        raise QuadinspectError(f"{path}: expected an object with a 'clips' list")
+    for i, entry in enumerate(clips):
+        missing = [k for k in (*LIBRARY_FIELDS, "file") if not isinstance(entry, dict) or k not in entry]
+        if missing:
+            raise QuadinspectError(f"{path}: entry {i} is missing {missing}")
+    return sorted(clips, key=lambda e: e["name"])
+
+
+def update_manifest(directory: str | Path, entries: list[dict[str, Any]]) -> Path:
+    """Merge ``entries`` into ``directory``'s manifest (same name → replaced) and write it atomically."""
+    directory = Path(directory)
+    merged = {e["name"]: e for e in load_manifest(directory)}
+    merged.update({e["name"]: e for e in entries})
+    path = directory / MANIFEST_NAME
+    tmp = path.with_name(path.name + ".tmp")
+    doc = {"version": MANIFEST_VERSION, "clips": [merged[k] for k in sorted(merged)]}
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def load_library_clip(name: str, directory: str | Path | None = None) -> Clip:
+    """Load the library clip called ``name`` (default library: the shipped one)."""
+    directory = Path(directory or library_dir())
+    entries = {e["name"]: e for e in load_manifest(directory)}
+    if name not in entries:
+        known = ", ".join(sorted(entries)) or "none"
+        raise QuadinspectError(f"no clip {name!r} in the motion library at {directory} (has: {known})")
+    return load_clip(directory / entries[name]["file"])
+
+
+def library_clips(
+    gait: str | None = None, source_robot: str | None = None, directory: str | Path | None = None
+) -> list[dict[str, Any]]:
+    """Manifest entries filtered by gait and/or expert robot (e.g. every ``walk`` clip)."""
+    return [
+        e
+        for e in load_manifest(directory)
+        if (gait is None or e["gait"] == gait) and (source_robot is None or e.get("source_robot") == source_robot)
+    ]
