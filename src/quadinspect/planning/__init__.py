@@ -1,1 +1,8 @@
-"""Coverage planning (Algorithm 1). Pure numpy/shapely: imports nothing else from the package."""
+"""Coverage planning (Algorithm 1). Pure numpy/shapely: imports nothing else from the package.
+
+* :mod:`~quadinspect.planning.coverage` — :func:`boustrophedon` (Algorithm 1), :func:`path_length`;
+  the paper's ``M(x, y)`` is the numpy array ``M[y, x]`` of shape (H, W) = (cells along y, along x).
+* :mod:`~quadinspect.planning.grid` — :func:`site_grid`: cells, centres and free/blocked map of a site.
+* :mod:`~quadinspect.planning.geometry` — :func:`coverage_fraction`, :func:`cell_coverage`.
+* :mod:`~quadinspect.planning.commands` — ``quadinspect plan`` (site.json → route.json + route.png).
+"""

@@ -26,6 +26,7 @@ Indexing follows :mod:`quadinspect.planning.coverage`: ``blocked[y, x]``, cells 
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -107,13 +108,10 @@ def _cells_along(lo: float, hi: float, cell: float, margin: float, axis: str) ->
 
 
 def _number(v: object) -> float:
-    """``float(v)``, or NaN for anything that is not a real number (so the caller's check fails)."""
-    if isinstance(v, bool):
+    """``float(v)`` for a real number (numpy scalars included), NaN otherwise so the caller's check fails."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
         return math.nan
-    try:
-        return float(v)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        return math.nan
+    return float(v)
 
 
 def _check_bounds(bounds_m: Iterable[float]) -> Bounds:

@@ -1,0 +1,47 @@
+"""The `quadinspect` entry point: help lists every command, unknown commands fail cleanly."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from quadinspect.cli import COMMANDS, main
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["-h"], []])
+def test_help_lists_every_command(argv, capsys):
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    listed = [line.strip().removeprefix("quadinspect ") for line in out.splitlines() if line.startswith("  ")]
+    assert listed == list(COMMANDS)
+
+
+def test_console_script_help_runs_in_a_fresh_process():
+    res = subprocess.run(
+        [sys.executable, "-c", "import sys; from quadinspect.cli import main; sys.exit(main(['--help']))"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 0
+    assert all(f"quadinspect {name}" in res.stdout for name in COMMANDS)
+
+
+@pytest.mark.parametrize("argv", [["frobnicate"], ["motions", "frobnicate"], ["plan-all", "--site", "x"]])
+def test_unknown_command_is_a_one_line_error(argv, capsys):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert err.startswith("error: unknown command") and "\n" not in err
+    assert "quadinspect --help" in err
+    assert captured.out == ""
+
+
+def test_command_table_entries_are_module_function_pairs():
+    for name, target in COMMANDS.items():
+        module, _, func = target.partition(":")
+        assert module.startswith("quadinspect.") and func.isidentifier(), name
+        assert name == name.strip() and 1 <= len(name.split()) <= 2, name
+    assert list(COMMANDS) == sorted(COMMANDS)  # "Keep sorted by group"
