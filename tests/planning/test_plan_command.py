@@ -143,3 +143,23 @@ def test_bad_arguments(tmp_path, capsys, flags, needle):
     site = _site(tmp_path, {"size_m": 120})
     assert _plan(site, tmp_path / "plan", *flags) == 2
     assert needle in _error(capsys)
+
+
+def test_route_figure_from_files(tmp_path):
+    from quadinspect.errors import QuadinspectError
+    from quadinspect.report.route import _heightmap_extent, plot_route
+
+    # 241 vertices at 0.5 m span 120 m: pixels centred on vertices, half a pixel past the bounds.
+    meta = {"bounds_m": [0, 0, 120, 120], "resolution_m": 0.5}
+    assert _heightmap_extent((241, 241), meta, [0, 0, 120, 120]) == (-0.25, 120.25, -0.25, 120.25)
+    assert _heightmap_extent((100, 100), meta, [0, 0, 120, 120]) == (0, 120, 0, 120)  # not vertices
+
+    site = _site(tmp_path, _full_site_meta(), np.zeros((241, 241)))
+    out = tmp_path / "plan"
+    assert _plan(site, out) == 0
+    # Redraw from the files alone, pointing at the site explicitly.
+    png = plot_route(out / "route.json", tmp_path / "again.png", site_json=site / "site.json")
+    assert png.read_bytes().startswith(PNG_MAGIC)
+    (tmp_path / "bad.json").write_text(json.dumps({"waypoints": [[0, 0]]}))
+    with pytest.raises(QuadinspectError, match="bad.json: malformed route file"):
+        plot_route(tmp_path / "bad.json", tmp_path / "bad.png")

@@ -66,8 +66,27 @@ def _label_indices(n: int, count: int) -> list[int]:
     return sorted({int(round(v)) for v in np.linspace(0, n - 1, max(2, min(count, n)))})
 
 
-def plot_route(route_json: Path, out_png: Path, *, label_count: int = 14) -> Path:
-    """Draw ``route_json`` over its site's height map into ``out_png``; returns ``out_png``."""
+def _heightmap_extent(shape: tuple[int, ...], meta: dict[str, Any], bounds: list[float]) -> tuple[float, ...]:
+    """imshow extent (left, right, bottom, top) of a height map whose samples span the site bounds.
+
+    With ``resolution_m`` and samples on the grid vertices (``(n − 1)·res`` = extent, as in
+    :class:`quadinspect.sim.world.Heightfield`) each pixel is centred on its vertex: pad half a pixel.
+    """
+    b = [float(v) for v in meta.get("bounds_m", bounds)]
+    res = meta.get("resolution_m")
+    if isinstance(res, int | float) and res > 0:
+        ny, nx = shape
+        if abs((nx - 1) * res - (b[2] - b[0])) < 0.5 * res and abs((ny - 1) * res - (b[3] - b[1])) < 0.5 * res:
+            p = res / 2
+            return (b[0] - p, b[2] + p, b[1] - p, b[3] + p)
+    return (b[0], b[2], b[1], b[3])
+
+
+def plot_route(route_json: Path, out_png: Path, *, site_json: Path | None = None, label_count: int = 14) -> Path:
+    """Draw ``route_json`` over its site's height map into ``out_png``; returns ``out_png``.
+
+    ``site_json`` overrides the route's own ``site_json`` entry (a path relative to where ``plan`` ran).
+    """
     route = _read_json(Path(route_json), "route file")
     try:
         wp = np.asarray(route["waypoints"], dtype=np.float64).reshape(-1, 2)
@@ -82,17 +101,16 @@ def plot_route(route_json: Path, out_png: Path, *, label_count: int = 14) -> Pat
         raise QuadinspectError(f"{route_json}: malformed route file ({e.__class__.__name__}: {e})") from None
 
     fig, ax = plt.subplots(figsize=(9, 8), dpi=120)
-    site = route.get("site_json")
+    site = site_json or route.get("site_json")
     hm = load_heightmap(Path(site)) if site else None
     if hm is not None:
         h, meta = hm
         sy = max(1, int(np.ceil(h.shape[0] / MAX_PIXELS)))
         sx = max(1, int(np.ceil(h.shape[1] / MAX_PIXELS)))
-        hb = meta.get("bounds_m", bounds)
         im = ax.imshow(
             h[::sy, ::sx],
             origin="lower",  # row 0 = lowest y
-            extent=(hb[0], hb[2], hb[1], hb[3]),
+            extent=_heightmap_extent(h.shape, meta, bounds),
             cmap="terrain",
             interpolation="nearest",
         )
