@@ -60,6 +60,8 @@ def load_go2_spec(pd: PDConfig | None = None) -> mujoco.MjSpec:
     for geom in spec.geoms:
         geom.contype, geom.conaffinity = ROBOT_CONTYPE, ROBOT_CONAFFINITY
         geom.group = ROBOT_GEOM_GROUP
+    for sensor in list(spec.sensors):
+        spec.delete(sensor)  # IMU/joint sensors: the simulator reads qpos/qvel directly; they cost per step
     for key in list(spec.keys):
         spec.delete(key)  # keyframes carry ctrl for the old motors; the spec's stand pose replaces them
     joint_range = {j.name: tuple(j.range) for j in spec.joints if j.name}

@@ -27,7 +27,14 @@ import numpy as np
 
 from quadinspect.robots.go2 import PDConfig, go2_robot
 from quadinspect.robots.spec import RobotSpec, joint_map
-from quadinspect.sim.scene import PhysicsConfig, build_spec, foot_geom_ids, set_model_foot_friction
+from quadinspect.sim import raycast
+from quadinspect.sim.scene import (
+    FOOT_SENSOR_DIM,
+    PhysicsConfig,
+    build_spec,
+    foot_geom_ids,
+    set_model_foot_friction,
+)
 from quadinspect.sim.sensors import SensorConfig, SensorSuite, surface_raster
 from quadinspect.sim.world import World
 
@@ -85,7 +92,7 @@ class _EnvGroup:
             w = sim.worlds[sim.world_index[i]]
             key = id(w)
             if key not in cache:
-                spec = build_spec(w, sim.robot, foot_friction=1.0, physics=sim.cfg.physics)
+                spec = build_spec(w, sim.robot, foot_friction=1.0, physics=sim.cfg.physics, foot_sensors=True)
                 _apply_pd(spec, sim.cfg.pd)
                 base = spec.compile()
                 raster = surface_raster(w, base) if sim.sensor_cfg is not None else None
@@ -99,8 +106,7 @@ class _EnvGroup:
             self.sensors.append(SensorSuite(sim.sensor_cfg, w, m, raster) if sim.sensor_cfg is not None else None)
         self.reset_state = [np.zeros(0)] * len(ids)
         self.warn = [0] * len(ids)
-        self.foot_body = sim.jmap.foot_body
-        self.nfoot = len(self.foot_body)
+        self.sensor_adr = self.models[0].nsensordata - FOOT_SENSOR_DIM
 
     # The per-env loop below runs once per policy step, not per physics substep.
     def reset(self) -> None:
@@ -114,54 +120,49 @@ class _EnvGroup:
             d.qvel[:] = a["reset_qvel"][i]
             d.ctrl[:] = a["ctrl"][i]
             set_model_foot_friction(m, self.foot_geoms[k], float(a["foot_friction"][i]))
-            mujoco.mj_forward(m, d)
-            self.reset_state[k] = np.concatenate([d.qpos, d.qvel])
+            mujoco.mj_forward(m, d)  # also evaluates the foot sensors for this state
+            self.reset_state[k] = np.concatenate([d.qpos, d.qvel, d.ctrl])
             self.warn[k] = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
             self._read(k, i)
 
     def step(self, sense: bool, depth: bool) -> int:
         a = self.a
-        diverged = 0
-        for k, i in enumerate(self.ids):
+        ctrl, warn, ids = a["ctrl"], self.warn, self.ids
+        badqacc = mujoco.mjtWarning.mjWARN_BADQACC
+        flagged = []
+        for k, i in enumerate(ids):
             m, d = self.models[k], self.datas[k]
-            d.ctrl[:] = a["ctrl"][i]
+            d.ctrl[:] = ctrl[i]
             mujoco.mj_step(m, d, nstep=self.substeps)
-            bad = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) != self.warn[k]
-            qv = d.qvel
-            if (
-                bad
-                or not (np.isfinite(d.qpos).all() and np.isfinite(qv).all())
-                or np.abs(qv[6:]).max() > self.max_joint_vel
-                or qv[0] * qv[0] + qv[1] * qv[1] + qv[2] * qv[2] > self.max_root_vel**2
-            ):
-                diverged += 1
-                a["diverged"][i] = 1
-                st = self.reset_state[k]
-                mujoco.mj_resetData(m, d)
-                d.qpos[:] = st[: m.nq]
-                d.qvel[:] = st[m.nq :]
-                mujoco.mj_forward(m, d)
-                self.warn[k] = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
-            else:
-                a["diverged"][i] = 0
+            if d.warning[badqacc].number != warn[k]:
+                flagged.append(k)
             self._read(k, i)
+        # Vectorised sanity check over the whole group, then a Python loop over the bad ones only.
+        qpos, qvel = a["qpos"][ids], a["qvel"][ids]
+        bad = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
+        bad |= np.abs(qvel[:, 6:]).max(axis=1) > self.max_joint_vel
+        bad |= np.einsum("ij,ij->i", qvel[:, :3], qvel[:, :3]) > self.max_root_vel**2
+        bad[flagged] = True
+        a["diverged"][ids] = bad
+        for k in np.flatnonzero(bad):
+            m, d = self.models[k], self.datas[k]
+            st = self.reset_state[k]
+            mujoco.mj_resetData(m, d)
+            d.qpos[:] = st[: m.nq]
+            d.qvel[:] = st[m.nq :]
+            d.ctrl[:] = st[m.nq + m.nv :]
+            mujoco.mj_forward(m, d)
+            warn[k] = int(d.warning[badqacc].number)
+            self._read(k, ids[k])
         if sense:
             self.sense(depth)
-        return diverged
+        return int(bad.sum())
 
     def _read(self, k: int, i: int) -> None:
         a, d = self.a, self.datas[k]
         a["qpos"][i] = d.qpos
         a["qvel"][i] = d.qvel
-        a["foot_pos"][i] = d.xpos[self.foot_body]
-        c = d.contact
-        contact = a["foot_contact"][i]
-        contact[:] = 0
-        if d.ncon:
-            geoms = c.geom[: d.ncon].ravel()
-            fg = self.foot_geoms[k]
-            for f in range(self.nfoot):
-                contact[f] = np.any(geoms == fg[f])
+        a["foot_sensors"][i] = d.sensordata[self.sensor_adr :]
 
     def sense(self, depth: bool) -> None:
         a = self.a
@@ -238,6 +239,8 @@ class BatchedSim:
             raise ValueError(f"give one world or one per env ({n}), got {len(self.worlds)}")
         self.world_index = np.arange(n) if len(self.worlds) == n else np.zeros(n, dtype=np.int64)
         self.sensor_cfg = sensors if sensors and (sensors.height_map or sensors.depth or sensors.rays) else None
+        if self.sensor_cfg is not None:
+            raycast.warmup()  # compile once here; forked workers inherit the compiled kernels
         probe = build_spec(self.worlds[0], self.robot, physics=cfg.physics).compile()
         self.jmap = joint_map(probe, self.robot)
         self.nq, self.nv = probe.nq, probe.nv
@@ -246,8 +249,7 @@ class BatchedSim:
             "ctrl": ((n, probe.nu), np.float64),
             "qpos": ((n, self.nq), np.float64),
             "qvel": ((n, self.nv), np.float64),
-            "foot_pos": ((n, 4, 3), np.float64),
-            "foot_contact": ((n, 4), np.bool_),
+            "foot_sensors": ((n, FOOT_SENSOR_DIM), np.float64),
             "diverged": ((n,), np.bool_),
             "reset_mask": ((n,), np.bool_),
             "reset_qpos": ((n, self.nq), np.float64),
@@ -268,6 +270,7 @@ class BatchedSim:
                 layout["rays"] = ((n, sc.rays.num_rays), np.float32)
         self._shm = _Shared(layout)
         a = self._shm.arrays
+        self._foot_pos = a["foot_sensors"][:, 4:].reshape(n, 4, 3)
         self.ctrl_addr = self.jmap.actuator
         self.divergence_count = 0
         self.step_count = 0
@@ -343,13 +346,13 @@ class BatchedSim:
 
     @property
     def foot_pos(self) -> np.ndarray:
-        """[N, 4, 3] foot positions (FL, FR, RL, RR), world frame (m)."""
-        return self._shm.arrays["foot_pos"]
+        """[N, 4, 3] foot positions (FL, FR, RL, RR), world frame (m), one physics step (2 ms) old."""
+        return self._foot_pos
 
     @property
     def foot_contact(self) -> np.ndarray:
-        """[N, 4] whether each foot touches anything."""
-        return self._shm.arrays["foot_contact"]
+        """[N, 4] whether each foot touches anything (1.0/0.0), one physics step (2 ms) old."""
+        return self._shm.arrays["foot_sensors"][:, :4]
 
     @property
     def diverged(self) -> np.ndarray:

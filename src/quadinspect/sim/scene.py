@@ -51,6 +51,7 @@ def build_spec(
     *,
     foot_friction: float | None = None,
     physics: PhysicsConfig | None = None,
+    foot_sensors: bool = False,
 ) -> mujoco.MjSpec:
     """World + robot as an (uncompiled) MjSpec; see :func:`build_model`."""
     robot = robot or go2_robot()
@@ -74,7 +75,35 @@ def build_spec(
         _world_geom(g, world.friction, OBSTACLE_GEOM_GROUP)
     if foot_friction is not None:
         set_spec_foot_friction(spec, robot, foot_friction)
+    if foot_sensors:
+        add_foot_sensors(spec, robot)
     return spec
+
+
+def add_foot_sensors(spec: mujoco.MjSpec, robot: RobotSpec) -> None:
+    """Append, per foot, a contact sensor ('found': 1 if the foot body touches anything) and a frame
+    position sensor; :data:`FOOT_SENSOR_DIM` values at the end of ``sensordata``: 4 contacts, then 4 × xyz.
+
+    MuJoCo evaluates sensors at the start of each physics step, so after ``mj_step`` they describe the
+    state one physics step (2 ms) before ``qpos`` — read in one slice instead of a Python contact loop.
+    """
+    for name in robot.foot_bodies:
+        s = spec.add_sensor()
+        s.name = f"{name}_contact"
+        s.type = mujoco.mjtSensor.mjSENS_CONTACT
+        s.objtype = mujoco.mjtObj.mjOBJ_BODY
+        s.objname = name
+        s.intprm = [1, 0, 1]  # data = found, no reduction, one contact
+    for name in robot.foot_bodies:
+        s = spec.add_sensor()
+        s.name = f"{name}_pos"
+        s.type = mujoco.mjtSensor.mjSENS_FRAMEPOS
+        s.objtype = mujoco.mjtObj.mjOBJ_XBODY
+        s.objname = name
+
+
+FOOT_SENSOR_DIM = 16
+"""Values appended by :func:`add_foot_sensors` (4 contact flags + 4 positions)."""
 
 
 def build_model(

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from quadinspect.sim import raycast
 from quadinspect.sim.scene import OBSTACLE_GEOM_GROUP
 from quadinspect.sim.world import World
 
@@ -154,6 +155,7 @@ class SensorSuite:
         self.model = model
         self.raster = raster if raster is not None else surface_raster(world, model)
         self.has_obstacles = bool(world.obstacles)
+        raycast.warmup()
         self.group = np.zeros(6, np.uint8)
         self.group[OBSTACLE_GEOM_GROUP] = 1
         hm = cfg.height_map
@@ -161,13 +163,16 @@ class SensorSuite:
             nl, nw = hm.shape
             u = np.linspace(-hm.length / 2, hm.length / 2, nl) + hm.forward_offset
             v = np.linspace(hm.width / 2, -hm.width / 2, nw)  # left to right
-            self._hm_u, self._hm_v = (a.ravel() for a in np.meshgrid(u, v, indexing="ij"))
+            self._hm_u, self._hm_v = (a.ravel().copy() for a in np.meshgrid(u, v, indexing="ij"))
+            self._hm_out = np.zeros(self._hm_u.size)
         rr = cfg.rays
         if rr is not None:
             a = np.arange(rr.num_rays) * (2 * math.pi / rr.num_rays)
             self._ring_local = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
             self._ring_geom = np.zeros(rr.num_rays, np.int32)
             self._ring_dist = np.zeros(rr.num_rays)
+            self._ring_dirs = np.zeros((rr.num_rays, 3))
+            self._ring_terrain = np.zeros(rr.num_rays)
         dc = cfg.depth
         if dc is not None:
             # Pinhole directions in the camera frame (x forward, y left, z up), row 0 = top of image.
@@ -184,30 +189,22 @@ class SensorSuite:
             self._depth_pos = np.asarray(dc.position)
             self._depth_geom = np.zeros(len(d), np.int32)
             self._depth_dist = np.zeros(len(d))
+            self._depth_terrain = np.zeros(len(d))
 
     # --- terrain ray-march --------------------------------------------------------------------------
-    def _march(self, origin: np.ndarray, dirs: np.ndarray, max_range: float) -> np.ndarray:
-        """Distance along each unit ray to the terrain (max_range when no hit)."""
+    def _march(self, origin: np.ndarray, dirs: np.ndarray, max_range: float, out: np.ndarray) -> np.ndarray:
+        """Distance along each unit ray to the terrain (``max_range`` when no hit), into ``out``."""
         hf = self.world.heightfield
         if hf is None:  # plane z = 0: closed form
             vz = dirs[:, 2]
             with np.errstate(divide="ignore", invalid="ignore"):
                 t = np.where(vz < -1e-9, -origin[2] / vz, max_range)
-            return np.clip(np.where(t < 0, 0.0, t), 0.0, max_range)
-        step = self.cfg.march_step
-        ts = np.arange(0.0, max_range + step, step)
-        pts = origin[None, None, :] + ts[None, :, None] * dirs[:, None, :]  # [R, K, 3]
-        s = pts[..., 2] - hf.height_at(pts[..., 0], pts[..., 1])  # > 0 above ground
-        below = s <= 0
-        first = np.argmax(below, axis=1)
-        hit = below[np.arange(len(dirs)), first]
-        k = np.maximum(first, 1)
-        s0 = s[np.arange(len(dirs)), k - 1]
-        s1 = s[np.arange(len(dirs)), k]
-        frac = np.where(s0 - s1 > 1e-12, s0 / np.maximum(s0 - s1, 1e-12), 0.0)
-        t = ts[k - 1] + np.clip(frac, 0.0, 1.0) * step
-        t = np.where(first == 0, 0.0, t)  # origin already under the surface
-        return np.where(hit, np.minimum(t, max_range), max_range)
+            out[:] = np.clip(np.where(t < 0, 0.0, t), 0.0, max_range)
+            return out
+        raycast.march(
+            hf.heights, hf.origin[0], hf.origin[1], hf.resolution, origin, dirs, max_range, self.cfg.march_step, out
+        )
+        return out
 
     def _obstacles(
         self, data: mujoco.MjData, origin: np.ndarray, dirs: np.ndarray, geom: np.ndarray, dist: np.ndarray, rng: float
@@ -220,20 +217,34 @@ class SensorSuite:
     # --- sensors ---------------------------------------------------------------------------------------
     def height_map(self, root_pos: np.ndarray, yaw: float, out: np.ndarray) -> None:
         """Surface height minus root height (m) on the yaw-aligned grid, shape ``HeightMapConfig.shape``."""
-        c, s = math.cos(yaw), math.sin(yaw)
-        x = root_pos[0] + c * self._hm_u - s * self._hm_v
-        y = root_pos[1] + s * self._hm_u + c * self._hm_v
-        out.reshape(-1)[:] = self.raster.lookup(x, y) - root_pos[2]
+        r = self.raster
+        raycast.yaw_grid_heights(
+            r.heights,
+            r.origin[0],
+            r.origin[1],
+            r.resolution,
+            root_pos[0],
+            root_pos[1],
+            root_pos[2],
+            yaw,
+            self._hm_u,
+            self._hm_v,
+            self._hm_out,
+        )
+        out.reshape(-1)[:] = self._hm_out
 
     def rays(self, data: mujoco.MjData, root_pos: np.ndarray, yaw: float, out: np.ndarray) -> None:
         """Distance (m) to the nearest terrain or obstacle along each horizontal ray."""
         rr = self.cfg.rays
         c, s = math.cos(yaw), math.sin(yaw)
-        d = self._ring_local
-        dirs = np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
+        d, dirs = self._ring_local, self._ring_dirs
+        np.multiply(d[:, 0], c, out=dirs[:, 0])
+        dirs[:, 0] -= s * d[:, 1]
+        np.multiply(d[:, 0], s, out=dirs[:, 1])
+        dirs[:, 1] += c * d[:, 1]
         o = root_pos + np.array([0.0, 0.0, rr.height_offset])
         ob = self._obstacles(data, o, dirs, self._ring_geom, self._ring_dist, rr.max_range)
-        out[:] = np.minimum(ob, self._march(o, dirs, rr.max_range))
+        np.minimum(ob, self._march(o, dirs, rr.max_range, self._ring_terrain), out=out)
 
     def depth(self, data: mujoco.MjData, root_pos: np.ndarray, root_rot: np.ndarray, out: np.ndarray) -> None:
         """Distance (m) along each camera ray, image ``[height, width]``, row 0 at the top."""
@@ -241,4 +252,4 @@ class SensorSuite:
         dirs = self._depth_local @ root_rot.T
         o = root_pos + root_rot @ self._depth_pos
         ob = self._obstacles(data, o, dirs, self._depth_geom, self._depth_dist, dc.max_range)
-        out.reshape(-1)[:] = np.minimum(ob, self._march(o, dirs, dc.max_range))
+        np.minimum(ob, self._march(o, dirs, dc.max_range, self._depth_terrain), out=out.reshape(-1))
