@@ -50,8 +50,8 @@ class RobotEnvelope:
     step_over_height: float = 0.06
     """Obstacles lower than this (m) are stepped over in a normal trot (swing clearance)."""
     min_contact_friction: float = 0.4
-    """Lowest foot–ground friction coefficient: MuJoCo takes the larger of the two geoms' friction and
-    the paper samples foot friction from U(0.4, 1.0)."""
+    """Lowest foot–ground friction coefficient: ``sim.scene`` gives the feet contact priority, so foot
+    contacts use the foot friction, which the paper samples from U(0.4, 1.0)."""
 
 
 GO2 = RobotEnvelope()
@@ -74,8 +74,14 @@ class Check:
         return bool(self.value <= self.limit + 1e-9 if self.op == "<=" else self.value >= self.limit - 1e-9)
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "value": round(float(self.value), 4), "limit": float(self.limit),
-                "op": self.op, "ok": self.ok, "why": self.why}  # fmt: skip
+        return {
+            "name": self.name,
+            "value": round(float(self.value), 4),
+            "limit": float(self.limit),
+            "op": self.op,
+            "ok": self.ok,
+            "why": self.why,
+        }
 
 
 @dataclass(kw_only=True)
@@ -170,10 +176,15 @@ def footprint_ground(world: World, x: float, y: float, yaw: float = 0.0) -> floa
 def obstacle_records(obstacles: list[Obstacle]) -> list[dict]:
     """Metadata of obstacle geoms: component, kind, position, size (and quaternion)."""
     return [
-        {"component": o.component, "kind": o.kind, "position": [round(float(v), 4) for v in o.pos],
-         "size": [round(float(v), 4) for v in o.size], "quat": [round(float(v), 6) for v in o.quat]}
+        {
+            "component": o.component,
+            "kind": o.kind,
+            "position": [round(float(v), 4) for v in o.pos],
+            "size": [round(float(v), 4) for v in o.size],
+            "quat": [round(float(v), 6) for v in o.quat],
+        }
         for o in obstacles
-    ]  # fmt: skip
+    ]
 
 
 def finish(
@@ -206,10 +217,25 @@ def check_layout(scenario: Scenario, distance_range: tuple[float, float] = (15.0
     tx, ty = scenario.target
     inside = min(sx - b[0], b[2] - sx, sy - b[1], b[3] - sy, tx - b[0], b[2] - tx, ty - b[1], b[3] - ty)
     return [
-        Check(name="target_distance_min_m", value=scenario.distance, limit=distance_range[0], op=">=",
-              why="paper: target 15-20 m from the start"),
-        Check(name="target_distance_max_m", value=scenario.distance, limit=distance_range[1], op="<=",
-              why="paper: target 15-20 m from the start"),
-        Check(name="start_target_inside_bounds_m", value=inside, limit=GO2.length / 2, op=">=",
-              why="robot fits inside the walkable area at start and target"),
-    ]  # fmt: skip
+        Check(
+            name="target_distance_min_m",
+            value=scenario.distance,
+            limit=distance_range[0],
+            op=">=",
+            why="paper: target 15-20 m from the start",
+        ),
+        Check(
+            name="target_distance_max_m",
+            value=scenario.distance,
+            limit=distance_range[1],
+            op="<=",
+            why="paper: target 15-20 m from the start",
+        ),
+        Check(
+            name="start_target_inside_bounds_m",
+            value=inside,
+            limit=GO2.length / 2,
+            op=">=",
+            why="robot fits inside the walkable area at start and target",
+        ),
+    ]

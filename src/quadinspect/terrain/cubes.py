@@ -139,10 +139,16 @@ def sample(rng: np.random.Generator, space: CubesSpace | None = None) -> CubesPa
             sizes.append((hx, hy, uniform(rng, sp.half_height_m)))
             yaws.append(uniform(rng, (0.0, np.pi)))
     return CubesParams(
-        distance_m=distance, corridor_width_m=width, positions=tuple(positions), sizes=tuple(sizes),
-        yaws=tuple(yaws), lane_amplitude_m=amp, lane_waves=waves, lane_half_width_m=half_lane,
+        distance_m=distance,
+        corridor_width_m=width,
+        positions=tuple(positions),
+        sizes=tuple(sizes),
+        yaws=tuple(yaws),
+        lane_amplitude_m=amp,
+        lane_waves=waves,
+        lane_half_width_m=half_lane,
         friction=uniform(rng, sp.friction),
-    )  # fmt: skip
+    )
 
 
 def generate(p: CubesParams, seed: int = 0) -> Scenario:
@@ -150,10 +156,16 @@ def generate(p: CubesParams, seed: int = 0) -> Scenario:
     if not len(p.positions) == len(p.sizes) == len(p.yaws):
         raise ValueError("cubes: positions, sizes and yaws must have one entry per box")
     obstacles = [
-        Obstacle(kind="box", pos=(float(x), float(y), float(s[2])), size=tuple(float(v) for v in s),
-                 quat=yaw_quat(yaw), component="cube", rgba=CUBE_RGBA)
+        Obstacle(
+            kind="box",
+            pos=(float(x), float(y), float(s[2])),
+            size=tuple(float(v) for v in s),
+            quat=yaw_quat(yaw),
+            component="cube",
+            rgba=CUBE_RGBA,
+        )
         for (x, y), s, yaw in zip(p.positions, p.sizes, p.yaws, strict=True)
-    ]  # fmt: skip
+    ]
     bounds = corridor_bounds(p.distance_m, p.corridor_width_m)
     world = World(heightfield=None, obstacles=obstacles, friction=p.friction, bounds=bounds)
     return finish(kind="cubes", seed=seed, world=world, distance=p.distance_m, params=asdict(p))
@@ -199,10 +211,20 @@ def passability(sc: Scenario) -> Passability:
     on_line = (xs >= sc.start_pos[0]) & (xs <= sc.target[0])
     line_clearance = float(np.min(dist[row, on_line]))
     checks = check_layout(sc) + [
-        Check(name="path_exists", value=connected, limit=1.0, op=">=",
-              why="a lane wider than the robot (+10 cm) joins start and target"),
-        Check(name="straight_line_clearance_m", value=line_clearance, limit=GO2.width / 2, op="<=",
-              why="the straight line is blocked: the robot must detour"),
+        Check(
+            name="path_exists",
+            value=connected,
+            limit=1.0,
+            op=">=",
+            why="a lane wider than the robot (+10 cm) joins start and target",
+        ),
+        Check(
+            name="straight_line_clearance_m",
+            value=line_clearance,
+            limit=GO2.width / 2,
+            op="<=",
+            why="the straight line is blocked: the robot must detour",
+        ),
         Check(name="cube_count", value=len(sc.world.obstacles), limit=1, op=">=", why="there are obstacles"),
-    ]  # fmt: skip
+    ]
     return Passability(checks=checks)

@@ -118,16 +118,24 @@ def generate(p: HolesParams, seed: int = 0) -> Scenario:
     obstacles: list[Obstacle] = []
     for x in rail_positions(p):
         obstacles.append(
-            Obstacle(kind="box", pos=(float(x), 0.0, p.hole_height_m + p.rail_height_m / 2),
-                     size=(p.rail_depth_m / 2, half_span, p.rail_height_m / 2),
-                     component="guardrail_rail", rgba=RAIL_RGBA)
-        )  # fmt: skip
+            Obstacle(
+                kind="box",
+                pos=(float(x), 0.0, p.hole_height_m + p.rail_height_m / 2),
+                size=(p.rail_depth_m / 2, half_span, p.rail_height_m / 2),
+                component="guardrail_rail",
+                rgba=RAIL_RGBA,
+            )
+        )
         for y in post_y:
             obstacles.append(
-                Obstacle(kind="box", pos=(float(x), float(y), top / 2),
-                         size=(p.post_width_m / 2, p.post_width_m / 2, top / 2),
-                         component="guardrail_post", rgba=POST_RGBA)
-            )  # fmt: skip
+                Obstacle(
+                    kind="box",
+                    pos=(float(x), float(y), top / 2),
+                    size=(p.post_width_m / 2, p.post_width_m / 2, top / 2),
+                    component="guardrail_post",
+                    rgba=POST_RGBA,
+                )
+            )
     world = World(heightfield=None, obstacles=obstacles, friction=p.friction, bounds=bounds)
     return finish(kind="holes", seed=seed, world=world, distance=p.distance_m, params=asdict(p))
 
@@ -150,23 +158,64 @@ def passability(sc: Scenario) -> Passability:
     b = sc.world.bounds
     span = min(min(o.pos[1] - o.size[1] for o in rails) - b[1], b[3] - max(o.pos[1] + o.size[1] for o in rails))
     checks = check_layout(sc) + [
-        Check(name="clearance_over_crouch_m", value=clearance, limit=GO2.crouch_top + 0.05, op=">=",
-              why="the crouching robot fits under the rail"),
-        Check(name="clearance_under_stand_m", value=clearance, limit=GO2.stand_top - 0.03, op="<=",
-              why="the standing robot does not: it must creep"),
-        Check(name="rail_top_over_jump_m", value=rail_top, limit=GO2.max_jump_height + 0.2, op=">=",
-              why="the rail cannot be jumped or climbed over"),
-        Check(name="room_between_rails_m", value=free_between, limit=GO2.length + 0.5, op=">=",
-              why="room to stand up between rails"),
-        Check(name="centre_opening_m", value=float(opening), limit=GO2.width + 0.2, op=">=",
-              why="the opening between the posts on the course is wider than the robot"),
-        Check(name="centreline_post_clearance_m", value=centre_clear, limit=GO2.width / 2 + 0.1, op=">=",
-              why="no post on the straight course"),
-        Check(name="rails_span_corridor_m", value=-span, limit=0.0, op=">=",
-              why="rails reach past both corridor edges"),
-        Check(name="first_rail_from_start_m", value=float(xs[0]) - sc.start_pos[0], limit=1.5, op=">=",
-              why="robot starts clear of the first rail"),
-        Check(name="last_rail_to_target_m", value=sc.target[0] - float(xs[-1]), limit=1.5, op=">=",
-              why="target lies clear of the last rail"),
-    ]  # fmt: skip
+        Check(
+            name="clearance_over_crouch_m",
+            value=clearance,
+            limit=GO2.crouch_top + 0.05,
+            op=">=",
+            why="the crouching robot fits under the rail",
+        ),
+        Check(
+            name="clearance_under_stand_m",
+            value=clearance,
+            limit=GO2.stand_top - 0.03,
+            op="<=",
+            why="the standing robot does not: it must creep",
+        ),
+        Check(
+            name="rail_top_over_jump_m",
+            value=rail_top,
+            limit=GO2.max_jump_height + 0.2,
+            op=">=",
+            why="the rail cannot be jumped or climbed over",
+        ),
+        Check(
+            name="room_between_rails_m",
+            value=free_between,
+            limit=GO2.length + 0.5,
+            op=">=",
+            why="room to stand up between rails",
+        ),
+        Check(
+            name="centre_opening_m",
+            value=float(opening),
+            limit=GO2.width + 0.2,
+            op=">=",
+            why="the opening between the posts on the course is wider than the robot",
+        ),
+        Check(
+            name="centreline_post_clearance_m",
+            value=centre_clear,
+            limit=GO2.width / 2 + 0.1,
+            op=">=",
+            why="no post on the straight course",
+        ),
+        Check(
+            name="rails_span_corridor_m", value=-span, limit=0.0, op=">=", why="rails reach past both corridor edges"
+        ),
+        Check(
+            name="first_rail_from_start_m",
+            value=float(xs[0]) - sc.start_pos[0],
+            limit=1.5,
+            op=">=",
+            why="robot starts clear of the first rail",
+        ),
+        Check(
+            name="last_rail_to_target_m",
+            value=sc.target[0] - float(xs[-1]),
+            limit=1.5,
+            op=">=",
+            why="target lies clear of the last rail",
+        ),
+    ]
     return Passability(checks=checks)

@@ -126,23 +126,32 @@ def generate(p: HurdlesParams, seed: int = 0) -> Scenario:
     for x, kind in zip(hurdle_positions(p), p.kinds, strict=True):
         if kind == "bar":
             obstacles.append(
-                Obstacle(kind="box", pos=(float(x), 0.0, p.height_m / 2),
-                         size=(p.bar_depth_m / 2, half_span, p.height_m / 2), component="hurdle_bar",
-                         rgba=BAR_RGBA)
-            )  # fmt: skip
+                Obstacle(
+                    kind="box",
+                    pos=(float(x), 0.0, p.height_m / 2),
+                    size=(p.bar_depth_m / 2, half_span, p.height_m / 2),
+                    component="hurdle_bar",
+                    rgba=BAR_RGBA,
+                )
+            )
         else:
             # Vertices strictly inside the ditch drop; with the neighbouring vertex ramps MuJoCo's
             # triangles give a top opening of about gap_width + one cell.
             inside = np.abs(xs - x) < (p.gap_width_m - p.resolution_m) / 2 + 1e-9
             heights[:, inside] = -p.gap_depth_m
             records.append(
-                {"component": "hurdle_gap", "kind": "ditch", "position": [round(float(x), 4), 0.0, -p.gap_depth_m / 2],
-                 "size": [p.gap_width_m / 2, half_span + 1.0, p.gap_depth_m / 2]}
-            )  # fmt: skip
+                {
+                    "component": "hurdle_gap",
+                    "kind": "ditch",
+                    "position": [round(float(x), 4), 0.0, -p.gap_depth_m / 2],
+                    "size": [p.gap_width_m / 2, half_span + 1.0, p.gap_depth_m / 2],
+                }
+            )
     hf = make_heightfield(heights, p.resolution_m, origin) if heights is not None else None
     world = World(heightfield=hf, obstacles=obstacles, friction=p.friction, bounds=bounds)
-    return finish(kind="hurdles", seed=seed, world=world, distance=p.distance_m, params=asdict(p),
-                  extra_records=records)  # fmt: skip
+    return finish(
+        kind="hurdles", seed=seed, world=world, distance=p.distance_m, params=asdict(p), extra_records=records
+    )
 
 
 def centreline_gaps(world: World, x0: float, x1: float, step: float = 0.01) -> list[tuple[float, float]]:
@@ -173,31 +182,81 @@ def passability(sc: Scenario) -> Passability:
     room = min((spans[i + 1][0] - spans[i][1] for i in range(len(spans) - 1)), default=np.inf)
     n_expected = len(sc.params["kinds"])
     checks = check_layout(sc) + [
-        Check(name="hurdles_found", value=len(spans), limit=n_expected, op=">=",
-              why="every hurdle is present in the geometry"),
-        Check(name="bar_height_max_m", value=max(heights, default=0.0), limit=GO2.max_jump_height, op="<=",
-              why="bars are jumpable"),
-        Check(name="bar_height_min_m", value=min(heights, default=np.inf), limit=GO2.step_over_height,
-              op=">=", why="bars are not stepped over in a trot"),
-        Check(name="gap_width_max_m", value=max(widths, default=0.0), limit=GO2.max_jump_length, op="<=",
-              why="gaps are leapable"),
-        Check(name="gap_width_min_m", value=min(widths, default=np.inf), limit=0.1, op=">=",
-              why="gaps are wider than a foot placement"),
-        Check(name="landing_room_m", value=room, limit=GO2.length + 0.5, op=">=",
-              why="room to land and recover between hurdles"),
-        Check(name="first_hurdle_from_start_m", value=spans[0][0] - sc.start_pos[0] if spans else np.inf,
-              limit=1.5, op=">=", why="robot starts clear of the first hurdle"),
-        Check(name="last_hurdle_to_target_m", value=sc.target[0] - spans[-1][1] if spans else np.inf,
-              limit=1.5, op=">=", why="target lies clear of the last hurdle"),
-    ]  # fmt: skip
+        Check(
+            name="hurdles_found",
+            value=len(spans),
+            limit=n_expected,
+            op=">=",
+            why="every hurdle is present in the geometry",
+        ),
+        Check(
+            name="bar_height_max_m",
+            value=max(heights, default=0.0),
+            limit=GO2.max_jump_height,
+            op="<=",
+            why="bars are jumpable",
+        ),
+        Check(
+            name="bar_height_min_m",
+            value=min(heights, default=np.inf),
+            limit=GO2.step_over_height,
+            op=">=",
+            why="bars are not stepped over in a trot",
+        ),
+        Check(
+            name="gap_width_max_m",
+            value=max(widths, default=0.0),
+            limit=GO2.max_jump_length,
+            op="<=",
+            why="gaps are leapable",
+        ),
+        Check(
+            name="gap_width_min_m",
+            value=min(widths, default=np.inf),
+            limit=0.1,
+            op=">=",
+            why="gaps are wider than a foot placement",
+        ),
+        Check(
+            name="landing_room_m",
+            value=room,
+            limit=GO2.length + 0.5,
+            op=">=",
+            why="room to land and recover between hurdles",
+        ),
+        Check(
+            name="first_hurdle_from_start_m",
+            value=spans[0][0] - sc.start_pos[0] if spans else np.inf,
+            limit=1.5,
+            op=">=",
+            why="robot starts clear of the first hurdle",
+        ),
+        Check(
+            name="last_hurdle_to_target_m",
+            value=sc.target[0] - spans[-1][1] if spans else np.inf,
+            limit=1.5,
+            op=">=",
+            why="target lies clear of the last hurdle",
+        ),
+    ]
     if bars:
         span = min(min(o.pos[1] - o.size[1] for o in bars) - b[1], b[3] - max(o.pos[1] + o.size[1] for o in bars))
-        checks.append(Check(name="bars_span_corridor_m", value=-span, limit=0.0, op=">=",
-                            why="bars reach past both corridor edges"))  # fmt: skip
+        checks.append(
+            Check(
+                name="bars_span_corridor_m", value=-span, limit=0.0, op=">=", why="bars reach past both corridor edges"
+            )
+        )
     if gaps:
         ys = np.array([b[1], b[3]])
         gx = np.array([(g0 + g1) / 2 for g0, g1 in gaps])
         depth_edges = sc.world.ground_height(np.repeat(gx, 2), np.tile(ys, len(gx)))
-        checks.append(Check(name="gaps_span_corridor_m", value=-float(np.max(depth_edges)), limit=0.1, op=">=",
-                            why="ditches reach both corridor edges"))  # fmt: skip
+        checks.append(
+            Check(
+                name="gaps_span_corridor_m",
+                value=-float(np.max(depth_edges)),
+                limit=0.1,
+                op=">=",
+                why="ditches reach both corridor edges",
+            )
+        )
     return Passability(checks=checks)

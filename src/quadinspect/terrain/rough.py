@@ -122,8 +122,17 @@ def generate(p: RoughParams, seed: int = 0) -> Scenario:
     bounds = corridor_bounds(p.distance_m, p.corridor_width_m)
     xs, ys, origin = corridor_grid(bounds, p.resolution_m)
     rng = np.random.default_rng([seed, 0x2000])
-    noise = fractal_grid(len(xs), len(ys), p.resolution_m, amplitude=p.amplitude_m, frequency=p.frequency_per_m,
-                         octaves=p.octaves, persistence=p.roughness, rng=rng, origin=origin)  # fmt: skip
+    noise = fractal_grid(
+        len(xs),
+        len(ys),
+        p.resolution_m,
+        amplitude=p.amplitude_m,
+        frequency=p.frequency_per_m,
+        octaves=p.octaves,
+        persistence=p.roughness,
+        rng=rng,
+        origin=origin,
+    )
     heights = noise - noise.mean() + hill_profile(xs, p)[None, :]
     world = World(heightfield=make_heightfield(heights, p.resolution_m, origin), friction=p.friction, bounds=bounds)
     return finish(kind="rough", seed=seed, world=world, distance=p.distance_m, params=asdict(p))
@@ -148,14 +157,24 @@ def passability(sc: Scenario) -> Passability:
     """Check the steepest local slope against the climbable angle, the incline against the friction
     angle, and that there is relief to balance on."""
     p = sc.params
-    mu = max(p["friction"], GO2.min_contact_friction)
+    mu = GO2.min_contact_friction  # feet carry contact priority: their friction governs, not the ground's
     hf = sc.world.heightfield
     relief = float(hf.heights.max() - hf.heights.min()) if hf is not None else 0.0
     checks = check_layout(sc) + [
-        Check(name="max_local_slope_deg", value=max_slope_deg(sc.world, sc.world.bounds), limit=GO2.max_climb_deg,
-              op="<=", why="every patch of ground is climbable"),
-        Check(name="incline_vs_friction_deg", value=p["slope_deg"], limit=float(np.degrees(np.arctan(mu))),
-              op="<=", why="feet do not slide on the incline (contact friction ≥ 0.4)"),
+        Check(
+            name="max_local_slope_deg",
+            value=max_slope_deg(sc.world, sc.world.bounds),
+            limit=GO2.max_climb_deg,
+            op="<=",
+            why="every patch of ground is climbable",
+        ),
+        Check(
+            name="incline_vs_friction_deg",
+            value=p["slope_deg"],
+            limit=float(np.degrees(np.arctan(mu))),
+            op="<=",
+            why="feet do not slide on the incline (foot friction ≥ 0.4)",
+        ),
         Check(name="relief_m", value=relief, limit=0.02, op=">=", why="the ground is not flat"),
-    ]  # fmt: skip
+    ]
     return Passability(checks=checks)

@@ -39,7 +39,11 @@ class ScenarioType:
 
 SCENARIOS: dict[str, ScenarioType] = {
     m.__name__.rsplit(".", 1)[1]: ScenarioType(
-        name=m.__name__.rsplit(".", 1)[1], params=p, space=s, sample=m.sample, generate=m.generate,
+        name=m.__name__.rsplit(".", 1)[1],
+        params=p,
+        space=s,
+        sample=m.sample,
+        generate=m.generate,
         passability=m.passability,
     )
     for m, p, s in (
@@ -48,7 +52,7 @@ SCENARIOS: dict[str, ScenarioType] = {
         (rough, rough.RoughParams, rough.RoughSpace),
         (cubes, cubes.CubesParams, cubes.CubesSpace),
     )
-}  # fmt: skip
+}
 
 
 def scenario_type(kind: str) -> ScenarioType:
