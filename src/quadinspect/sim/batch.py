@@ -122,19 +122,21 @@ class _EnvGroup:
             set_model_foot_friction(m, self.foot_geoms[k], float(a["foot_friction"][i]))
             mujoco.mj_forward(m, d)  # also evaluates the foot sensors for this state
             self.reset_state[k] = np.concatenate([d.qpos, d.qvel, d.ctrl])
-            self.warn[k] = int(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+            self.warn[k] = _warnings(d)
             self._read(k, i)
 
     def step(self, sense: bool, depth: bool) -> int:
         a = self.a
         ctrl, warn, ids = a["ctrl"], self.warn, self.ids
-        badqacc = mujoco.mjtWarning.mjWARN_BADQACC
-        flagged = []
+        # A non-finite target would make MuJoCo silently reset the data (BADCTRL): catch it first.
+        flagged = list(np.flatnonzero(~np.isfinite(ctrl[ids]).all(axis=1)))
         for k, i in enumerate(ids):
             m, d = self.models[k], self.datas[k]
+            if flagged and k in flagged:
+                continue
             d.ctrl[:] = ctrl[i]
             mujoco.mj_step(m, d, nstep=self.substeps)
-            if d.warning[badqacc].number != warn[k]:
+            if _warnings(d) != warn[k]:
                 flagged.append(k)
             self._read(k, i)
         # Vectorised sanity check over the whole group, then a Python loop over the bad ones only.
@@ -149,10 +151,10 @@ class _EnvGroup:
             st = self.reset_state[k]
             mujoco.mj_resetData(m, d)
             d.qpos[:] = st[: m.nq]
-            d.qvel[:] = st[m.nq :]
+            d.qvel[:] = st[m.nq : m.nq + m.nv]
             d.ctrl[:] = st[m.nq + m.nv :]
             mujoco.mj_forward(m, d)
-            warn[k] = int(d.warning[badqacc].number)
+            warn[k] = _warnings(d)
             self._read(k, ids[k])
         if sense:
             self.sense(depth)
@@ -194,6 +196,22 @@ class _EnvGroup:
             elif msg[0] == "close":
                 conn.send(0)
                 return
+
+
+_UNSTABLE = [
+    int(w)
+    for w in (
+        mujoco.mjtWarning.mjWARN_BADQACC,
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADCTRL,
+    )
+]
+
+
+def _warnings(d: mujoco.MjData) -> int:
+    """Count of MuJoCo instability warnings so far (MuJoCo resets the data when it raises one)."""
+    return sum(d.warning[w].number for w in _UNSTABLE)
 
 
 def _apply_pd(spec: mujoco.MjSpec, pd: PDConfig) -> None:

@@ -1,0 +1,125 @@
+import numpy as np
+import pytest
+
+from quadinspect.sim.batch import BatchedSim, SimConfig
+from quadinspect.sim.world import Heightfield, Obstacle, World
+
+
+def _step_world(height: float) -> World:
+    h = np.zeros((41, 41))
+    h[:, 20:] = height  # raised from x = 0 on (grid origin at -2)
+    return World(heightfield=Heightfield(heights=h, resolution=0.1, origin=(-2.0, -2.0)), bounds=(-2, -2, 2, 2))
+
+
+def test_state_readout_shapes_and_stand():
+    with BatchedSim(World(), SimConfig(num_envs=3, num_workers=0)) as sim:
+        sim.reset()
+        for _ in range(50):
+            sim.step(np.tile(sim.robot.stand_pose, (3, 1)))
+        assert sim.root_pos.shape == (3, 3) and sim.root_quat.shape == (3, 4)
+        assert sim.joint_pos.shape == (3, 12) and sim.joint_vel.shape == (3, 12)
+        assert sim.foot_pos.shape == (3, 4, 3) and sim.foot_contact.shape == (3, 4)
+        assert np.all(sim.foot_contact == 1.0)
+        assert np.allclose(sim.foot_pos[:, :, 2], sim.robot.foot_radius, atol=5e-3)
+        # Kp = 50 sags ~0.15 rad under the 15 kg body (calves carry ~8 N m): physically right, not a bug.
+        assert np.allclose(sim.joint_pos, sim.robot.stand_pose, atol=0.2)
+        assert np.all(sim.root_pos[:, 2] > 0.22)
+        # Feet are on the correct sides: FL/RL left (y > 0), FL/FR front (x > 0).
+        assert np.all(sim.foot_pos[:, [0, 2], 1] > 0) and np.all(sim.foot_pos[:, [0, 1], 0] > 0)
+
+
+def test_each_env_has_its_own_world_and_friction():
+    worlds = [World(bounds=(-2, -2, 2, 2)), _step_world(0.3)]
+    with BatchedSim(worlds, SimConfig(num_envs=2, num_workers=0)) as sim:
+        q = np.stack([sim.stand_qpos(worlds[0], (1.0, 0.0)), sim.stand_qpos(worlds[1], (1.0, 0.0))])
+        sim.reset(qpos=q, foot_friction=np.array([0.2, 0.9]))
+        for _ in range(30):
+            sim.step(np.tile(sim.robot.stand_pose, (2, 1)))
+        assert abs(sim.root_pos[1, 2] - sim.root_pos[0, 2] - 0.3) < 0.02
+        assert np.allclose(sim.foot_friction, [0.2, 0.9])
+        models = sim._local.models
+        feet = sim._local.foot_geoms[0]
+        assert np.allclose(models[0].geom_friction[feet, 0], 0.2)
+        assert np.allclose(models[1].geom_friction[feet, 0], 0.9)
+
+
+def test_friction_sampled_in_range_per_reset():
+    with BatchedSim(World(), SimConfig(num_envs=16, num_workers=0, foot_friction_range=(0.2, 0.7))) as sim:
+        sim.reset()
+        first = sim.foot_friction.copy()
+        sim.reset()
+        assert np.all((first >= 0.2) & (first <= 0.7))
+        assert not np.allclose(first, sim.foot_friction)
+
+
+def test_reset_to_arbitrary_state_and_partial_reset():
+    with BatchedSim(World(), SimConfig(num_envs=2, num_workers=0)) as sim:
+        sim.reset()
+        q = sim.stand_qpos(World(), (3.0, -1.0), yaw=0.7)
+        v = np.zeros(sim.nv)
+        v[0] = 0.5
+        before = sim.qpos[0].copy()
+        sim.reset([1], qpos=q[None], qvel=v[None])
+        assert np.allclose(sim.qpos[1], q) and np.allclose(sim.qvel[1], v)
+        assert np.allclose(sim.qpos[0], before)  # untouched
+
+
+def test_workers_match_in_process():
+    targets = np.tile(np.array([0.0, 0.9, -1.8] * 4), (4, 1))
+    targets[:, 1::3] += np.linspace(-0.2, 0.2, 4)[:, None]
+    out = []
+    for workers in (0, 2):
+        with BatchedSim(_step_world(0.1), SimConfig(num_envs=4, num_workers=workers)) as sim:
+            sim.reset(foot_friction=0.6)
+            for _ in range(20):
+                sim.step(targets)
+            out.append(sim.qpos.copy())
+    assert np.allclose(out[0], out[1], atol=1e-12)
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_nan_action_is_flagged_and_env_reset_cleanly(workers):
+    with BatchedSim(World(), SimConfig(num_envs=3, num_workers=workers)) as sim:
+        sim.reset()
+        start = sim.qpos.copy()
+        targets = np.tile(sim.robot.stand_pose, (3, 1))
+        sim.step(targets)
+        bad = targets.copy()
+        bad[1] = np.nan
+        div = sim.step(bad)
+        assert div.tolist() == [False, True, False]
+        assert sim.divergence_count == 1
+        assert np.allclose(sim.qpos[1], start[1])
+        assert np.all(np.isfinite(sim.qpos))
+        assert not sim.step(targets).any()
+
+
+def test_exploding_velocity_is_flagged():
+    with BatchedSim(World(), SimConfig(num_envs=2, num_workers=0, max_root_vel=5.0)) as sim:
+        sim.reset()
+        q = sim.qpos.copy()
+        v = np.zeros((2, sim.nv))
+        v[0, 2] = 40.0  # launched upwards at 40 m/s
+        sim.reset(qpos=q, qvel=v)
+        div = sim.step(np.tile(sim.robot.stand_pose, (2, 1)))
+        assert div[0] and not div[1]
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError):
+        BatchedSim([World(), World()], SimConfig(num_envs=3, num_workers=0))
+    with BatchedSim(World(), SimConfig(num_envs=1, num_workers=0)) as sim:
+        with pytest.raises(ValueError):
+            sim.reset(qpos=np.full((1, sim.nq), np.nan))
+
+
+def test_obstacle_blocks_robot():
+    wall = Obstacle(kind="box", pos=(0.6, 0.0, 0.5), size=(0.05, 1.0, 0.5))
+    with BatchedSim(World(obstacles=[wall], bounds=(-2, -2, 2, 2)), SimConfig(num_envs=1, num_workers=0)) as sim:
+        q = sim.stand_qpos(World())
+        v = np.zeros((1, sim.nv))
+        v[0, 0] = 2.0  # thrown at the wall
+        sim.reset(qpos=q[None], qvel=v)
+        for _ in range(100):
+            sim.step(np.tile(sim.robot.stand_pose, (1, 1)))
+        assert sim.root_pos[0, 0] < 0.55 - 0.1  # trunk front (0.33 m ahead of the root) stops at the wall
