@@ -40,7 +40,15 @@ def _resolve(argv: list[str]) -> tuple[str, list[str]]:
         name = " ".join(argv[:n])
         if len(argv) >= n and name in COMMANDS:
             return name, argv[n:]
-    raise QuadinspectError(f"unknown command {' '.join(argv[:2])!r}; run 'quadinspect --help' for the list")
+    group = argv[0]
+    subs = [name for name in COMMANDS if name.split()[0] == group]
+    if subs:
+        given = " ".join(a for a in argv[:2] if not a.startswith("-"))
+        raise QuadinspectError(
+            f"unknown command {given!r}; '{group}' takes one of: {', '.join(s.split()[1] for s in subs)}"
+            " (see 'quadinspect --help')"
+        )
+    raise QuadinspectError(f"unknown command {group!r}; run 'quadinspect --help' for the list")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,6 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
+        return 0
+    if argv[0] == "--version":
+        from quadinspect import __version__
+
+        print(f"quadinspect {__version__}")
         return 0
     try:
         name, rest = _resolve(argv)
@@ -61,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
         print(f"error: {e.strerror or e}: {e.filename}", file=sys.stderr)
         return 2
+    except SystemExit as e:  # tyro exits for --help (0) and bad flags (2): return the code instead
+        return e.code if isinstance(e.code, int) else 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
