@@ -31,8 +31,8 @@ def _suite(world: World, root=(0.0, 0.0, 0.3), yaw=0.0):
     rays = np.zeros(CFG.rays.num_rays, np.float32)
     depth = np.zeros((CFG.depth.height, CFG.depth.width), np.float32)
     s.height_map(pos, yaw, hm)
-    s.rays(d, pos, yaw, rays)
-    s.depth(d, pos, rot, depth)
+    s.rays(pos, yaw, rays)
+    s.depth(pos, rot, depth)
     return hm, rays, depth, s
 
 
@@ -108,7 +108,7 @@ def test_ditch_and_plane_depth():
     mujoco.mj_forward(m, d)
     suite = SensorSuite(SensorConfig(depth=cfg), flat, m)
     img = np.zeros((13, 17), np.float32)
-    suite.depth(d, d.qpos[:3].copy(), np.eye(3), img)
+    suite.depth(d.qpos[:3].copy(), np.eye(3), img)
     dirs = suite._depth_local.reshape(13, 17, 3)
     expected = np.where(dirs[..., 2] < 0, 0.35 / -np.minimum(dirs[..., 2], -1e-9), cfg.max_range)
     assert np.allclose(img, np.minimum(expected, cfg.max_range), atol=1e-5)
@@ -117,7 +117,7 @@ def test_ditch_and_plane_depth():
     near = (img < cfg.max_range) & (hit_x < 0.65)  # the ditch edge ramps down over 0.7–0.8 m
     suite_hf = SensorSuite(SensorConfig(depth=cfg), ditch, build_model(ditch))
     img_hf = np.zeros((13, 17), np.float32)
-    suite_hf.depth(d, d.qpos[:3].copy(), np.eye(3), img_hf)
+    suite_hf.depth(d.qpos[:3].copy(), np.eye(3), img_hf)
     assert near.sum() > 20
     assert np.allclose(img_hf[near], img[near], atol=1e-2)  # bracket may reach the ramp: < 1 cm
     far = (img < cfg.max_range) & (hit_x > 0.9) & (hit_x < 1.5) & (np.abs(dirs[..., 1]) < 0.2)
@@ -135,3 +135,39 @@ def test_batched_sensors_refresh_and_depth_rate():
         assert np.all(sim.depth > 0) and np.all(sim.depth <= 3.0)
     with pytest.raises(ValueError):
         BatchedSim(world, SimConfig(num_envs=1, num_workers=0), sensors=SensorConfig(depth=DepthConfig(rate_hz=30.0)))
+
+
+def test_primitive_kernel_matches_mj_multiray():
+    rng = np.random.default_rng(3)
+    obstacles = []
+    for k in range(30):
+        kind = ("box", "capsule", "cylinder")[k % 3]
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        size = tuple(rng.uniform(0.05, 0.6, size=3 if kind == "box" else 2))
+        obstacles.append(Obstacle(kind=kind, pos=tuple(rng.uniform(-4, 4, 3)), size=size, quat=tuple(q)))
+    world = World(obstacles=obstacles, bounds=(-5, -5, 5, 5))
+    m = build_model(world)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    from quadinspect.sim import raycast
+    from quadinspect.sim.scene import OBSTACLE_GEOM_GROUP
+
+    prims = raycast.primitive_arrays(obstacles)
+    group = np.zeros(6, np.uint8)
+    group[OBSTACLE_GEOM_GROUP] = 1
+    hits = 0
+    for _ in range(20):
+        origin = rng.uniform(-5, 5, 3)
+        dirs = rng.normal(size=(200, 3))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        ours = np.zeros(200)
+        raycast.rays_vs_primitives(*prims, origin, dirs, 8.0, ours)
+        geom = np.zeros(200, np.int32)
+        ref = np.zeros(200)
+        mujoco.mj_multiRay(m, d, origin, dirs.ravel(), group, 1, -1, geom, ref, None, 200, 8.0)
+        ref = np.where((ref < 0) | (ref > 8.0), 8.0, ref)
+        inside = ours == 0.0  # origin inside a solid: ours reports 0, MuJoCo the exit point
+        assert np.allclose(ours[~inside], ref[~inside], atol=1e-6)
+        hits += int((ref < 8.0).sum())
+    assert hits > 200  # the comparison exercised real hits

@@ -179,9 +179,9 @@ class _EnvGroup:
             if s.cfg.height_map is not None:
                 s.height_map(pos, yaw, a["height_map"][i])
             if s.cfg.rays is not None:
-                s.rays(d, pos, yaw, a["rays"][i])
+                s.rays(pos, yaw, a["rays"][i])
             if depth and s.cfg.depth is not None:
-                s.depth(d, pos, d.xmat[1].reshape(3, 3), a["depth"][i])
+                s.depth(pos, d.xmat[1].reshape(3, 3), a["depth"][i])
 
     def serve(self, conn) -> None:  # runs in the worker process
         while True:

@@ -106,3 +106,175 @@ def warmup() -> None:
     heights_at(h, 0.0, 0.0, 1.0, one, one, out, 0.0)
     yaw_grid_heights(h, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, one, one, out)
     march(h, 0.0, 0.0, 1.0, np.ones(3), np.array([[1.0, 0.0, -1.0]]), 1.0, 0.5, out)
+    prims = primitive_arrays([])
+    rays_vs_primitives(*prims, np.zeros(3), np.array([[1.0, 0.0, 0.0]]), 1.0, out)
+
+
+def primitive_arrays(obstacles: list) -> tuple[np.ndarray, ...]:
+    """Pack ``sim.world.Obstacle``s into the arrays :func:`rays_vs_primitives` takes."""
+    kinds = {"box": KIND_BOX, "capsule": KIND_CAPSULE, "cylinder": KIND_CYLINDER}
+    n = len(obstacles)
+    kind = np.zeros(n, np.int64)
+    pos = np.zeros((n, 3))
+    rot = np.zeros((n, 3, 3))
+    size = np.zeros((n, 3))
+    rbound = np.zeros(n)
+    for i, ob in enumerate(obstacles):
+        kind[i] = kinds[ob.kind]
+        pos[i] = ob.pos
+        w, x, y, z = np.asarray(ob.quat, dtype=np.float64) / np.linalg.norm(ob.quat)
+        rot[i] = [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+        size[i, : len(ob.size)] = ob.size
+        if ob.kind == "box":
+            rbound[i] = float(np.linalg.norm(size[i]))
+        elif ob.kind == "capsule":
+            rbound[i] = size[i, 0] + size[i, 1]
+        else:
+            rbound[i] = float(np.hypot(size[i, 0], size[i, 1]))
+    return kind, pos, rot, size, rbound
+
+
+# --- rays against static primitives ------------------------------------------------------------------
+# One mj_multiRay call measured ~1 µs per ray here, because it visits every geom of the model for every
+# ray; obstacles are static boxes/capsules/cylinders, so a compiled loop with a bounding-sphere cull
+# does the same exact intersection for a fraction of that.
+
+KIND_BOX, KIND_CAPSULE, KIND_CYLINDER = 0, 1, 2
+
+
+@numba.njit(cache=True, fastmath=True, inline="always")
+def _ray_box(ox, oy, oz, dx, dy, dz, sx, sy, sz) -> float:
+    tmin = -1e30
+    tmax = 1e30
+    for o, d, s in ((ox, dx, sx), (oy, dy, sy), (oz, dz, sz)):
+        if abs(d) < 1e-12:
+            if o < -s or o > s:
+                return -1.0
+        else:
+            t1 = (-s - o) / d
+            t2 = (s - o) / d
+            if t1 > t2:
+                t1, t2 = t2, t1
+            tmin = max(tmin, t1)
+            tmax = min(tmax, t2)
+            if tmin > tmax:
+                return -1.0
+    if tmax < 0.0:
+        return -1.0
+    return max(tmin, 0.0)
+
+
+@numba.njit(cache=True, fastmath=True, inline="always")
+def _ray_side(ox, oy, oz, dx, dy, dz, r, hl) -> float:
+    """Nearest t >= 0 on the lateral surface x² + y² = r², |z| <= hl (-1 if none)."""
+    a = dx * dx + dy * dy
+    if a < 1e-12:
+        return -1.0
+    b = ox * dx + oy * dy
+    c = ox * ox + oy * oy - r * r
+    disc = b * b - a * c
+    if disc < 0.0:
+        return -1.0
+    sq = math.sqrt(disc)
+    for t in ((-b - sq) / a, (-b + sq) / a):
+        if t >= 0.0 and abs(oz + t * dz) <= hl:
+            return t
+    return -1.0
+
+
+@numba.njit(cache=True, fastmath=True, inline="always")
+def _ray_sphere(ox, oy, oz, dx, dy, dz, r) -> float:
+    b = ox * dx + oy * dy + oz * dz
+    c = ox * ox + oy * oy + oz * oz - r * r
+    disc = b * b - c
+    if disc < 0.0:
+        return -1.0
+    sq = math.sqrt(disc)
+    if -b - sq >= 0.0:
+        return -b - sq
+    if -b + sq >= 0.0:
+        return 0.0 if c <= 0.0 else -b + sq
+    return -1.0
+
+
+@numba.njit(cache=True, fastmath=True, inline="always")
+def _nearest(a: float, b: float) -> float:
+    if a < 0.0:
+        return b
+    if b < 0.0:
+        return a
+    return min(a, b)
+
+
+@numba.njit(cache=True, fastmath=True)
+def rays_vs_primitives(
+    kind: np.ndarray,
+    pos: np.ndarray,
+    rot: np.ndarray,
+    size: np.ndarray,
+    rbound: np.ndarray,
+    origin: np.ndarray,
+    dirs: np.ndarray,
+    max_range: float,
+    out: np.ndarray,
+) -> None:
+    """Distance along each unit ray to the nearest primitive (``max_range`` if none within range).
+
+    Primitives: ``kind`` (box/capsule/cylinder), centre ``pos``, world-from-local rotation ``rot``
+    [n, 3, 3], MuJoCo ``size`` (box half-extents; capsule/cylinder radius, half-length along local z)
+    and bounding radius ``rbound``. Geoms whose bounding sphere lies beyond ``max_range`` are skipped.
+    """
+    n = kind.shape[0]
+    for r in range(dirs.shape[0]):
+        out[r] = max_range
+    for g in range(n):
+        px = pos[g, 0] - origin[0]
+        py = pos[g, 1] - origin[1]
+        pz = pos[g, 2] - origin[2]
+        if math.sqrt(px * px + py * py + pz * pz) - rbound[g] > max_range:
+            continue
+        R = rot[g]
+        # Ray origin in the geom frame: R^T (origin - pos).
+        ox = -(R[0, 0] * px + R[1, 0] * py + R[2, 0] * pz)
+        oy = -(R[0, 1] * px + R[1, 1] * py + R[2, 1] * pz)
+        oz = -(R[0, 2] * px + R[1, 2] * py + R[2, 2] * pz)
+        for r in range(dirs.shape[0]):
+            wx, wy, wz = dirs[r, 0], dirs[r, 1], dirs[r, 2]
+            # Cull: closest approach of the ray to the centre farther than the bounding radius.
+            along = px * wx + py * wy + pz * wz
+            if along < -rbound[g]:
+                continue
+            cx = px - along * wx
+            cy = py - along * wy
+            cz = pz - along * wz
+            if cx * cx + cy * cy + cz * cz > rbound[g] * rbound[g]:
+                continue
+            dx = R[0, 0] * wx + R[1, 0] * wy + R[2, 0] * wz
+            dy = R[0, 1] * wx + R[1, 1] * wy + R[2, 1] * wz
+            dz = R[0, 2] * wx + R[1, 2] * wy + R[2, 2] * wz
+            k = kind[g]
+            if k == KIND_BOX:
+                t = _ray_box(ox, oy, oz, dx, dy, dz, size[g, 0], size[g, 1], size[g, 2])
+            else:
+                rad, hl = size[g, 0], size[g, 1]
+                t = _ray_side(ox, oy, oz, dx, dy, dz, rad, hl)
+                if k == KIND_CAPSULE:
+                    t = _nearest(t, _ray_sphere(ox, oy, oz - hl, dx, dy, dz, rad))
+                    t = _nearest(t, _ray_sphere(ox, oy, oz + hl, dx, dy, dz, rad))
+                else:
+                    for cap in (-hl, hl):
+                        if abs(dz) > 1e-12:
+                            tc = (cap - oz) / dz
+                            if tc >= 0.0:
+                                qx = ox + tc * dx
+                                qy = oy + tc * dy
+                                if qx * qx + qy * qy <= rad * rad:
+                                    t = _nearest(t, tc)
+                    if ox * ox + oy * oy <= rad * rad and abs(oz) <= hl:
+                        t = 0.0
+            if t >= 0.0 and t < out[r]:
+                out[r] = t

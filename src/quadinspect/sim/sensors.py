@@ -1,9 +1,9 @@
 """Exteroception: a yaw-aligned height map, a front depth map and a ring of horizontal rays.
 
 Terrain and obstacles take two paths, because that is what is cheap (facts.md): MuJoCo rays into a
-heightfield cost ~40 µs each, so the **terrain** is ray-marched in numpy on the height array, while
-**obstacles** (few primitive geoms in geom group ``OBSTACLE_GEOM_GROUP``) are hit with one
-``mj_multiRay`` call per sensor per env. The height map reads a precomputed raster holding the top
+heightfield cost ~40 µs each, so the **terrain** is ray-marched on the height array, while
+**obstacles** (static boxes, capsules, cylinders) are intersected exactly by a compiled kernel with a
+bounding-sphere cull (:mod:`quadinspect.sim.raycast`; tested against ``mj_multiRay``). The height map reads a precomputed raster holding the top
 surface of terrain and obstacles (what a downward-looking scanner sees; a bar overhead reads as the
 bar's top). All outputs are float32 and written into caller-provided arrays (no per-step allocation
 of the outputs).
@@ -156,6 +156,7 @@ class SensorSuite:
         self.raster = raster if raster is not None else surface_raster(world, model)
         self.has_obstacles = bool(world.obstacles)
         raycast.warmup()
+        self._prims = raycast.primitive_arrays(world.obstacles)
         self.group = np.zeros(6, np.uint8)
         self.group[OBSTACLE_GEOM_GROUP] = 1
         hm = cfg.height_map
@@ -169,7 +170,6 @@ class SensorSuite:
         if rr is not None:
             a = np.arange(rr.num_rays) * (2 * math.pi / rr.num_rays)
             self._ring_local = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
-            self._ring_geom = np.zeros(rr.num_rays, np.int32)
             self._ring_dist = np.zeros(rr.num_rays)
             self._ring_dirs = np.zeros((rr.num_rays, 3))
             self._ring_terrain = np.zeros(rr.num_rays)
@@ -187,7 +187,6 @@ class SensorSuite:
             rot = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
             self._depth_local = d @ rot.T  # pitched down about the camera y axis
             self._depth_pos = np.asarray(dc.position)
-            self._depth_geom = np.zeros(len(d), np.int32)
             self._depth_dist = np.zeros(len(d))
             self._depth_terrain = np.zeros(len(d))
 
@@ -206,13 +205,13 @@ class SensorSuite:
         )
         return out
 
-    def _obstacles(
-        self, data: mujoco.MjData, origin: np.ndarray, dirs: np.ndarray, geom: np.ndarray, dist: np.ndarray, rng: float
-    ) -> np.ndarray:
+    def _obstacles(self, origin: np.ndarray, dirs: np.ndarray, out: np.ndarray, rng: float) -> np.ndarray:
+        """Distance along each ray to the nearest obstacle (``rng`` when none), into ``out``."""
         if not self.has_obstacles:
-            return np.full(len(dirs), rng)
-        mujoco.mj_multiRay(self.model, data, origin, dirs.ravel(), self.group, 1, -1, geom, dist, None, len(dirs), rng)
-        return np.where(dist < 0, rng, np.minimum(dist, rng))
+            out[:] = rng
+            return out
+        raycast.rays_vs_primitives(*self._prims, origin, dirs, rng, out)
+        return out
 
     # --- sensors ---------------------------------------------------------------------------------------
     def height_map(self, root_pos: np.ndarray, yaw: float, out: np.ndarray) -> None:
@@ -233,7 +232,7 @@ class SensorSuite:
         )
         out.reshape(-1)[:] = self._hm_out
 
-    def rays(self, data: mujoco.MjData, root_pos: np.ndarray, yaw: float, out: np.ndarray) -> None:
+    def rays(self, root_pos: np.ndarray, yaw: float, out: np.ndarray) -> None:
         """Distance (m) to the nearest terrain or obstacle along each horizontal ray."""
         rr = self.cfg.rays
         c, s = math.cos(yaw), math.sin(yaw)
@@ -243,13 +242,13 @@ class SensorSuite:
         np.multiply(d[:, 0], s, out=dirs[:, 1])
         dirs[:, 1] += c * d[:, 1]
         o = root_pos + np.array([0.0, 0.0, rr.height_offset])
-        ob = self._obstacles(data, o, dirs, self._ring_geom, self._ring_dist, rr.max_range)
+        ob = self._obstacles(o, dirs, self._ring_dist, rr.max_range)
         np.minimum(ob, self._march(o, dirs, rr.max_range, self._ring_terrain), out=out)
 
-    def depth(self, data: mujoco.MjData, root_pos: np.ndarray, root_rot: np.ndarray, out: np.ndarray) -> None:
+    def depth(self, root_pos: np.ndarray, root_rot: np.ndarray, out: np.ndarray) -> None:
         """Distance (m) along each camera ray, image ``[height, width]``, row 0 at the top."""
         dc = self.cfg.depth
         dirs = self._depth_local @ root_rot.T
         o = root_pos + root_rot @ self._depth_pos
-        ob = self._obstacles(data, o, dirs, self._depth_geom, self._depth_dist, dc.max_range)
+        ob = self._obstacles(o, dirs, self._depth_dist, dc.max_range)
         np.minimum(ob, self._march(o, dirs, dc.max_range, self._depth_terrain), out=out.reshape(-1))
