@@ -57,9 +57,26 @@ def yaw_grid_heights(
         out[k] = _bilinear(h, x0, y0, inv, px + c * u[k] - s * v[k], py + s * u[k] + c * v[k]) - pz
 
 
+BLOCK = 8
+"""Cells per side of the coarse max-height tiles used to skip empty space while marching."""
+
+
+def coarse_max(h: np.ndarray, block: int = BLOCK) -> np.ndarray:
+    """Max height per ``block``×``block`` tile, dilated by one tile: every point within one tile width
+    (``block`` cells) of a tile is at most that tile's value — the bound :func:`march` skips with."""
+    ny, nx = h.shape
+    ty, tx = -(-ny // block), -(-nx // block)
+    padded = np.full((ty * block, tx * block), -np.inf)
+    padded[:ny, :nx] = h
+    tiles = padded.reshape(ty, block, tx, block).max(axis=(1, 3))
+    p = np.pad(tiles, 1, mode="edge")
+    return np.max([p[1 + di : 1 + di + ty, 1 + dj : 1 + dj + tx] for di in (-1, 0, 1) for dj in (-1, 0, 1)], axis=0)
+
+
 @numba.njit(cache=True, fastmath=True)
 def march(
     h: np.ndarray,
+    coarse: np.ndarray,
     x0: float,
     y0: float,
     res: float,
@@ -73,28 +90,39 @@ def march(
 
     Steps of ``step`` metres until the ray is at or below the surface, then interpolates the crossing
     linearly between the last two samples; ``max_range`` when nothing is hit, 0 when the origin is
-    already below the surface.
+    already below the surface. Where the ray stays above the tile bound ``coarse`` (see
+    :func:`coarse_max`) for a whole tile width, it jumps that far at once.
     """
     inv = 1.0 / res
+    ny, nx = h.shape
+    cy, cx = coarse.shape
+    jump = BLOCK * res
     ox, oy, oz = origin[0], origin[1], origin[2]
     for r in range(dirs.shape[0]):
         dx, dy, dz = dirs[r, 0], dirs[r, 1], dirs[r, 2]
+        drop = max(-dz, 0.0) * jump  # how far the ray can descend over one jump
         s_prev = oz - _bilinear(h, x0, y0, inv, ox, oy)
         if s_prev <= 0.0:
             out[r] = 0.0
             continue
         result = max_range
         t_prev = 0.0
-        t = step
         while t_prev < max_range:
-            tt = min(t, max_range)
+            px = ox + dx * t_prev
+            py = oy + dy * t_prev
+            ti = min(max(int((py - y0) * inv) // BLOCK, 0), cy - 1)
+            tj = min(max(int((px - x0) * inv) // BLOCK, 0), cx - 1)
+            if oz + dz * t_prev - drop > coarse[ti, tj] and t_prev + jump < max_range:
+                t_prev += jump  # the whole jump stays above every surface it passes over
+                s_prev = oz + dz * t_prev - _bilinear(h, x0, y0, inv, ox + dx * t_prev, oy + dy * t_prev)
+                continue
+            tt = min(t_prev + step, max_range)
             s = oz + dz * tt - _bilinear(h, x0, y0, inv, ox + dx * tt, oy + dy * tt)
             if s <= 0.0:
                 result = t_prev + (tt - t_prev) * s_prev / (s_prev - s)
                 break
             s_prev = s
             t_prev = tt
-            t += step
         out[r] = result
 
 
@@ -105,7 +133,7 @@ def warmup() -> None:
     one = np.zeros(1)
     heights_at(h, 0.0, 0.0, 1.0, one, one, out, 0.0)
     yaw_grid_heights(h, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, one, one, out)
-    march(h, 0.0, 0.0, 1.0, np.ones(3), np.array([[1.0, 0.0, -1.0]]), 1.0, 0.5, out)
+    march(h, coarse_max(h), 0.0, 0.0, 1.0, np.ones(3), np.array([[1.0, 0.0, -1.0]]), 1.0, 0.5, out)
     prims = primitive_arrays([])
     rays_vs_primitives(*prims, np.zeros(3), np.array([[1.0, 0.0, 0.0]]), 1.0, out)
 

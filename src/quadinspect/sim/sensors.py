@@ -2,8 +2,8 @@
 
 Terrain and obstacles take two paths, because that is what is cheap (facts.md): MuJoCo rays into a
 heightfield cost ~40 µs each, so the **terrain** is ray-marched on the height array, while
-**obstacles** (static boxes, capsules, cylinders) are intersected exactly by a compiled kernel with a
-bounding-sphere cull (:mod:`quadinspect.sim.raycast`; tested against ``mj_multiRay``). The height map reads a precomputed raster holding the top
+**obstacles** (static boxes, capsules, cylinders) are intersected exactly by a compiled kernel
+with a bounding-sphere cull (:mod:`quadinspect.sim.raycast`; tested against ``mj_multiRay``). The height map reads a precomputed raster holding the top
 surface of terrain and obstacles (what a downward-looking scanner sees; a bar overhead reads as the
 bar's top). All outputs are float32 and written into caller-provided arrays (no per-step allocation
 of the outputs).
@@ -157,6 +157,8 @@ class SensorSuite:
         self.has_obstacles = bool(world.obstacles)
         raycast.warmup()
         self._prims = raycast.primitive_arrays(world.obstacles)
+        if world.heightfield is not None:
+            self._coarse = raycast.coarse_max(world.heightfield.heights)
         self.group = np.zeros(6, np.uint8)
         self.group[OBSTACLE_GEOM_GROUP] = 1
         hm = cfg.height_map
@@ -201,7 +203,16 @@ class SensorSuite:
             out[:] = np.clip(np.where(t < 0, 0.0, t), 0.0, max_range)
             return out
         raycast.march(
-            hf.heights, hf.origin[0], hf.origin[1], hf.resolution, origin, dirs, max_range, self.cfg.march_step, out
+            hf.heights,
+            self._coarse,
+            hf.origin[0],
+            hf.origin[1],
+            hf.resolution,
+            origin,
+            dirs,
+            max_range,
+            self.cfg.march_step,
+            out,
         )
         return out
 
