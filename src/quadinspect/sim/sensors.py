@@ -3,10 +3,10 @@
 Terrain and obstacles take two paths, because that is what is cheap (facts.md): MuJoCo rays into a
 heightfield cost ~40 µs each, so the **terrain** is ray-marched on the height array, while
 **obstacles** (static boxes, capsules, cylinders) are intersected exactly by a compiled kernel
-with a bounding-sphere cull (:mod:`quadinspect.sim.raycast`; tested against ``mj_multiRay``). The height map reads a precomputed raster holding the top
-surface of terrain and obstacles (what a downward-looking scanner sees; a bar overhead reads as the
-bar's top). All outputs are float32 and written into caller-provided arrays (no per-step allocation
-of the outputs).
+with a bounding-sphere cull (:mod:`quadinspect.sim.raycast`; tested against ``mj_multiRay``).
+The height map reads a precomputed raster holding the top surface of terrain and obstacles (what a
+downward-looking scanner sees; a bar overhead reads as the bar's top). All outputs are float32 and
+written into caller-provided arrays (no per-step allocation of the outputs).
 """
 
 from __future__ import annotations
