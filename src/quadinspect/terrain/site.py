@@ -71,7 +71,8 @@ _PROFILE = (
     (108.0, 5.0),
     (120.0, 5.1),
 )
-# Weight of the small-scale roughness by position (x m, weight); 0 on paving.
+# Weight of the small-scale roughness by position (x m, weight): 0 on paving and under the guardrails
+# (so the creep gap is constant), 0.25 on the median's grass strip.
 _ROUGH_WEIGHT = (
     (0.0, 1.0),
     (11.0, 1.0),
@@ -81,10 +82,10 @@ _ROUGH_WEIGHT = (
     (21.0, 0.4),
     (29.9, 0.4),
     (29.95, 0.0),
-    (44.3, 0.0),
-    (44.35, 0.25),
-    (46.15, 0.25),
-    (46.2, 0.0),
+    (44.7, 0.0),
+    (44.9, 0.25),
+    (45.6, 0.25),
+    (45.8, 0.0),
     (60.55, 0.0),
     (60.6, 0.4),
     (69.0, 0.4),

@@ -1,0 +1,120 @@
+"""``quadinspect site build`` and ``quadinspect scenario show``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Literal
+
+import tyro
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.terrain.scenario import make_scenario, passability
+from quadinspect.terrain.site import SiteConfig, build_site, component_counts, save_site, site_from_heightmaps
+
+SCENARIO_FILE = "scenario.json"
+
+
+def site_build_command(
+    out: Path,
+    seed: int = 0,
+    size: float = 120.0,
+    heightmap: list[Path] | None = None,
+    resolution: float = 0.1,
+    elevation_range: tuple[float, float] | None = None,
+    friction: float = 0.7,
+) -> int:
+    """Build the highway inspection site and write site.json, heightmap.npy and site.png into OUT.
+
+    Without --heightmap the site is the procedural highway cross-section (paper Figs. 5-6): carriageway,
+    shoulders, median, guardrails, embankment slopes, kerb and terrace steps, gutters, a drainage ditch,
+    rough ground, rocks and vegetation, with elevation -1.93 m to 5.33 m at 120 m.
+
+    Args:
+        out: output directory (created if missing).
+        seed: seed of the procedural site (noise, guardrail openings, rocks, vegetation).
+        size: side of the square procedural site (m); ignored with --heightmap (the map sets the size).
+        heightmap: user height map(s) instead of the procedural site: .npy (float metres, row 0 at y = 0)
+            or 16-bit greyscale .png (row 0 at the top/north edge). Several files are tiles placed side
+            by side along +x in the order given; they must have the same number of rows.
+        resolution: grid spacing (m per height-map cell / pixel).
+        elevation_range: MIN MAX (m): for a PNG, the heights of pixel values 0 and 65535 (required); for
+            a .npy map, rescale it to this range; not used by the procedural site.
+        friction: sliding friction of the ground and obstacles (paper: 0.7).
+    """
+    if heightmap:
+        site = site_from_heightmaps(
+            list(heightmap), resolution=resolution, elevation_range=elevation_range, friction=friction
+        )
+    else:
+        if elevation_range is not None:
+            raise QuadinspectError("--elevation-range applies to --heightmap files only")
+        if not size > 0:
+            raise QuadinspectError(f"--size must be > 0 m, got {size}")
+        site = build_site(SiteConfig(size_m=size, resolution_m=resolution, seed=seed, friction=friction))
+    from quadinspect.terrain.figures import site_figure
+
+    meta = save_site(site, out)
+    site_figure(site, Path(out) / "site.png")
+    sx, sy = site.size_xy
+    counts = ", ".join(f"{k} {v}" for k, v in component_counts(site.components).items())
+    print(
+        f"site: {sx:g} m x {sy:g} m ({meta['area_m2']:g} m2) at {site.heightfield.resolution:g} m, source {site.source}"
+    )
+    print(
+        f"elevation {meta['elevation_min_m']:.2f} m to {meta['elevation_max_m']:.2f} m, friction {site.world.friction}"
+    )
+    print(f"components: {counts}; {len(site.world.obstacles)} obstacle geoms")
+    print(f"wrote {Path(out) / 'site.json'}, heightmap.npy, site.png")
+    return 0
+
+
+def scenario_show_command(
+    kind: Annotated[Literal["holes", "hurdles", "rough", "cubes"], tyro.conf.Positional],
+    out: Path,
+    seed: int = 0,
+) -> int:
+    """Generate one modular training scenario and write scenario.json and scenario.png into OUT.
+
+    Args:
+        kind: scenario family: holes (creep under guardrails), hurdles (jump bars and gaps), rough
+            (Perlin-noise terrain and slopes) or cubes (detour around boxes).
+        out: output directory (created if missing).
+        seed: seed of the parameter sample and the geometry.
+    """
+    sc = make_scenario(kind, seed)
+    check = passability(sc)
+    hf = sc.world.heightfield
+    record = {
+        "kind": sc.kind,
+        "seed": sc.seed,
+        "params": sc.params,
+        "start": list(sc.start_pos),
+        "start_yaw": sc.start_yaw,
+        "target": list(sc.target),
+        "distance": round(sc.distance, 4),
+        "bounds_m": list(sc.world.bounds),
+        "friction": sc.world.friction,
+        "terrain": "plane"
+        if hf is None
+        else {"resolution_m": hf.resolution, "shape": list(hf.heights.shape), "origin": list(hf.origin),
+              "min_m": float(hf.heights.min()), "max_m": float(hf.heights.max())},
+        "obstacles": sc.obstacles,
+        "passability": check.as_dict(),
+        "figure": "scenario.png",
+    }  # fmt: skip
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / SCENARIO_FILE).write_text(json.dumps(record, indent=1))
+    from quadinspect.terrain.figures import scenario_figure
+
+    scenario_figure(sc, out / "scenario.png")
+    n_fail = sum(not c.ok for c in check.checks)
+    print(f"{kind} seed {seed}: start {tuple(round(v, 2) for v in sc.start_pos)} -> target {sc.target[0]:.2f}, "
+          f"{sc.target[1]:.2f} ({sc.distance:.2f} m), {'plane' if hf is None else f'heightfield {hf.resolution} m'}, "
+          f"{len(sc.world.obstacles)} obstacle geoms")  # fmt: skip
+    print(f"passability: {'ok' if check.ok else 'FAILED'} ({len(check.checks) - n_fail}/{len(check.checks)} checks)")
+    for line in check.failed():
+        print(f"  failed {line}")
+    print(f"wrote {out / SCENARIO_FILE}, scenario.png")
+    return 0
