@@ -184,3 +184,14 @@ def test_cubes_passability_detects_a_wall():
     )
     assert passability(make_scenario("cubes", 2)).ok
     assert any("path_exists" in f for f in cubes.passability(cubes.generate(wall)).failed())
+
+
+@pytest.mark.parametrize("kind", ["hurdles", "rough"])
+def test_heightfield_shape_is_the_same_for_every_sample(kind):
+    shapes = set()
+    for seed in range(20):
+        hf = make_scenario(kind, seed).world.heightfield
+        if hf is not None:
+            shapes.add((hf.heights.shape, hf.origin))
+            assert hf.origin[0] <= -2.0 and hf.origin[0] + hf.size[0] >= make_scenario(kind, seed).target[0] + 2.0
+    assert len(shapes) == 1

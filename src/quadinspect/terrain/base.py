@@ -158,6 +158,16 @@ def corridor_grid(
     return x0 + np.arange(nx) * resolution, y0 + np.arange(ny) * resolution, (x0, y0)
 
 
+def course_grid(
+    distance: float, width: float, resolution: float, *, cover_distance: float = 20.0, cover_width: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+    """Grid of a course's heightfield, sized for at least ``cover_distance`` × ``cover_width`` (the
+    space's largest course) so every sample of a kind has the same heightfield shape: a compiled model
+    can then take the next episode's heights in place instead of being rebuilt."""
+    bounds = corridor_bounds(max(distance, cover_distance), max(width, cover_width))
+    return corridor_grid(bounds, resolution)
+
+
 def make_heightfield(heights: np.ndarray, resolution: float, origin: tuple[float, float]) -> Heightfield:
     """A Heightfield whose values are rounded to float32 (what is saved and what MuJoCo uses)."""
     return Heightfield(heights=heights.astype(np.float32).astype(np.float64), resolution=resolution, origin=origin)

@@ -28,18 +28,18 @@ def site_build_command(
 
     Without --heightmap the site is the procedural highway cross-section (paper Figs. 5-6): carriageway,
     shoulders, median, guardrails, embankment slopes, kerb and terrace steps, gutters, a drainage ditch,
-    rough ground, rocks and vegetation, with elevation -1.93 m to 5.33 m at 120 m.
+    rough ground, rocks and vegetation, with elevation -1.93 m to 5.33 m at 120 m. With --heightmap the
+    terrain comes from the files: .npy holds float metres with row 0 at y = 0; a 16-bit greyscale PNG has
+    row 0 at the top (north) edge and needs --elevation-range. Several files are tiles placed side by side
+    along +x in the order given and must have the same number of rows.
 
     Args:
         out: output directory (created if missing).
         seed: seed of the procedural site (noise, guardrail openings, rocks, vegetation).
-        size: side of the square procedural site (m); ignored with --heightmap (the map sets the size).
-        heightmap: user height map(s) instead of the procedural site: .npy (float metres, row 0 at y = 0)
-            or 16-bit greyscale .png (row 0 at the top/north edge). Several files are tiles placed side
-            by side along +x in the order given; they must have the same number of rows.
-        resolution: grid spacing (m per height-map cell / pixel).
-        elevation_range: MIN MAX (m): for a PNG, the heights of pixel values 0 and 65535 (required); for
-            a .npy map, rescale it to this range; not used by the procedural site.
+        size: side of the square procedural site (m); ignored with --heightmap, whose map sets the size.
+        heightmap: user height map file(s), .npy (metres) or 16-bit .png, instead of the procedural site.
+        resolution: grid spacing (m per height-map cell or pixel).
+        elevation_range: MIN MAX (m): heights of PNG values 0 and 65535, or the range to rescale a .npy to.
         friction: sliding friction of the ground and obstacles (paper: 0.7).
     """
     if heightmap:
@@ -77,8 +77,7 @@ def scenario_show_command(
     """Generate one modular training scenario and write scenario.json and scenario.png into OUT.
 
     Args:
-        kind: scenario family: holes (creep under guardrails), hurdles (jump bars and gaps), rough
-            (Perlin-noise terrain and slopes) or cubes (detour around boxes).
+        kind: holes (creep under rails), hurdles (jump bars, gaps), rough (noise and slopes), cubes (detour).
         out: output directory (created if missing).
         seed: seed of the parameter sample and the geometry.
     """

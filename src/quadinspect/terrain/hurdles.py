@@ -20,7 +20,7 @@ from quadinspect.terrain.base import (
     Scenario,
     check_layout,
     corridor_bounds,
-    corridor_grid,
+    course_grid,
     finish,
     integer,
     make_heightfield,
@@ -121,7 +121,9 @@ def generate(p: HurdlesParams, seed: int = 0) -> Scenario:
     records: list[dict] = []
     heights = None
     if "gap" in p.kinds:
-        xs, ys, origin = corridor_grid(bounds, p.resolution_m)
+        xs, ys, origin = course_grid(
+            p.distance_m, p.corridor_width_m, p.resolution_m, cover_width=HurdlesSpace().corridor_width_m[1]
+        )
         heights = np.zeros((len(ys), len(xs)))
     for x, kind in zip(hurdle_positions(p), p.kinds, strict=True):
         if kind == "bar":
@@ -144,7 +146,7 @@ def generate(p: HurdlesParams, seed: int = 0) -> Scenario:
                     "component": "hurdle_gap",
                     "kind": "ditch",
                     "position": [round(float(x), 4), 0.0, -p.gap_depth_m / 2],
-                    "size": [p.gap_width_m / 2, half_span + 1.0, p.gap_depth_m / 2],
+                    "size": [p.gap_width_m / 2, float(ys[-1] - ys[0]) / 2, p.gap_depth_m / 2],
                 }
             )
     hf = make_heightfield(heights, p.resolution_m, origin) if heights is not None else None

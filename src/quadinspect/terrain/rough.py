@@ -21,7 +21,7 @@ from quadinspect.terrain.base import (
     Scenario,
     check_layout,
     corridor_bounds,
-    corridor_grid,
+    course_grid,
     finish,
     integer,
     make_heightfield,
@@ -120,7 +120,9 @@ def generate(p: RoughParams, seed: int = 0) -> Scenario:
     if LEAD_IN + 2 * p.slope_length_m + p.plateau_m > p.distance_m:
         raise ValueError(f"rough: the hill ({2 * p.slope_length_m + p.plateau_m:.1f} m) does not fit the course")
     bounds = corridor_bounds(p.distance_m, p.corridor_width_m)
-    xs, ys, origin = corridor_grid(bounds, p.resolution_m)
+    xs, ys, origin = course_grid(
+        p.distance_m, p.corridor_width_m, p.resolution_m, cover_width=RoughSpace().corridor_width_m[1]
+    )
     rng = np.random.default_rng([seed, 0x2000])
     noise = fractal_grid(
         len(xs),
