@@ -22,6 +22,7 @@ COMMANDS: dict[str, str] = {
     "motions list": "quadinspect.motion.commands:list_command",
     "motions retarget": "quadinspect.motion.commands:retarget_command",
     "motions show": "quadinspect.motion.commands:show_command",
+    "pipeline": "quadinspect.pipeline:pipeline_command",
     "plan": "quadinspect.planning.commands:plan_command",
     "scenario show": "quadinspect.terrain.commands:scenario_show_command",
     "site build": "quadinspect.terrain.commands:site_build_command",

@@ -24,7 +24,7 @@ def _suite(world: World, root=(0.0, 0.0, 0.3), yaw=0.0):
     d.qpos[:3] = root
     d.qpos[3:7] = (math.cos(yaw / 2), 0, 0, math.sin(yaw / 2))
     mujoco.mj_forward(m, d)
-    s = SensorSuite(CFG, world, m)
+    s = SensorSuite(CFG, world)
     pos = d.qpos[:3].copy()
     rot = d.xmat[1].reshape(3, 3).copy()
     hm = np.zeros(CFG.height_map.shape, np.float32)
@@ -106,7 +106,7 @@ def test_ditch_and_plane_depth():
     d.qpos[:3] = (0.0, 0.0, 0.3)
     d.qpos[3] = 1
     mujoco.mj_forward(m, d)
-    suite = SensorSuite(SensorConfig(depth=cfg), flat, m)
+    suite = SensorSuite(SensorConfig(depth=cfg), flat)
     img = np.zeros((13, 17), np.float32)
     suite.depth(d.qpos[:3].copy(), np.eye(3), img)
     dirs = suite._depth_local.reshape(13, 17, 3)
@@ -115,7 +115,7 @@ def test_ditch_and_plane_depth():
     # Marching the heightfield (flat parts at 0) matches the closed-form plane where rays stay short of the ditch.
     hit_x = 0.3 + img * dirs[..., 0]
     near = (img < cfg.max_range) & (hit_x < 0.65)  # the ditch edge ramps down over 0.7–0.8 m
-    suite_hf = SensorSuite(SensorConfig(depth=cfg), ditch, build_model(ditch))
+    suite_hf = SensorSuite(SensorConfig(depth=cfg), ditch)
     img_hf = np.zeros((13, 17), np.float32)
     suite_hf.depth(d.qpos[:3].copy(), np.eye(3), img_hf)
     assert near.sum() > 20

@@ -95,7 +95,7 @@ class _EnvGroup:
                 spec = build_spec(w, sim.robot, foot_friction=1.0, physics=sim.cfg.physics, foot_sensors=True)
                 _apply_pd(spec, sim.cfg.pd)
                 base = spec.compile()
-                raster = surface_raster(w, base) if sim.sensor_cfg is not None else None
+                raster = surface_raster(w) if sim.sensor_cfg is not None else None
                 cache[key] = (base, raster)
             base, raster = cache[key]
             m = base.__copy__()  # own copy: per-env friction without touching the others
@@ -103,7 +103,7 @@ class _EnvGroup:
             self.models.append(m)
             self.datas.append(d)
             self.foot_geoms.append(foot_geom_ids(m, sim.robot))
-            self.sensors.append(SensorSuite(sim.sensor_cfg, w, m, raster) if sim.sensor_cfg is not None else None)
+            self.sensors.append(SensorSuite(sim.sensor_cfg, w, raster) if sim.sensor_cfg is not None else None)
         self.reset_state = [np.zeros(0)] * len(ids)
         self.warn = [0] * len(ids)
         self.sensor_adr = self.models[0].nsensordata - FOOT_SENSOR_DIM

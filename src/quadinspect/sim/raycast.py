@@ -238,6 +238,36 @@ def _nearest(a: float, b: float) -> float:
     return min(a, b)
 
 
+@numba.njit(cache=True, fastmath=True, inline="always")
+def _hit(k: int, R: np.ndarray, size: np.ndarray, px, py, pz, wx, wy, wz) -> float:
+    """Ray (origin at ``-(px, py, pz)`` from the geom centre, unit direction w, world axes) vs one geom."""
+    # Ray origin and direction in the geom frame: R^T (origin - pos), R^T w.
+    ox = -(R[0, 0] * px + R[1, 0] * py + R[2, 0] * pz)
+    oy = -(R[0, 1] * px + R[1, 1] * py + R[2, 1] * pz)
+    oz = -(R[0, 2] * px + R[1, 2] * py + R[2, 2] * pz)
+    dx = R[0, 0] * wx + R[1, 0] * wy + R[2, 0] * wz
+    dy = R[0, 1] * wx + R[1, 1] * wy + R[2, 1] * wz
+    dz = R[0, 2] * wx + R[1, 2] * wy + R[2, 2] * wz
+    if k == KIND_BOX:
+        return _ray_box(ox, oy, oz, dx, dy, dz, size[0], size[1], size[2])
+    rad, hl = size[0], size[1]
+    t = _ray_side(ox, oy, oz, dx, dy, dz, rad, hl)
+    if k == KIND_CAPSULE:
+        t = _nearest(t, _ray_sphere(ox, oy, oz - hl, dx, dy, dz, rad))
+        return _nearest(t, _ray_sphere(ox, oy, oz + hl, dx, dy, dz, rad))
+    for cap in (-hl, hl):
+        if abs(dz) > 1e-12:
+            tc = (cap - oz) / dz
+            if tc >= 0.0:
+                qx = ox + tc * dx
+                qy = oy + tc * dy
+                if qx * qx + qy * qy <= rad * rad:
+                    t = _nearest(t, tc)
+    if ox * ox + oy * oy <= rad * rad and abs(oz) <= hl:
+        t = 0.0
+    return t
+
+
 @numba.njit(cache=True, fastmath=True)
 def rays_vs_primitives(
     kind: np.ndarray,
@@ -256,53 +286,57 @@ def rays_vs_primitives(
     [n, 3, 3], MuJoCo ``size`` (box half-extents; capsule/cylinder radius, half-length along local z)
     and bounding radius ``rbound``. Geoms whose bounding sphere lies beyond ``max_range`` are skipped.
     """
-    n = kind.shape[0]
     for r in range(dirs.shape[0]):
         out[r] = max_range
-    for g in range(n):
+    for g in range(kind.shape[0]):
         px = pos[g, 0] - origin[0]
         py = pos[g, 1] - origin[1]
         pz = pos[g, 2] - origin[2]
-        if math.sqrt(px * px + py * py + pz * pz) - rbound[g] > max_range:
+        rb = rbound[g]
+        if math.sqrt(px * px + py * py + pz * pz) - rb > max_range:
             continue
-        R = rot[g]
-        # Ray origin in the geom frame: R^T (origin - pos).
-        ox = -(R[0, 0] * px + R[1, 0] * py + R[2, 0] * pz)
-        oy = -(R[0, 1] * px + R[1, 1] * py + R[2, 1] * pz)
-        oz = -(R[0, 2] * px + R[1, 2] * py + R[2, 2] * pz)
         for r in range(dirs.shape[0]):
             wx, wy, wz = dirs[r, 0], dirs[r, 1], dirs[r, 2]
-            # Cull: closest approach of the ray to the centre farther than the bounding radius.
+            # Cull: the ray passes farther from the centre than the bounding radius.
             along = px * wx + py * wy + pz * wz
-            if along < -rbound[g]:
+            if along < -rb:
                 continue
             cx = px - along * wx
             cy = py - along * wy
             cz = pz - along * wz
-            if cx * cx + cy * cy + cz * cz > rbound[g] * rbound[g]:
+            if cx * cx + cy * cy + cz * cz > rb * rb:
                 continue
-            dx = R[0, 0] * wx + R[1, 0] * wy + R[2, 0] * wz
-            dy = R[0, 1] * wx + R[1, 1] * wy + R[2, 1] * wz
-            dz = R[0, 2] * wx + R[1, 2] * wy + R[2, 2] * wz
-            k = kind[g]
-            if k == KIND_BOX:
-                t = _ray_box(ox, oy, oz, dx, dy, dz, size[g, 0], size[g, 1], size[g, 2])
-            else:
-                rad, hl = size[g, 0], size[g, 1]
-                t = _ray_side(ox, oy, oz, dx, dy, dz, rad, hl)
-                if k == KIND_CAPSULE:
-                    t = _nearest(t, _ray_sphere(ox, oy, oz - hl, dx, dy, dz, rad))
-                    t = _nearest(t, _ray_sphere(ox, oy, oz + hl, dx, dy, dz, rad))
-                else:
-                    for cap in (-hl, hl):
-                        if abs(dz) > 1e-12:
-                            tc = (cap - oz) / dz
-                            if tc >= 0.0:
-                                qx = ox + tc * dx
-                                qy = oy + tc * dy
-                                if qx * qx + qy * qy <= rad * rad:
-                                    t = _nearest(t, tc)
-                    if ox * ox + oy * oy <= rad * rad and abs(oz) <= hl:
-                        t = 0.0
+            t = _hit(kind[g], rot[g], size[g], px, py, pz, wx, wy, wz)
             if t >= 0.0 and t < out[r]:
                 out[r] = t
+
+
+@numba.njit(cache=True, fastmath=True)
+def raise_to_primitive_tops(
+    kind: np.ndarray,
+    pos: np.ndarray,
+    rot: np.ndarray,
+    size: np.ndarray,
+    rbound: np.ndarray,
+    heights: np.ndarray,
+    x0: float,
+    y0: float,
+    res: float,
+) -> None:
+    """Raise each grid vertex of ``heights`` to the top surface of any primitive above it (a vertical
+    ray from above per vertex inside each primitive's bounding circle)."""
+    ny, nx = heights.shape
+    for g in range(kind.shape[0]):
+        rb = rbound[g]
+        top = pos[g, 2] + rb + 1.0
+        j0 = max(int(math.floor((pos[g, 0] - rb - x0) / res)), 0)
+        j1 = min(int(math.ceil((pos[g, 0] + rb - x0) / res)), nx - 1)
+        i0 = max(int(math.floor((pos[g, 1] - rb - y0) / res)), 0)
+        i1 = min(int(math.ceil((pos[g, 1] + rb - y0) / res)), ny - 1)
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                px = pos[g, 0] - (x0 + j * res)
+                py = pos[g, 1] - (y0 + i * res)
+                t = _hit(kind[g], rot[g], size[g], px, py, pos[g, 2] - top, 0.0, 0.0, -1.0)
+                if t >= 0.0 and top - t > heights[i, j]:
+                    heights[i, j] = top - t

@@ -14,11 +14,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from quadinspect.sim import raycast
-from quadinspect.sim.scene import OBSTACLE_GEOM_GROUP
 from quadinspect.sim.world import World
 
 
@@ -111,8 +109,9 @@ class SurfaceRaster:
         return (h[i, j] * (1 - tx) + h[i, j + 1] * tx) * (1 - ty) + (h[i + 1, j] * (1 - tx) + h[i + 1, j + 1] * tx) * ty
 
 
-def surface_raster(world: World, model: mujoco.MjModel, resolution: float = 0.05) -> SurfaceRaster:
-    """Rasterise terrain + obstacle tops once per world (rays straight down onto obstacle footprints)."""
+def surface_raster(world: World, resolution: float = 0.05) -> SurfaceRaster:
+    """Rasterise terrain + obstacle tops once per world (rays straight down onto obstacle footprints);
+    on the heightfield's own grid, or at ``resolution`` over ``world.bounds`` for a plane."""
     hf = world.heightfield
     if hf is not None:
         res, origin = hf.resolution, hf.origin
@@ -124,43 +123,22 @@ def surface_raster(world: World, model: mujoco.MjModel, resolution: float = 0.05
         ny = int(math.ceil((ymax - ymin) / res)) + 1
         heights = np.zeros((ny, nx))
     if world.obstacles:
-        data = mujoco.MjData(model)
-        mujoco.mj_kinematics(model, data)
-        group = np.zeros(6, np.uint8)
-        group[OBSTACLE_GEOM_GROUP] = 1
-        gid = np.zeros(1, np.int32)
-        ny, nx = heights.shape
-        top = float(heights.max()) + 20.0
-        for g in range(model.ngeom):
-            if model.geom_group[g] != OBSTACLE_GEOM_GROUP:
-                continue
-            c, r = data.geom_xpos[g], model.geom_rbound[g]
-            j0, j1 = (np.clip(((c[0] - r - origin[0]) / res, (c[0] + r - origin[0]) / res), 0, nx - 1)).astype(int)
-            i0, i1 = (np.clip(((c[1] - r - origin[1]) / res, (c[1] + r - origin[1]) / res), 0, ny - 1)).astype(int)
-            for i in range(i0, i1 + 2 if i1 + 1 < ny else i1 + 1):
-                for j in range(j0, j1 + 2 if j1 + 1 < nx else j1 + 1):
-                    p = np.array([origin[0] + j * res, origin[1] + i * res, top])
-                    dist = mujoco.mj_ray(model, data, p, np.array([0.0, 0.0, -1.0]), group, 1, -1, gid)
-                    if dist >= 0:
-                        heights[i, j] = max(heights[i, j], top - dist)
+        raycast.raise_to_primitive_tops(*raycast.primitive_arrays(world.obstacles), heights, origin[0], origin[1], res)
     return SurfaceRaster(heights=heights, resolution=res, origin=origin)
 
 
 class SensorSuite:
-    """Computes the configured sensors for one env (one model/data pair); reused every step."""
+    """Computes the configured sensors of one env in one world; reused every step."""
 
-    def __init__(self, cfg: SensorConfig, world: World, model: mujoco.MjModel, raster: SurfaceRaster | None = None):
+    def __init__(self, cfg: SensorConfig, world: World, raster: SurfaceRaster | None = None):
         self.cfg = cfg
         self.world = world
-        self.model = model
-        self.raster = raster if raster is not None else surface_raster(world, model)
+        self.raster = raster if raster is not None else surface_raster(world)
         self.has_obstacles = bool(world.obstacles)
         raycast.warmup()
         self._prims = raycast.primitive_arrays(world.obstacles)
         if world.heightfield is not None:
             self._coarse = raycast.coarse_max(world.heightfield.heights)
-        self.group = np.zeros(6, np.uint8)
-        self.group[OBSTACLE_GEOM_GROUP] = 1
         hm = cfg.height_map
         if hm is not None:
             nl, nw = hm.shape

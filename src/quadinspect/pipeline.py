@@ -1,0 +1,50 @@
+"""The main job on the built-in defaults: every stage that has shipped artefacts, in order.
+
+Today: build the default highway site (Sec. III.A) and plan its coverage route (Algorithm 1). Each
+stage is the same function its own ``quadinspect`` subcommand runs, reading and writing files only.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from quadinspect.planning.commands import plan_command
+from quadinspect.terrain.commands import site_build_command
+
+
+def pipeline_command(out: Path = Path("runs/pipeline"), seed: int = 0, size: float = 120.0) -> int:
+    """Run the shipped pipeline: highway site → coverage route. Writes ``OUT/pipeline.json``.
+
+    Args:
+        out: Output folder (``site/`` and ``route/`` are written inside).
+        seed: Site seed.
+        size: Site side length (m).
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    stages = []
+    t0 = time.perf_counter()
+    site_dir, route_dir = out / "site", out / "route"
+    rc = site_build_command(out=site_dir, seed=seed, size=size)
+    stages.append({"stage": "site", "dir": str(site_dir), "rc": rc, "elapsed_s": round(time.perf_counter() - t0, 2)})
+    if rc == 0:
+        t1 = time.perf_counter()
+        rc = plan_command(site=site_dir, out=route_dir)
+        stages.append(
+            {"stage": "plan", "dir": str(route_dir), "rc": rc, "elapsed_s": round(time.perf_counter() - t1, 2)}
+        )
+    summary = {"seed": seed, "size_m": size, "stages": stages, "ok": rc == 0}
+    if rc == 0:
+        site = json.loads((site_dir / "site.json").read_text())
+        route = json.loads((route_dir / "route.json").read_text())
+        summary |= {
+            "area_m2": site["area_m2"],
+            "elevation_range_m": [site["elevation_min_m"], site["elevation_max_m"]],
+            "num_waypoints": route["num_waypoints"],
+            "planned_length_m": route["planned_length_m"],
+            "figures": [str(site_dir / "site.png"), str(route_dir / "route.png")],
+        }
+    (out / "pipeline.json").write_text(json.dumps(summary, indent=2))
+    print(f"pipeline {'done' if rc == 0 else 'FAILED'} in {time.perf_counter() - t0:.1f} s → {out / 'pipeline.json'}")
+    return rc
