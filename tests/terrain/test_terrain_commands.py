@@ -10,7 +10,7 @@ from quadinspect.terrain.site import save_png16
 @pytest.mark.parametrize("kind", ["holes", "hurdles", "rough", "cubes"])
 def test_scenario_show_writes_json_and_figure(tmp_path, capsys, kind):
     assert main(["scenario", "show", kind, "--seed", "3", "--out", str(tmp_path)]) == 0
-    rec = json.loads((tmp_path / "scenario.json").read_text())
+    rec = json.loads((tmp_path / "scenario.json").read_text(), parse_constant=pytest.fail)  # strict JSON
     assert rec["kind"] == kind and rec["seed"] == 3
     assert 15 <= rec["distance"] <= 20 and rec["passability"]["ok"]
     for key in ("params", "start", "target", "obstacles"):

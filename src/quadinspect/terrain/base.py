@@ -74,9 +74,11 @@ class Check:
         return bool(self.value <= self.limit + 1e-9 if self.op == "<=" else self.value >= self.limit - 1e-9)
 
     def as_dict(self) -> dict:
+        """JSON-safe record; a check with nothing to measure (e.g. no gaps) has value null."""
+        value = float(self.value)
         return {
             "name": self.name,
-            "value": round(float(self.value), 4),
+            "value": round(value, 4) if np.isfinite(value) else None,
             "limit": float(self.limit),
             "op": self.op,
             "ok": self.ok,

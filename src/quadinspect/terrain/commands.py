@@ -104,7 +104,7 @@ def scenario_show_command(
     }  # fmt: skip
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / SCENARIO_FILE).write_text(json.dumps(record, indent=1))
+    (out / SCENARIO_FILE).write_text(json.dumps(record, indent=1, allow_nan=False))
     from quadinspect.terrain.figures import scenario_figure
 
     scenario_figure(sc, out / "scenario.png")

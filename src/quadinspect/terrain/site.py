@@ -676,7 +676,7 @@ def save_site(site: Site, out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     np.save(out / HEIGHTMAP_FILE, site.heightfield.heights.astype(np.float32))
     meta = site.metadata()
-    (out / SITE_FILE).write_text(json.dumps(meta, indent=1))
+    (out / SITE_FILE).write_text(json.dumps(meta, indent=1, allow_nan=False))
     return meta
 
 
