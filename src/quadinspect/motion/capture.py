@@ -1,0 +1,294 @@
+"""Expert motion capture (paper Sec. II.A.1, Fig. 3): an expert robot performs a gait on flat ground
+under :class:`~quadinspect.motion.controller.LocomotionController` and is recorded at 120 fps.
+
+The simulation runs at the physics rate (500 Hz); the root pose and joint angles are logged every
+physics step and resampled onto the clip's frame times (linear for positions and angles, normalised
+lerp for the quaternion — consecutive physics steps are 2 ms apart), so frame spacing is exact and
+derived velocities are not aliased. Keypoints (4 feet + 4 hips, world frame) are recomputed from the
+resampled poses by forward kinematics, so they agree with the clip's joint angles exactly.
+
+The capture starts with ``settle_s`` of the commanded gait that is not recorded: clips show the
+steady gait, not the start from a stand.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Literal
+
+import mujoco
+import numpy as np
+from tqdm import tqdm
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.motion.clip import Clip
+from quadinspect.motion.controller import GAITS, GaitCommand, LocomotionController, default_command
+from quadinspect.robots.experts import get_robot
+from quadinspect.robots.spec import RobotSpec, joint_map, keypoint_positions
+from quadinspect.sim.scene import build_model
+from quadinspect.sim.world import World
+
+SPEED_TOLERANCE = 0.15
+"""Measured speed (or yaw rate) must be within this fraction of the command (issue 3)."""
+
+
+@dataclass(kw_only=True)
+class CaptureConfig:
+    """How a capture is run and judged."""
+
+    duration_s: float = 10.0
+    """Recorded duration (s)."""
+    fps: float = 120.0
+    """Clip frame rate (Hz), as in the paper."""
+    settle_s: float = 1.0
+    """Time the gait runs before recording starts (s): the start from a stand is not part of the clip."""
+    seed: int = 0
+    """Seed of the small random perturbation of the initial joint angles."""
+    init_noise: float = 0.02
+    """Standard deviation of that perturbation (rad)."""
+    fall_height: float = 0.45
+    """A fall: root lower than this fraction of the stand height…"""
+    fall_tilt: float = 0.5
+    """…or the trunk's up axis z-component below this (tilt beyond 60°)."""
+
+
+@dataclass
+class CaptureResult:
+    """A capture's clip and its report (the JSON written next to the clip)."""
+
+    clip: Clip
+    report: dict
+
+
+def _fell(model: mujoco.MjModel, data: mujoco.MjData, robot: RobotSpec, root_body: int, cfg: CaptureConfig) -> bool:
+    z = data.xpos[root_body, 2]
+    up_z = data.xmat[root_body, 8]
+    return bool(z < cfg.fall_height * robot.stand_height or up_z < cfg.fall_tilt)
+
+
+def _resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray) -> np.ndarray:
+    """Linear interpolation of [N, D] samples at times ``t_src`` onto ``t_dst``."""
+    idx = np.clip(np.searchsorted(t_src, t_dst, side="right") - 1, 0, len(t_src) - 2)
+    w = ((t_dst - t_src[idx]) / (t_src[idx + 1] - t_src[idx]))[:, None]
+    return values[idx] * (1.0 - w) + values[idx + 1] * w
+
+
+def run_capture(
+    robot: RobotSpec,
+    gait: str,
+    config: CaptureConfig | None = None,
+    command: GaitCommand | None = None,
+    *,
+    progress: bool = True,
+) -> CaptureResult:
+    """Simulate ``robot`` performing ``gait`` and record it; a fall ends the recording early and is
+    reported (``report["fell"]``), never raised."""
+    cfg = config or CaptureConfig()
+    if gait not in GAITS:
+        raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
+    if not (cfg.duration_s > 0 and cfg.fps > 0):
+        raise QuadinspectError(f"capture duration and fps must be > 0, got {cfg.duration_s} s, {cfg.fps} fps")
+    cmd = command or default_command(gait)
+    model = build_model(World(), robot=robot)
+    data = mujoco.MjData(model)
+    jm = joint_map(model, robot)
+    rng = np.random.default_rng(cfg.seed)
+    data.qpos[jm.root_qpos : jm.root_qpos + 7] = [0.0, 0.0, robot.stand_height, 1.0, 0.0, 0.0, 0.0]
+    data.qpos[jm.qpos] = np.asarray(robot.stand_pose) + rng.normal(0.0, cfg.init_noise, 12)
+    controller = LocomotionController(model, data, robot, jmap=jm)
+    controller.set_command(cmd)
+
+    dt = model.opt.timestep
+    n_settle = int(round(cfg.settle_s / dt))
+    n_rec = int(math.ceil(cfg.duration_s / dt))
+    root_q = jm.root_qpos
+    qpos_log = np.zeros((n_rec + 1, 7 + 12))
+    vel_log = np.zeros((n_rec + 1, 6))  # root linear velocity (world) and angular velocity (body)
+    contact_log = np.zeros((n_rec + 1, 4), dtype=bool)
+    fell_at: float | None = None
+    bar = tqdm(
+        total=round(cfg.settle_s + cfg.duration_s, 1),
+        unit="sim s",
+        desc=f"capture {robot.name} {gait}",
+        disable=not progress or None,
+        leave=False,
+    )
+    steps_per_tick = max(1, int(round(0.1 / dt)))
+    n_done = 0
+    for i in range(n_settle + n_rec + 1):
+        k = i - n_settle
+        if k >= 0:
+            qpos_log[k, :7] = data.qpos[root_q : root_q + 7]
+            qpos_log[k, 7:] = data.qpos[jm.qpos]
+            vel_log[k] = data.qvel[jm.root_qvel : jm.root_qvel + 6]
+            contact_log[k] = controller.state.contact
+            n_done = k + 1
+        if i == n_settle + n_rec:
+            break
+        controller.update()
+        mujoco.mj_step(model, data)
+        if _fell(model, data, robot, jm.root_body, cfg):
+            fell_at = float(data.time)
+            break
+        if i % steps_per_tick == 0:
+            bar.update(round(steps_per_tick * dt, 3))
+    bar.close()
+
+    n = max(n_done, 2)
+    if n_done < 2:  # fell during the settling phase: keep the last two states so a clip exists
+        qpos_log[0, :7] = qpos_log[1, :7] = data.qpos[root_q : root_q + 7]
+        qpos_log[0, 7:] = qpos_log[1, 7:] = data.qpos[jm.qpos]
+    qpos_log, vel_log, contact_log = qpos_log[:n], vel_log[:n], contact_log[:n]
+    t_src = np.arange(n) * dt
+    t_frames = np.arange(0.0, t_src[-1] + 1e-9, 1.0 / cfg.fps)
+    if len(t_frames) < 2:
+        t_frames = t_src[[0, -1]]
+    res = _resample(t_src, qpos_log, t_frames)
+    quat = res[:, 3:7] / np.linalg.norm(res[:, 3:7], axis=1, keepdims=True)
+    frame_idx = np.clip(np.round(t_frames / dt).astype(np.int64), 0, n - 1)
+
+    # Keypoints by forward kinematics of the resampled poses.
+    fk = mujoco.MjData(model)
+    keypoints = np.zeros((len(t_frames), 8, 3))
+    for f in range(len(t_frames)):
+        fk.qpos[root_q : root_q + 3] = res[f, :3]
+        fk.qpos[root_q + 3 : root_q + 7] = quat[f]
+        fk.qpos[jm.qpos] = res[f, 7:]
+        mujoco.mj_kinematics(model, fk)
+        keypoints[f] = keypoint_positions(model, fk, robot, jm)
+
+    clip = Clip(
+        fps=cfg.fps,
+        root_pos=res[:, :3],
+        root_quat=quat,
+        joint_pos=res[:, 7:],
+        joint_names=robot.joint_names,
+        robot=robot.name,
+        gait=gait,
+        source=f"capture:{robot.name}:{gait}",
+        keypoints=keypoints,
+        extra={"contact": contact_log[frame_idx]},
+    )
+    report = capture_report(robot, gait, cmd, qpos_log, vel_log, contact_log, dt, fell_at, cfg)
+    report["hops"] = controller.state.hop.hops if gait == "jump" else 0
+    return CaptureResult(clip=clip, report=report)
+
+
+def capture_report(
+    robot: RobotSpec,
+    gait: str,
+    cmd: GaitCommand,
+    qpos_log: np.ndarray,
+    vel_log: np.ndarray,
+    contact_log: np.ndarray,
+    dt: float,
+    fell_at: float | None,
+    cfg: CaptureConfig,
+) -> dict:
+    """Summary of a recorded capture: speed (yaw frame) vs command, heights, airborne time."""
+    w, x, y, z = qpos_log[:, 3:7].T
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    c, s = np.cos(yaw), np.sin(yaw)
+    v = vel_log[:, :3]
+    vx = c * v[:, 0] + s * v[:, 1]  # world velocity in the yaw frame
+    vy = -s * v[:, 0] + c * v[:, 1]
+    # Yaw rate from the unwrapped heading (robust to roll/pitch coupling of body rates).
+    yaw_rate = float((np.unwrap(yaw)[-1] - yaw[0]) / max(dt * (len(yaw) - 1), dt))
+    mean_vx, mean_vy = float(vx.mean()), float(vy.mean())
+    cmd_xy = np.array([cmd.vx, cmd.vy])
+    speed_cmd = float(np.linalg.norm(cmd_xy))
+    along = float((mean_vx * cmd.vx + mean_vy * cmd.vy) / speed_cmd) if speed_cmd > 0 else 0.0
+    airborne = float((~contact_log.any(axis=1)).mean())
+    if gait == "jump":
+        primary, commanded, measured = "airborne_fraction", None, airborne
+        ratio = None
+        ok = airborne > 0.0
+    elif speed_cmd > 0:
+        primary, commanded, measured = "speed_along_command_mps", speed_cmd, along
+        ratio = along / speed_cmd
+        ok = abs(ratio - 1.0) <= SPEED_TOLERANCE
+    else:
+        primary, commanded, measured = "yaw_rate_rps", cmd.wz, yaw_rate
+        ratio = yaw_rate / cmd.wz if cmd.wz else None
+        ok = ratio is not None and abs(ratio - 1.0) <= SPEED_TOLERANCE
+    fell = fell_at is not None
+    return {
+        "robot": robot.name,
+        "gait": gait,
+        "command": asdict(cmd),
+        "duration_s": float(dt * (len(qpos_log) - 1)),
+        "requested_duration_s": cfg.duration_s,
+        "fps": cfg.fps,
+        "seed": cfg.seed,
+        "fell": fell,
+        "fall_time_s": fell_at,
+        "primary": primary,
+        "commanded": commanded,
+        "measured": measured,
+        "ratio": ratio,
+        "within_tolerance": bool(ok and not fell),
+        "speed_along_command_mps": along,
+        "mean_vx_mps": mean_vx,
+        "mean_vy_mps": mean_vy,
+        "yaw_rate_rps": yaw_rate,
+        "root_height_min_m": float(qpos_log[:, 2].min()),
+        "root_height_max_m": float(qpos_log[:, 2].max()),
+        "airborne_fraction": airborne,
+    }
+
+
+def capture_clip(robot: RobotSpec, gait: str, duration_s: float = 10.0, fps: float = 120.0, seed: int = 0) -> Clip:
+    """Record ``robot`` performing ``gait`` for ``duration_s`` at ``fps`` (see :func:`run_capture`)."""
+    cfg = CaptureConfig(duration_s=duration_s, fps=fps, seed=seed)
+    return run_capture(robot, gait, cfg, progress=False).clip
+
+
+def _summary(report: dict) -> str:
+    r = report
+    if r["gait"] == "jump":
+        what = f"airborne {100 * r['airborne_fraction']:.0f}% of the time, {r['hops']} hops"
+    elif r["primary"] == "yaw_rate_rps":
+        what = f"yaw rate {r['measured']:+.2f} rad/s (command {r['commanded']:+.2f}, ratio {r['ratio']:.2f})"
+    else:
+        what = f"speed {r['measured']:+.2f} m/s (command {r['commanded']:+.2f}, ratio {r['ratio']:.2f})"
+    state = f"FELL at {r['fall_time_s']:.2f} s" if r["fell"] else "upright"
+    z = f"root z {r['root_height_min_m']:.3f}..{r['root_height_max_m']:.3f} m"
+    return f"{r['robot']} {r['gait']}: {r['duration_s']:.1f} s, {what}, {z}, {state}"
+
+
+def capture_command(
+    robot: str,
+    gait: Literal["walk", "run", "backward", "spin", "jump"],
+    out: Path,
+    duration: float = 10.0,
+    model: Path | None = None,
+    seed: int = 0,
+) -> int:
+    """Capture an expert robot performing a gait on flat ground (120 fps clip + report).
+
+    Writes ``OUT/<robot>_<gait>.npz`` (clip) and ``OUT/<robot>_<gait>.json`` (report); exits
+    non-zero when the robot fell.
+
+    Args:
+        robot: Expert robot: a1, laikago, spirit40, go2, or max (needs --model).
+        gait: Gait to perform.
+        out: Output folder.
+        duration: Recorded duration (s), after 1 s of unrecorded settling.
+        model: URDF of a user-supplied robot (max.urdf).
+        seed: Seed of the initial-pose perturbation.
+    """
+    spec = get_robot(robot, model)
+    if duration <= 0:
+        raise QuadinspectError(f"--duration must be > 0, got {duration}")
+    result = run_capture(spec, gait, CaptureConfig(duration_s=duration, seed=seed))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"{spec.name}_{gait}"
+    result.clip.save(out / f"{stem}.npz")
+    report = dict(result.report, clip=str(out / f"{stem}.npz"))
+    (out / f"{stem}.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(_summary(report))
+    return 1 if report["fell"] else 0

@@ -1,0 +1,88 @@
+"""Expert capture: clips are consistent and the robots stay upright at speed."""
+
+from __future__ import annotations
+
+import json
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadinspect.motion import capture as cap
+from quadinspect.motion.capture import CaptureConfig, capture_command, run_capture
+from quadinspect.motion.clip import load_clip
+from quadinspect.motion.controller import GAITS
+from quadinspect.robots.experts import EXPERT_ROBOTS, get_robot
+from quadinspect.robots.spec import LEGS, SEGMENTS
+
+
+def test_a1_walk_capture_command_writes_upright_clip_at_speed(tmp_path: Path) -> None:
+    rc = capture_command("a1", "walk", tmp_path, duration=3.0)
+    assert rc == 0
+    report = json.loads((tmp_path / "a1_walk.json").read_text())
+    assert report["fell"] is False and report["within_tolerance"] is True
+    assert abs(report["ratio"] - 1.0) <= 0.15
+    clip = load_clip(tmp_path / "a1_walk.npz")
+    assert clip.robot == "a1" and clip.gait == "walk" and clip.source == "capture:a1:walk"
+    assert clip.fps == 120.0 and clip.num_frames == 361
+    assert len(clip.joint_names) == 12 and clip.joint_names[0].startswith("FL_hip")
+    robot = get_robot("a1")
+    # Upright and at the stand height the whole time.
+    up_z = 1.0 - 2.0 * (clip.root_quat[:, 1] ** 2 + clip.root_quat[:, 2] ** 2)
+    assert up_z.min() > 0.95
+    assert np.abs(clip.root_pos[:, 2] - robot.stand_height).max() < 0.03
+    # The clip's own derived velocity agrees with the report.
+    assert clip.root_lin_vel[:, 0].mean() == pytest.approx(report["mean_vx_mps"], abs=0.03)
+    # Keypoints: feet on the ground while in contact, lifted while not; hips at body height.
+    feet_z = clip.keypoints[:, :4, 2]
+    contact = clip.extra["contact"].astype(bool)
+    assert 0.4 < contact.mean() < 0.8
+    assert np.median(feet_z[contact]) == pytest.approx(robot.foot_radius, abs=0.008)
+    assert np.percentile(feet_z[~contact], 75) > robot.foot_radius + 0.02
+    assert np.abs(clip.keypoints[:, 4:, 2] - clip.root_pos[:, 2:3]).max() < 0.05
+
+
+def test_fall_is_reported_not_raised(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # A fall threshold above the stand height makes the first step count as a fall.
+    cfg = CaptureConfig(duration_s=1.0, settle_s=0.0, fall_height=1.5)
+    result = run_capture(get_robot("a1"), "walk", cfg, progress=False)
+    assert result.report["fell"] is True and result.report["within_tolerance"] is False
+    assert result.clip.num_frames >= 2
+    monkeypatch.setattr(cap, "CaptureConfig", partial(CaptureConfig, settle_s=0.0, fall_height=1.5))
+    assert capture_command("a1", "walk", tmp_path, duration=1.0) == 1
+    assert json.loads((tmp_path / "a1_walk.json").read_text())["fell"] is True
+
+
+def test_bad_arguments_raise_user_errors(tmp_path: Path) -> None:
+    from quadinspect.errors import QuadinspectError
+
+    with pytest.raises(QuadinspectError, match="gallop"):
+        run_capture(get_robot("a1"), "gallop", progress=False)
+    with pytest.raises(QuadinspectError, match="duration"):
+        capture_command("a1", "walk", tmp_path, duration=0.0)
+    with pytest.raises(QuadinspectError, match="max.urdf"):
+        capture_command("max", "walk", tmp_path)
+
+
+def test_joint_names_follow_canonical_order() -> None:
+    for name in EXPERT_ROBOTS:
+        robot = get_robot(name)
+        # Each name carries its leg (the file order differs: A1, Laikago, Spirit40 list FR first).
+        for i, leg in enumerate(LEGS):
+            for j, _seg in enumerate(SEGMENTS):
+                assert leg in robot.joint_names[3 * i + j]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("gait", GAITS)
+@pytest.mark.parametrize("name", EXPERT_ROBOTS)
+def test_every_expert_performs_every_gait_for_10_s(name: str, gait: str) -> None:
+    result = run_capture(get_robot(name), gait, CaptureConfig(duration_s=10.0), progress=False)
+    r = result.report
+    assert r["fell"] is False, r
+    assert r["duration_s"] == pytest.approx(10.0, abs=0.01)
+    if gait == "jump":
+        assert r["airborne_fraction"] > 0.1 and r["hops"] >= 10
+    else:
+        assert abs(r["ratio"] - 1.0) <= 0.15, r

@@ -1,0 +1,123 @@
+"""Expert controller: configuration formulas, leg IK, gait schedule, waypoint driver."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.motion.controller import (
+    GAITS,
+    GaitCommand,
+    GoToConfig,
+    LocomotionController,
+    controller_config,
+    default_command,
+    go_to,
+)
+from quadinspect.robots.experts import EXPERT_ROBOTS, get_robot
+from quadinspect.robots.spec import joint_map
+from quadinspect.sim.scene import build_model
+from quadinspect.sim.world import World
+
+
+def _standing(name: str):
+    robot = get_robot(name)
+    model = build_model(World(), robot=robot)
+    data = mujoco.MjData(model)
+    jm = joint_map(model, robot)
+    data.qpos[jm.root_qpos : jm.root_qpos + 7] = [0, 0, robot.stand_height, 1, 0, 0, 0]
+    data.qpos[jm.qpos] = robot.stand_pose
+    return robot, model, data, jm
+
+
+def test_config_is_derived_from_the_robot() -> None:
+    cfgs = {n: controller_config(get_robot(n)) for n in EXPERT_ROBOTS}
+    for name, cfg in cfgs.items():
+        robot = get_robot(name)
+        assert cfg.mass == pytest.approx(robot.compile().body_subtreemass[1], rel=1e-9)
+        assert cfg.timings["walk"].period == pytest.approx(0.30 * math.sqrt(robot.stand_height / 0.3))
+        assert cfg.raibert_gain == pytest.approx(math.sqrt(robot.stand_height / 9.81))
+        assert all(i > 0 for i in cfg.inertia)
+    # Laikago is about twice as heavy and tall as A1: slower steps, more inertia.
+    assert cfgs["laikago"].timings["walk"].period > 1.3 * cfgs["a1"].timings["walk"].period
+    assert cfgs["laikago"].inertia[1] > 2 * cfgs["a1"].inertia[1]
+
+
+@pytest.mark.parametrize("name", EXPERT_ROBOTS)
+def test_leg_ik_reaches_targets_for_every_joint_convention(name: str) -> None:
+    robot, model, data, jm = _standing(name)
+    ctrl = LocomotionController(model, data, robot)
+    ctrl.cfg.ik_iterations = 6
+    nominal = ctrl._nominal.copy()
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        target = nominal + rng.uniform(-0.04, 0.04, size=(4, 3))
+        target[:, 2] = nominal[:, 2] + rng.uniform(0.0, 0.06, size=4)  # shorter legs: reachable
+        for _ in range(4):  # warm-started calls, as in the control loop
+            ctrl._solve_ik(target)
+        np.testing.assert_allclose(ctrl._pb, target, atol=1e-3)
+        assert (ctrl._q_des >= ctrl._qlo).all() and (ctrl._q_des <= ctrl._qhi).all()
+
+
+def test_trot_schedule_alternates_diagonal_pairs() -> None:
+    robot, model, data, _ = _standing("a1")
+    ctrl = LocomotionController(model, data, robot)
+    ctrl.set_command(default_command("walk"))
+    seen = []
+    for _ in range(int(ctrl.cfg.timings["walk"].period / model.opt.timestep)):
+        ctrl.update()
+        mujoco.mj_step(model, data)
+        seen.append(ctrl.state.stance.copy())
+    seen = np.array(seen)
+    np.testing.assert_array_equal(seen[:, 0], seen[:, 3])  # FL with RR
+    np.testing.assert_array_equal(seen[:, 1], seen[:, 2])  # FR with RL
+    assert 0.55 < seen[:, 0].mean() < 0.65  # duty 0.6
+    assert not (seen[:, 0] & seen[:, 1]).all()
+
+
+def test_default_commands_and_bad_gait() -> None:
+    assert {default_command(g).gait for g in GAITS} == set(GAITS)
+    assert default_command("run").vx >= 1.5
+    assert default_command("backward").vx < 0
+    assert default_command("spin").wz == pytest.approx(1.0) and default_command("spin").vx == 0
+    with pytest.raises(QuadinspectError, match="gallop"):
+        default_command("gallop")
+    robot, model, data, _ = _standing("a1")
+    with pytest.raises(QuadinspectError, match="gallop"):
+        LocomotionController(model, data, robot).set_command(GaitCommand(gait="gallop"))
+
+
+def test_go_to_turns_then_walks_then_stops() -> None:
+    cfg = GoToConfig()
+    cmd, done = go_to(np.zeros(2), 0.0, np.array([5.0, 0.0]), cfg)
+    assert not done and cmd.vx == pytest.approx(cfg.max_speed) and cmd.wz == pytest.approx(0.0)
+    cmd, done = go_to(np.zeros(2), 0.0, np.array([0.0, 5.0]), cfg)  # target to the left: turn on the spot
+    assert cmd.gait == "spin" and cmd.vx == 0.0 and cmd.wz == pytest.approx(cfg.max_yaw_rate)
+    cmd, _ = go_to(np.zeros(2), 0.0, np.array([5.0, -1.0]), cfg)  # slightly right: walk, turning right
+    assert cmd.vx > 0 and cmd.wz < 0
+    cmd, done = go_to(np.zeros(2), 1.0, np.array([0.3, 0.2]), cfg)
+    assert done and cmd.vx == 0.0 and cmd.wz == 0.0
+
+
+def test_go_to_drives_the_controller_to_a_waypoint() -> None:
+    robot, model, data, jm = _standing("a1")
+    ctrl = LocomotionController(model, data, robot)
+    target = np.array([1.5, 0.8])
+    reached = False
+    for i in range(int(8.0 / model.opt.timestep)):
+        if i % 50 == 0:  # new command at 10 Hz, as a mission runner would send
+            p = data.qpos[jm.root_qpos : jm.root_qpos + 2]
+            w, x, y, z = data.qpos[jm.root_qpos + 3 : jm.root_qpos + 7]
+            yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            cmd, reached = go_to(p, yaw, target)
+            if reached:
+                break
+            ctrl.set_command(cmd)
+        ctrl.update()
+        mujoco.mj_step(model, data)
+    assert reached
+    assert data.xmat[jm.root_body, 8] > 0.9  # upright
