@@ -25,8 +25,15 @@ def test_joint_order_by_name_and_limits():
 def test_visual_meshes_dropped_and_self_collision_off():
     m = load_go2_spec().compile()
     assert m.nmesh == 0
-    assert np.all(m.geom_contype == ROBOT_CONTYPE) and np.all(m.geom_conaffinity == ROBOT_CONAFFINITY)
     assert not np.any(m.geom_contype & m.geom_conaffinity)  # robot geoms never collide with each other
+    colliding = {
+        mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g]) for g in range(m.ngeom) if m.geom_contype[g]
+    }
+    assert colliding == {"base"} | {f"{leg}_{part}" for leg in ("FL", "FR", "RL", "RR") for part in ("calf", "foot")}
+    assert np.all(m.geom_contype[m.geom_contype > 0] == ROBOT_CONTYPE)
+    assert np.all(m.geom_conaffinity[m.geom_contype > 0] == ROBOT_CONAFFINITY)
+    full = load_go2_spec(collision="all").compile()
+    assert np.all(full.geom_contype == ROBOT_CONTYPE)
 
 
 def test_position_actuator_is_the_pd_law_with_clamp():

@@ -48,17 +48,34 @@ def go2_model_dir() -> Path:
     return Path(next(iter(found.submodule_search_locations))) / "robot_model" / "go2"
 
 
-def load_go2_spec(pd: PDConfig | None = None) -> mujoco.MjSpec:
-    """Go2 alone as an MjSpec: floating base, 12 PD position actuators, collision geoms only."""
+COLLISION_SETS: dict[str, tuple[str, ...]] = {
+    "locomotion": ("base", "_calf", "_foot"),
+    "all": ("base", "_hip", "_thigh", "_calf", "_foot"),
+}
+"""Bodies (name or suffix) whose geoms collide with the world. ``locomotion`` (trunk, calves, feet)
+stepped 15–20% faster than ``all`` here (31 primitives, incl. hip and thigh capsules that sit inside
+the envelope of trunk and calves); the uncolliding geoms stay for reference with no contact bits."""
+
+
+def load_go2_spec(pd: PDConfig | None = None, collision: str = "locomotion") -> mujoco.MjSpec:
+    """Go2 alone as an MjSpec: floating base, 12 PD position actuators, collision geoms only.
+
+    ``collision`` picks the world-colliding body set of :data:`COLLISION_SETS`.
+    """
     pd = pd or PDConfig()
+    if collision not in COLLISION_SETS:
+        raise ValueError(f"collision set must be one of {sorted(COLLISION_SETS)}, got {collision!r}")
     spec = mujoco.MjSpec.from_file(str(go2_model_dir() / "go2.xml"))
     for geom in list(spec.geoms):
         if geom.contype == 0 and geom.conaffinity == 0:  # visual-only meshes
             spec.delete(geom)
     for mesh in list(spec.meshes):
         spec.delete(mesh)
+    keep = COLLISION_SETS[collision]
     for geom in spec.geoms:
-        geom.contype, geom.conaffinity = ROBOT_CONTYPE, ROBOT_CONAFFINITY
+        body = geom.parent.name
+        collides = any(body == k or (k.startswith("_") and body.endswith(k)) for k in keep)
+        geom.contype, geom.conaffinity = (ROBOT_CONTYPE, ROBOT_CONAFFINITY) if collides else (0, 0)
         geom.group = ROBOT_GEOM_GROUP
     for sensor in list(spec.sensors):
         spec.delete(sensor)  # IMU/joint sensors: the simulator reads qpos/qvel directly; they cost per step
