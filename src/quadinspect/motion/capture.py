@@ -253,7 +253,11 @@ def _summary(report: dict) -> str:
     elif r["primary"] == "yaw_rate_rps":
         what = f"yaw rate {r['measured']:+.2f} rad/s (command {r['commanded']:+.2f}, ratio {r['ratio']:.2f})"
     else:
-        what = f"speed {r['measured']:+.2f} m/s (command {r['commanded']:+.2f}, ratio {r['ratio']:.2f})"
+        c = r["command"]
+        what = (
+            f"vx {r['mean_vx_mps']:+.2f} m/s, vy {r['mean_vy_mps']:+.2f} m/s "
+            f"(command {c['vx']:+.2f}, {c['vy']:+.2f}; speed ratio {r['ratio']:.2f})"
+        )
     state = f"FELL at {r['fall_time_s']:.2f} s" if r["fell"] else "upright"
     z = f"root z {r['root_height_min_m']:.3f}..{r['root_height_max_m']:.3f} m"
     return f"{r['robot']} {r['gait']}: {r['duration_s']:.1f} s, {what}, {z}, {state}"

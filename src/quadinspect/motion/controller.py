@@ -5,7 +5,7 @@ baselines of Table IV (rows A1, Laikago, MAX) drive toward waypoints. Nothing in
 robot: every gain and timing is a formula of the robot's mass, inertia and stand height
 (:func:`controller_config`).
 
-Per control step (``decimation`` physics steps, 500 Hz by default):
+Per control step (every ``decimation`` physics steps: 250 Hz by default; the PD runs at 500 Hz):
 
 1. **Gait schedule.** Each leg has a phase ``(t / period + offset) mod 1``; stance while the phase is
    below ``duty``. Trot offsets (FL, FR, RL, RR) = (0, ½, ½, 0); period = 0.30 s · √(h0 / 0.3) so
@@ -105,8 +105,10 @@ class ControllerConfig:
     """Foot sphere radius (m): the foot centre is this high when touching."""
     timings: dict[str, GaitTiming]
     """Per gait: period (s), duty, swing height (m)."""
-    decimation: int = 1
-    """Physics steps per control update (1 = the controller runs at the 500 Hz physics rate)."""
+    decimation: int = 2
+    """Physics steps per control update: 2 = 250 Hz (the PD itself runs at 500 Hz inside MuJoCo).
+    Measured on A1 walk, 8 s: decimation 1/2/4 took 4.7/2.6/1.8 s wall with identical speed
+    tracking (0.502 m/s); 4 (125 Hz) also ran run, spin and jump on A1 and Laikago."""
     raibert_gain: float = 0.0
     """Landing-point correction per unit velocity error (s): √(h0 / g), the capture-point time."""
     height_freq: float = 8.0
