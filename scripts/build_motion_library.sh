@@ -7,8 +7,8 @@
 #   RECAPTURE=1 scripts/build_motion_library.sh  # capture again even where a capture exists
 #   ROBOTS="a1" GAITS="walk run" scripts/build_motion_library.sh
 #
-# Captures go to runs/motions/capture/<robot>_<gait>.npz (not shipped). Clips whose capture is
-# missing (failed) are listed at the end and left out of the library.
+# Captures go to runs/motions/capture/<robot>_<gait>.npz + .json report (not shipped). A capture
+# that is missing or whose report says the robot fell is left out of the library and listed at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 QI=.venv/bin/quadinspect
@@ -28,7 +28,13 @@ for robot in $ROBOTS; do
       echo "== capture $robot $gait"
       timeout "$CAPTURE_TIMEOUT" "$QI" motions capture --robot "$robot" --gait "$gait" --out "$CAPTURE" || true
     fi
-    if [ -f "$file" ]; then clips+=("$file"); else missing+=("${robot}_${gait}"); fi
+    report="$CAPTURE/${robot}_${gait}.json"
+    if [ -f "$file" ] && [ -f "$report" ] \
+      && .venv/bin/python -c 'import json, sys; sys.exit(bool(json.load(open(sys.argv[1]))["fell"]))' "$report"; then
+      clips+=("$file")
+    else
+      missing+=("${robot}_${gait}")
+    fi
   done
 done
 
@@ -41,5 +47,5 @@ rm -f "$LIB"/*.npz "$LIB/manifest.json" "$LIB/retarget_report.json"
 "$QI" motions retarget "${clips[@]}" --out "$LIB"
 du -sh "$LIB"
 if [ ${#missing[@]} -gt 0 ]; then
-  echo "missing captures (not in the library): ${missing[*]}" >&2
+  echo "missing or fallen captures (not in the library): ${missing[*]}" >&2
 fi

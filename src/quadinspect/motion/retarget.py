@@ -237,7 +237,8 @@ def retarget(
         robot=target.name,
         gait=clip.gait,
         source=f"retarget:{source.name}:{clip.source}",
-        keypoints=kp,
+        # Derived arrays at float32 precision (µm at 10 m): they compress to half, keeping the library small.
+        keypoints=kp.astype(np.float32).astype(np.float64),
         extra={"keypoint_error_m": err.astype(np.float32), "source_feet": targets[:, :4].astype(np.float32)},
     )
     count, worst = limit_violations(joint_pos, ik.kin)

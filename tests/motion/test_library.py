@@ -1,0 +1,92 @@
+"""The shipped Go2 reference library: manifest consistent with the files; manifest helpers."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import pytest
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.motion.clip import GAITS, load_clip
+from quadinspect.motion.library import (
+    LIBRARY_FIELDS,
+    MANIFEST_NAME,
+    library_clips,
+    library_dir,
+    load_library_clip,
+    load_manifest,
+    update_manifest,
+)
+from quadinspect.robots.experts import EXPERT_ROBOTS
+
+
+def test_library_is_inside_the_installed_package():
+    import quadinspect.motion
+
+    assert library_dir().parent.samefile(next(iter(quadinspect.motion.__path__)))
+    assert (library_dir() / MANIFEST_NAME).is_file()
+
+
+def test_manifest_has_every_expert_and_gait():
+    names = {e["name"] for e in load_manifest()}
+    expected = {f"{r}_{g}" for r, g in itertools.product(EXPERT_ROBOTS, GAITS)}
+    assert sorted(expected - names) == [], "clips missing from the shipped library"
+
+
+def test_manifest_consistent_with_the_files():
+    entries = load_manifest()
+    assert entries
+    total = 0
+    for e in entries:
+        assert set(LIBRARY_FIELDS) <= set(e)
+        path = library_dir() / e["file"]
+        clip = load_clip(path)
+        total += path.stat().st_size
+        assert (clip.robot, e["robot"]) == ("go2", "go2")
+        assert clip.gait == e["gait"] and e["name"] == f"{e['source_robot']}_{e['gait']}"
+        assert clip.source.startswith(f"retarget:{e['source_robot']}:")
+        assert clip.num_frames == e["frames"] and clip.fps == pytest.approx(e["fps"])
+        assert clip.duration == pytest.approx(e["duration_s"])
+        assert clip.keypoints is not None and clip.keypoints.shape == (clip.num_frames, 8, 3)
+        k = e["keypoint_error_mm"]
+        assert 0 <= k["mean"] <= k["p95"] <= k["max"]
+        assert k["max"] == pytest.approx(1000 * clip.extra["keypoint_error_m"].max(), rel=1e-3)
+        assert e["joint_limit_violations"]["count"] == 0
+        assert e["foot_penetration_mm"] < 1e-3
+        assert e["command"].startswith("quadinspect motions retarget")
+    assert total < 10e6  # the whole library stays small
+
+
+def test_manifest_speeds_match_the_gaits():
+    by_gait = {g: [e["mean_speed_mps"] for e in library_clips(gait=g)] for g in GAITS}
+    assert all(v > 0.2 for v in by_gait["walk"] + by_gait["run"])
+    assert all(v < -0.2 for v in by_gait["backward"])
+    spin_yaw = [abs(e["mean_yaw_rate_radps"]) for e in library_clips(gait="spin")]
+    assert all(w > 0.5 for w in spin_yaw)
+
+
+def test_load_library_clip_by_name():
+    first = load_manifest()[0]
+    assert load_library_clip(first["name"]).gait == first["gait"]
+    with pytest.raises(QuadinspectError, match="no clip 'nonexistent'"):
+        load_library_clip("nonexistent")
+
+
+def test_update_manifest_merges_by_name(tmp_path):
+    base = {"robot": "go2", "gait": "walk", "duration_s": 1.0, "mean_speed_mps": 0.5, "file": "x.npz"}
+    base["keypoint_error_mm"] = {"mean": 1.0, "p95": 2.0, "max": 3.0}
+    update_manifest(tmp_path, [{**base, "name": "b"}, {**base, "name": "a"}])
+    update_manifest(tmp_path, [{**base, "name": "b", "gait": "run"}])
+    entries = load_manifest(tmp_path)
+    assert [(e["name"], e["gait"]) for e in entries] == [("a", "walk"), ("b", "run")]
+    assert library_clips(gait="run", directory=tmp_path)[0]["name"] == "b"
+
+
+def test_malformed_manifest_names_the_file(tmp_path):
+    (tmp_path / MANIFEST_NAME).write_text('{"clips": [')
+    with pytest.raises(QuadinspectError, match=MANIFEST_NAME):
+        load_manifest(tmp_path)
+    (tmp_path / MANIFEST_NAME).write_text(json.dumps({"clips": [{"name": "a"}]}))
+    with pytest.raises(QuadinspectError, match="entry 0 is missing"):
+        load_manifest(tmp_path)
