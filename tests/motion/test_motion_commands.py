@@ -53,6 +53,31 @@ def test_import_tencent_writes_a_clip_with_keypoints(tmp_path, capsys):
     assert "dog_walk_ret.npz" in capsys.readouterr().out
 
 
+def test_import_motion_imitation_defaults_to_laikago_in_its_y_up_frame(tmp_path):
+    # q_clip = q0 = (0.5, 0.5, 0.5, 0.5) xyzw is Laikago standing level in the y-up frame.
+    rows = [[0.0, 0.0, 0.45, 0.5, 0.5, 0.5, 0.5] + [0.0, 0.07, -0.59] * 4] * 3
+    src = tmp_path / "dog_pace.txt"
+    src.write_text(json.dumps({"LoopMode": "Wrap", "FrameDuration": 1 / 30, "Frames": rows}))
+    assert main(["motions", "import", str(src), "--format", "motion_imitation", "--out", str(tmp_path / "a")]) == 0
+    clip = load_clip(tmp_path / "a" / "dog_pace.npz")
+    assert (clip.robot, clip.gait) == ("laikago", "walk")
+    np.testing.assert_allclose(np.abs(clip.root_quat[0]), [1.0, 0, 0, 0], atol=1e-12)  # level in z-up
+    # Level stand: the four toes at one height, 0.456 m below the chassis.
+    np.testing.assert_allclose(clip.keypoints[0, :4, 2], 0.45 - 0.456, atol=0.003)
+    argv = [
+        "motions",
+        "import",
+        str(src),
+        "--format",
+        "motion_imitation",
+        "--no-y-up-root",
+        "--out",
+        str(tmp_path / "b"),
+    ]
+    assert main(argv) == 0
+    assert np.abs(load_clip(tmp_path / "b" / "dog_pace.npz").root_quat[0, 0]) == pytest.approx(0.5)
+
+
 def test_import_malformed_file_is_a_one_line_error(tmp_path, capsys):
     src = tmp_path / "cut_off.txt"
     src.write_text('{"LoopMode": "Wrap", "FrameDuration": 0.03, "Frames": [[0.0, 0.1')

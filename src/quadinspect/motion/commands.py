@@ -13,7 +13,7 @@ import tyro
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.motion.clip import KEYPOINT_NAMES, Clip, load_clip
-from quadinspect.motion.importers import IMPORTERS
+from quadinspect.motion.importers import load_motion_imitation, load_tencent
 from quadinspect.motion.kinematics import RobotKinematics, clip_keypoints, motion_summary, with_keypoints
 from quadinspect.motion.library import LIBRARY_FIELDS, library_dir, load_manifest, manifest_entry, update_manifest
 from quadinspect.motion.retarget import RetargetConfig, retarget
@@ -42,6 +42,7 @@ def import_command(
     model: Path | None = None,
     robot: str | None = None,
     gait: str | None = None,
+    y_up_root: bool = True,
 ) -> int:
     """Import a kinematic clip from a text format into the clip format (keypoints by forward kinematics).
 
@@ -54,9 +55,15 @@ def import_command(
         model: URDF of a user-supplied robot (MAX's max.urdf).
         robot: Robot performing the clip (default: laikago for motion_imitation, max for tencent).
         gait: Gait label (default: guessed from the file name, e.g. dog_pace → walk).
+        y_up_root: motion_imitation only: the root orientation is in Laikago's y-up URDF frame (as in
+            motion_imitation's own data); --no-y-up-root for files already in the z-up model frame.
     """
     spec = _robot(robot or DEFAULT_IMPORT_ROBOT[format], model)
-    clip = with_keypoints(IMPORTERS[format](file, spec, gait=gait), spec)
+    if format == "motion_imitation":
+        clip = load_motion_imitation(file, spec, gait=gait, y_up_root=y_up_root)
+    else:
+        clip = load_tencent(file, spec, gait=gait)
+    clip = with_keypoints(clip, spec)
     dest = clip.save(Path(out) / f"{Path(file).stem}.npz")
     feet_z = clip.keypoints[:, :4, 2]
     summary = {
