@@ -124,3 +124,14 @@ def test_list_shows_the_manifest(retargeted, monkeypatch, capsys):
     assert main(["motions", "list"]) == 0
     out = capsys.readouterr().out
     assert "go2_walk" in out and "walk" in out
+
+
+def test_show_a_captured_clip_compares_contact_detection(tmp_path):
+    clip = _go2_clip(240)
+    clip.extra["contact"] = np.zeros((240, 4), dtype=bool)
+    clip.extra["contact"][:, [0, 3]] = (np.arange(240) // 30 % 2 == 0)[:, None]
+    src = clip.save(tmp_path / "cap.npz")
+    assert main(["motions", "show", str(src), "--out", str(tmp_path / "show")]) == 0
+    doc = json.loads((tmp_path / "show" / "cap.json").read_text())
+    assert "simulator_contact_gait_statistics" in doc and "keypoint_error_mm" not in doc
+    assert Path(doc["figures"]["gait"]).is_file() and "keypoint_error" not in doc["figures"]

@@ -244,6 +244,14 @@ def show_command(clip: tyro.conf.Positional[Path], out: Path, model: Path | None
         src_stats = gait_statistics(src.astype(np.float64), c.fps, ground_z=0.0, foot_radius=spec.foot_radius)
         doc["source_gait_statistics"] = src_stats
         plot_gait_comparison(stats, src_stats, (f"{c.robot} (retargeted)", "source (scaled)"), figures["gait"])
+    elif c.extra.get("contact") is not None and c.extra["contact"].shape == (c.num_frames, 4):
+        # Captured clip: foot-height contact detection against the simulator's contact flags.
+        sim_stats = gait_statistics(
+            kp[:, :4], c.fps, ground_z=0.0, contact=c.extra["contact"].astype(bool), foot_radius=spec.foot_radius
+        )
+        doc["simulator_contact_gait_statistics"] = sim_stats
+        labels = (f"{c.robot} (contact from foot height)", f"{c.robot} (simulator contact)")
+        plot_gait_comparison(stats, sim_stats, labels, figures["gait"])
     else:
         plot_gait_comparison(stats, stats, (f"{c.robot} {c.gait}", f"{c.robot} {c.gait}"), figures["gait"])
     doc["figures"] = figures
