@@ -74,11 +74,17 @@ def test_joint_names_follow_canonical_order() -> None:
                 assert leg in robot.joint_names[3 * i + j]
 
 
+MAX_URDF = Path("/work/shared/experts/max/max.urdf")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("gait", GAITS)
-@pytest.mark.parametrize("name", EXPERT_ROBOTS)
+@pytest.mark.parametrize("name", [*EXPERT_ROBOTS, "max", "go2"])
 def test_every_expert_performs_every_gait_for_10_s(name: str, gait: str) -> None:
-    result = run_capture(get_robot(name), gait, CaptureConfig(duration_s=10.0), progress=False)
+    if name == "max" and not MAX_URDF.is_file():
+        pytest.skip("MAX URDF (../shared/experts/max) not available")
+    robot = get_robot(name, MAX_URDF if name == "max" else None)
+    result = run_capture(robot, gait, CaptureConfig(duration_s=10.0), progress=False)
     r = result.report
     assert r["fell"] is False, r
     assert r["duration_s"] == pytest.approx(10.0, abs=0.01)

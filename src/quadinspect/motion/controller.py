@@ -247,6 +247,9 @@ class LocomotionController:
         self._kd = -model.actuator_biasprm[jm.actuator, 2].reshape(4, 3).copy()
         if (self._kp <= 0).any():
             raise QuadinspectError(f"robot {robot.name}: the controller needs position (PD) actuators")
+        # The setpoint carries feed-forward torque (ctrl = q_des + tau / kp), so it may leave the
+        # joint range; a control range (Go2's actuators have one) would clip the torque away.
+        model.actuator_ctrllimited[jm.actuator] = 0
         rng = model.jnt_range[model.dof_jntid[jm.qvel]]
         lim = model.jnt_limited[model.dof_jntid[jm.qvel]].astype(bool)
         margin = 0.02
