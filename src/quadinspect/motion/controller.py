@@ -162,10 +162,11 @@ def _inertia_and_feet(model: mujoco.MjModel, robot: RobotSpec, jm: JointMap) -> 
     return inertia, feet
 
 
-def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None) -> ControllerConfig:
-    """Default configuration for ``robot``: every field a formula of its mass, inertia and h0."""
+def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, prefix: str = "") -> ControllerConfig:
+    """Default configuration for ``robot``: every field a formula of its mass, inertia and h0
+    (``prefix``: name prefix of the robot inside a larger ``model``)."""
     model = model if model is not None else robot.compile()
-    jm = joint_map(model, robot)
+    jm = joint_map(model, robot, prefix)
     inertia, _ = _inertia_and_feet(model, robot, jm)
     h0 = robot.stand_height
     scale = math.sqrt(h0 / 0.3)  # equal Froude number: period ∝ √(leg length)
@@ -236,11 +237,9 @@ class LocomotionController:
     ) -> None:
         self.model, self.data, self.robot = model, data, robot
         self.jm = jmap or joint_map(model, robot, prefix)
-        self.cfg = config or controller_config(robot, model)
+        self.cfg = config or controller_config(robot, model, prefix)
         jm = self.jm
-        self._qadr = jm.qpos.reshape(4, 3)
         self._vadr = jm.qvel.reshape(4, 3)
-        self._act = jm.actuator.reshape(4, 3)
         if (jm.actuator < 0).any():
             raise QuadinspectError(f"robot {robot.name}: every joint needs an actuator")
         self._kp = model.actuator_gainprm[jm.actuator, 0].reshape(4, 3).copy()
@@ -273,7 +272,6 @@ class LocomotionController:
         # Footprint centred under the COM, stand-pose widths kept: the nominal feet (base frame).
         self._nominal = feet.copy()
         self._nominal[:, :2] += com_b[:2] - feet[:, :2].mean(axis=0)
-        self._leg_len = float(self.cfg.stand_height - self.cfg.foot_radius)
         self._inertia = np.asarray(self.cfg.inertia)
         self.command = GaitCommand()
         self.state = ControllerState()
