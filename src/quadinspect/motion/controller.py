@@ -27,9 +27,13 @@ Per control step (every ``decimation`` physics steps: 250 Hz by default; the PD 
    physics step in C); feed-forward torque and desired velocity ride on the setpoint:
    ``ctrl = q_des + (τ_ff + kd · q̇_des) / kp``.
 
-Jumping is event-driven (a phase-timed pronk fell on every robot): LAND (crouch, absorb) → PUSH
-(feed-forward thrust sized by mass for a target take-off speed) → FLIGHT (legs under the hips) until
-two feet touch → LAND.
+Jumping is event-driven (a phase-timed pronk fell on every robot): LAND (crouch to 0.88 h0, at
+least 0.25 s, until all feet are down and the trunk is level) → PUSH (feed-forward thrust
+``m (g + a)`` with ``a`` sized for a take-off speed √(2 g · 0.12 h0) over the crouch stroke, joint
+targets following the body, total angular momentum damped) until the base is back at h0 or the feet
+leave → FLIGHT (legs held, eased back to the nominal footprint plus a Raibert term) until two feet
+touch → LAND. What made Laikago fall in the first sketch was not the push size alone: pushing to
+full leg extension spun its knees up, and that leg angular momentum pitched the trunk at lift-off.
 """
 
 from __future__ import annotations
