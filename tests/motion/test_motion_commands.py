@@ -105,6 +105,15 @@ def test_retarget_missing_clip_fails_cleanly(tmp_path, capsys):
     assert "nope.npz" in capsys.readouterr().err
 
 
+def test_retarget_user_supplied_robot_without_model_names_the_clip(tmp_path, capsys):
+    clip = _go2_clip(10)
+    clip.robot = "max"
+    src = clip.save(tmp_path / "from_max.npz")
+    assert main(["motions", "retarget", str(src), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "from_max.npz" in err and "--model" in err
+
+
 def test_show_writes_figures_and_json(retargeted, tmp_path, capsys):
     assert main(["motions", "show", str(retargeted / "go2_walk.npz"), "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "go2_walk.json").read_text())

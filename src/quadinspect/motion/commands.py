@@ -149,8 +149,11 @@ def retarget_command(
     rows, entries = [], []
     with tqdm(total=sum(c.num_frames for c in loaded), unit="frame", desc="retarget", leave=False) as bar:
         for path, clip in zip(clips, loaded, strict=True):
-            source = _robot(clip.robot, model)
-            result, report = retarget(clip, source, target_spec, ik, progress=bar.update)
+            try:
+                source = _robot(clip.robot, model)
+                result, report = retarget(clip, source, target_spec, ik, progress=bar.update)
+            except QuadinspectError as e:
+                raise QuadinspectError(f"{path}: {e}") from e
             name = Path(path).stem
             dest = result.save(out / f"{name}.npz")
             rows.append({"name": name, "file": dest.name, "from": str(path), **report})
