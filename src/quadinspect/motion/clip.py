@@ -17,9 +17,7 @@ import numpy as np
 from quadinspect.errors import QuadinspectError
 
 GAITS: tuple[str, ...] = ("walk", "run", "backward", "spin", "jump")
-KEYPOINT_NAMES: tuple[str, ...] = tuple(
-    f"{leg}_{kind}" for kind in ("foot", "hip") for leg in ("FL", "FR", "RL", "RR")
-)
+KEYPOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{kind}" for kind in ("foot", "hip") for leg in ("FL", "FR", "RL", "RR"))
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:

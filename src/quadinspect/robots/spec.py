@@ -116,16 +116,12 @@ def joint_map(model: mujoco.MjModel, spec: RobotSpec, prefix: str = "") -> Joint
     )
 
 
-def keypoint_positions(
-    model: mujoco.MjModel, data: mujoco.MjData, spec: RobotSpec, jmap: JointMap
-) -> np.ndarray:
+def keypoint_positions(model: mujoco.MjModel, data: mujoco.MjData, spec: RobotSpec, jmap: JointMap) -> np.ndarray:
     """[8, 3] world positions of the 8 retargeting keypoints (feet FL, FR, RL, RR, then hips).
 
     Reads ``data.xpos``/``data.xmat``, so forward kinematics must be current (after ``mj_step`` or
     ``mj_kinematics``).
     """
     del model  # the maps already hold the ids; kept in the signature for symmetry with joint_map
-    feet = data.xpos[jmap.foot_body] + data.xmat[jmap.foot_body].reshape(4, 3, 3) @ np.asarray(
-        spec.foot_offset
-    )
+    feet = data.xpos[jmap.foot_body] + data.xmat[jmap.foot_body].reshape(4, 3, 3) @ np.asarray(spec.foot_offset)
     return np.concatenate([feet, data.xpos[jmap.hip_body]], axis=0)

@@ -105,8 +105,23 @@ class _EnvGroup:
             self.foot_geoms.append(foot_geom_ids(m, sim.robot))
             self.sensors.append(SensorSuite(sim.sensor_cfg, w, raster) if sim.sensor_cfg is not None else None)
         self.reset_state = [np.zeros(0)] * len(ids)
-        self.warn = [0] * len(ids)
         self.sensor_adr = self.models[0].nsensordata - FOOT_SENSOR_DIM
+        self.half_dt = 0.5 * self.models[0].opt.timestep
+        a = self.a
+        # Views made once: per-env rows of the shared arrays and of each MjData, so the hot loop does
+        # only copies (each MjData attribute access would otherwise build a new numpy wrapper).
+        self.rows = [
+            (
+                m,
+                d,
+                a["ctrl"][i],
+                d.ctrl,
+                (a["qpos"][i], d.qpos),
+                (a["qvel"][i], d.qvel),
+                (a["foot_sensors"][i], d.sensordata[self.sensor_adr :]),
+            )
+            for m, d, i in zip(self.models, self.datas, ids, strict=True)
+        ]
 
     # The per-env loop below runs once per policy step, not per physics substep.
     def reset(self) -> None:
@@ -122,29 +137,33 @@ class _EnvGroup:
             set_model_foot_friction(m, self.foot_geoms[k], float(a["foot_friction"][i]))
             mujoco.mj_forward(m, d)  # also evaluates the foot sensors for this state
             self.reset_state[k] = np.concatenate([d.qpos, d.qvel, d.ctrl])
-            self.warn[k] = _warnings(d)
-            self._read(k, i)
+            self._read(k)
 
     def step(self, sense: bool, depth: bool) -> int:
         a = self.a
-        ctrl, warn, ids = a["ctrl"], self.warn, self.ids
-        # A non-finite target would make MuJoCo silently reset the data (BADCTRL): catch it first.
-        flagged = list(np.flatnonzero(~np.isfinite(ctrl[ids]).all(axis=1)))
-        for k, i in enumerate(ids):
-            m, d = self.models[k], self.datas[k]
-            if flagged and k in flagged:
+        ids, nstep, half_dt = self.ids, self.substeps, self.half_dt
+        # A non-finite target would make MuJoCo reset the data behind our back (BADCTRL): catch it first.
+        flagged = set(np.flatnonzero(~np.isfinite(a["ctrl"][ids]).all(axis=1)).tolist())
+        for k, (m, d, ctrl_row, d_ctrl, qpos, qvel, feet) in enumerate(self.rows):
+            if k in flagged:
                 continue
-            d.ctrl[:] = ctrl[i]
-            mujoco.mj_step(m, d, nstep=self.substeps)
-            if _warnings(d) != warn[k]:
-                flagged.append(k)
-            self._read(k, i)
+            d_ctrl[:] = ctrl_row
+            t_before = d.time
+            mujoco.mj_step(m, d, nstep=nstep)
+            # MuJoCo answers its instability warnings (BADQACC, BADQPOS, BADQVEL) with mj_resetData,
+            # which zeroes the clock: a clock that went back is a divergence.
+            if d.time < t_before + half_dt:
+                flagged.add(k)
+            qpos[0][:] = qpos[1]
+            qvel[0][:] = qvel[1]
+            feet[0][:] = feet[1]
         # Vectorised sanity check over the whole group, then a Python loop over the bad ones only.
         qpos, qvel = a["qpos"][ids], a["qvel"][ids]
         bad = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
         bad |= np.abs(qvel[:, 6:]).max(axis=1) > self.max_joint_vel
         bad |= np.einsum("ij,ij->i", qvel[:, :3], qvel[:, :3]) > self.max_root_vel**2
-        bad[flagged] = True
+        if flagged:
+            bad[list(flagged)] = True
         a["diverged"][ids] = bad
         for k in np.flatnonzero(bad):
             m, d = self.models[k], self.datas[k]
@@ -154,17 +173,14 @@ class _EnvGroup:
             d.qvel[:] = st[m.nq : m.nq + m.nv]
             d.ctrl[:] = st[m.nq + m.nv :]
             mujoco.mj_forward(m, d)
-            warn[k] = _warnings(d)
-            self._read(k, ids[k])
+            self._read(k)
         if sense:
             self.sense(depth)
         return int(bad.sum())
 
-    def _read(self, k: int, i: int) -> None:
-        a, d = self.a, self.datas[k]
-        a["qpos"][i] = d.qpos
-        a["qvel"][i] = d.qvel
-        a["foot_sensors"][i] = d.sensordata[self.sensor_adr :]
+    def _read(self, k: int) -> None:
+        for dst, src in self.rows[k][4:]:
+            dst[:] = src
 
     def sense(self, depth: bool) -> None:
         a = self.a
@@ -196,22 +212,6 @@ class _EnvGroup:
             elif msg[0] == "close":
                 conn.send(0)
                 return
-
-
-_UNSTABLE = [
-    int(w)
-    for w in (
-        mujoco.mjtWarning.mjWARN_BADQACC,
-        mujoco.mjtWarning.mjWARN_BADQPOS,
-        mujoco.mjtWarning.mjWARN_BADQVEL,
-        mujoco.mjtWarning.mjWARN_BADCTRL,
-    )
-]
-
-
-def _warnings(d: mujoco.MjData) -> int:
-    """Count of MuJoCo instability warnings so far (MuJoCo resets the data when it raises one)."""
-    return sum(d.warning[w].number for w in _UNSTABLE)
 
 
 def _apply_pd(spec: mujoco.MjSpec, pd: PDConfig) -> None:

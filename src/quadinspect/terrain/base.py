@@ -17,7 +17,7 @@ import numpy as np
 from quadinspect.sim.world import Heightfield, Obstacle, World
 
 START_CLEARANCE = 0.30
-"""Start root height above ground (m): Go2 stand root height 0.27 m + 0.03 m drop clearance."""
+"""Start root height above ground (m): Go2 kinematic stand height 0.288 m + 12 mm drop clearance."""
 LEAD_IN = 2.0
 """Corridor length (m) behind the start, and ahead of the target."""
 OBSTACLE_MARGIN = 0.5
