@@ -43,9 +43,9 @@ def test_manifest_consistent_with_the_files():
         path = library_dir() / e["file"]
         clip = load_clip(path)
         total += path.stat().st_size
-        assert (clip.robot, e["robot"]) == ("go2", "go2")
-        assert clip.gait == e["gait"] and e["name"] == f"{e['source_robot']}_{e['gait']}"
-        assert clip.source.startswith(f"retarget:{e['source_robot']}:")
+        assert (clip.robot, e["target_robot"]) == ("go2", "go2") and e["robot"] in EXPERT_ROBOTS
+        assert clip.gait == e["gait"] and e["name"] == f"{e['robot']}_{e['gait']}"
+        assert clip.source.startswith(f"retarget:{e['robot']}:")
         assert clip.num_frames == e["frames"] and clip.fps == pytest.approx(e["fps"])
         assert clip.duration == pytest.approx(e["duration_s"])
         assert clip.keypoints is not None and clip.keypoints.shape == (clip.num_frames, 8, 3)

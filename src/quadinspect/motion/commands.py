@@ -282,14 +282,14 @@ def list_command(json: bool = False) -> int:
     if not entries:
         print(f"no clips in the motion library at {library_dir()} (run scripts/build_motion_library.sh)")
         return 0
-    head = f"{'name':<18} {'robot':<6} {'source':<9} {'gait':<9} {'dur s':>6} {'speed m/s':>9} {'yaw rad/s':>9}"
+    head = f"{'name':<18} {'robot':<9} {'gait':<9} {'dur s':>6} {'speed m/s':>9} {'yaw rad/s':>9}"
     print(f"{head} {'kp err mm mean/p95/max':>24}")
     for e in entries:
         k = e["keypoint_error_mm"]
         err = f"{k['mean']:.1f}/{k['p95']:.1f}/{k['max']:.1f}"
         yaw = e.get("mean_yaw_rate_radps", float("nan"))
         print(
-            f"{e['name']:<18} {e['robot']:<6} {e.get('source_robot', ''):<9} {e['gait']:<9} "
+            f"{e['name']:<18} {e['robot']:<9} {e['gait']:<9} "
             f"{e['duration_s']:>6.2f} {e['mean_speed_mps']:>+9.2f} {yaw:>+9.2f} {err:>24}"
         )
     print(f"{len(entries)} clip(s) in {library_dir()}; fields: {', '.join(LIBRARY_FIELDS)} (+ more with --json)")

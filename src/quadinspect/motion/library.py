@@ -33,8 +33,8 @@ def manifest_entry(name: str, file: str, clip: Clip, report: dict[str, Any], com
     return {
         "name": name,
         "file": file,
-        "robot": clip.robot,
-        "source_robot": report["source_robot"],
+        "robot": report["source_robot"],  # the expert the motion came from; every clip is a Go2 clip
+        "target_robot": clip.robot,
         "gait": clip.gait,
         "source": clip.source,
         "fps": clip.fps,
@@ -97,11 +97,11 @@ def load_library_clip(name: str, directory: str | Path | None = None) -> Clip:
 
 
 def library_clips(
-    gait: str | None = None, source_robot: str | None = None, directory: str | Path | None = None
+    gait: str | None = None, robot: str | None = None, directory: str | Path | None = None
 ) -> list[dict[str, Any]]:
     """Manifest entries filtered by gait and/or expert robot (e.g. every ``walk`` clip)."""
     return [
         e
         for e in load_manifest(directory)
-        if (gait is None or e["gait"] == gait) and (source_robot is None or e.get("source_robot") == source_robot)
+        if (gait is None or e["gait"] == gait) and (robot is None or e["robot"] == robot)
     ]
