@@ -77,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except SystemExit as e:  # tyro exits for --help (0) and bad flags (2): return the code instead
         return e.code if isinstance(e.code, int) else 1
+    except BrokenPipeError:  # output piped into `head` etc.: stop quietly
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
