@@ -48,7 +48,7 @@ class SimConfig:
     substeps: int = 5
     """Physics steps per policy step: 5 × 2 ms = 100 Hz policy."""
     num_workers: int = -1
-    """Worker processes; -1 = one per CPU core, 0 = step in this process (debugging, tiny batches)."""
+    """Processes that step envs, this one included: -1 = one per CPU core; 0 or 1 = all in this process."""
     foot_friction_range: tuple[float, float] = (0.4, 1.0)
     """Foot friction sampled per episode, U(lo, hi): 0.4–1.0 primitive, 0.2–0.7 skill, 0.7 site."""
     max_joint_vel: float = 60.0
@@ -79,6 +79,7 @@ class _EnvGroup:
 
     def __init__(self, sim: BatchedSim, ids: np.ndarray):
         self.ids = ids
+        self.span = slice(int(ids[0]), int(ids[-1]) + 1)  # groups are contiguous: slices, not fancy copies
         self.a = sim._shm.arrays
         self.substeps = sim.cfg.substeps
         self.max_joint_vel = sim.cfg.max_joint_vel
@@ -141,9 +142,9 @@ class _EnvGroup:
 
     def step(self, sense: bool, depth: bool) -> int:
         a = self.a
-        ids, nstep, half_dt = self.ids, self.substeps, self.half_dt
+        span, nstep, half_dt = self.span, self.substeps, self.half_dt
         # A non-finite target would make MuJoCo reset the data behind our back (BADCTRL): catch it first.
-        flagged = set(np.flatnonzero(~np.isfinite(a["ctrl"][ids]).all(axis=1)).tolist())
+        flagged = set(np.flatnonzero(~np.isfinite(a["ctrl"][span]).all(axis=1)).tolist())
         for k, (m, d, ctrl_row, d_ctrl, qpos, qvel, feet) in enumerate(self.rows):
             if k in flagged:
                 continue
@@ -158,13 +159,13 @@ class _EnvGroup:
             qvel[0][:] = qvel[1]
             feet[0][:] = feet[1]
         # Vectorised sanity check over the whole group, then a Python loop over the bad ones only.
-        qpos, qvel = a["qpos"][ids], a["qvel"][ids]
+        qpos, qvel = a["qpos"][span], a["qvel"][span]
         bad = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
         bad |= np.abs(qvel[:, 6:]).max(axis=1) > self.max_joint_vel
         bad |= np.einsum("ij,ij->i", qvel[:, :3], qvel[:, :3]) > self.max_root_vel**2
         if flagged:
             bad[list(flagged)] = True
-        a["diverged"][ids] = bad
+        a["diverged"][span] = bad
         for k in np.flatnonzero(bad):
             m, d = self.models[k], self.datas[k]
             st = self.reset_state[k]
@@ -199,19 +200,15 @@ class _EnvGroup:
             if depth and s.cfg.depth is not None:
                 s.depth(pos, d.xmat[1].reshape(3, 3), a["depth"][i])
 
-    def serve(self, conn) -> None:  # runs in the worker process
-        while True:
-            msg = conn.recv()
-            if msg[0] == "step":
-                conn.send(self.step(msg[1], msg[2]))
-            elif msg[0] == "reset":
-                self.reset()
-                if msg[1]:
-                    self.sense(True)
-                conn.send(0)
-            elif msg[0] == "close":
-                conn.send(0)
-                return
+    def run(self, op: int, sense: bool, depth: bool) -> int:
+        """Execute one command; returns the number of diverged envs (steps) or 0."""
+        if op == _OP_STEP:
+            return self.step(sense, depth)
+        if op == _OP_RESET:
+            self.reset()
+            if sense:
+                self.sense(True)
+        return 0
 
 
 def _apply_pd(spec: mujoco.MjSpec, pd: PDConfig) -> None:
@@ -223,14 +220,41 @@ def _apply_pd(spec: mujoco.MjSpec, pd: PDConfig) -> None:
         act.forcerange = (-lim, lim)
 
 
-def _worker_main(sim: BatchedSim, ids: np.ndarray, conn) -> None:
+_OP_STEP, _OP_RESET, _OP_CLOSE = 1, 2, 3
+
+
+def _worker_main(sim: BatchedSim, ids: np.ndarray, w: int, conn, cmd_r: int, done_w: int) -> None:
+    """Worker process: build its envs, then serve commands until told to close (or the parent dies).
+
+    Commands travel through shared memory (``sync[w, 0]`` is bumped, ``cmd`` holds op and flags) with
+    one byte on a pipe to wake the worker; completion is ``sync[w, 1]`` catching up, which the parent
+    polls: waking a blocked process cost ~0.9 ms per step on this kind of VM, polling costs nothing,
+    and the worker's own wake-up hides behind the parent's share of the envs.
+    """
     os.environ["OMP_NUM_THREADS"] = "1"
+    a = sim._shm.arrays
+    sync, cmd, result = a["sync"], a["cmd"], a["result"]
     try:
         group = _EnvGroup(sim, ids)
-        conn.send("ready")
-        group.serve(conn)
-    except Exception as e:  # report construction/step errors to the parent instead of hanging it
+    except Exception as e:  # report construction errors to the parent instead of hanging it
         conn.send(("error", f"{type(e).__name__}: {e}"))
+        return
+    conn.send("ready")
+    seen = 0
+    while True:
+        if not os.read(cmd_r, 1):
+            return  # parent closed the pipe: it is gone
+        seen = int(sync[w, 0])
+        op, sense, depth = (int(x) for x in cmd)
+        try:
+            result[w] = group.run(op, bool(sense), bool(depth))
+        except Exception as e:
+            conn.send(("error", f"{type(e).__name__}: {e}"))
+            result[w] = -1
+        sync[w, 1] = seen
+        os.write(done_w, b"x")
+        if op == _OP_CLOSE:
+            return
 
 
 class BatchedSim:
@@ -273,6 +297,9 @@ class BatchedSim:
             "reset_qpos": ((n, self.nq), np.float64),
             "reset_qvel": ((n, self.nv), np.float64),
             "foot_friction": ((n,), np.float64),
+            "sync": ((max(1, os.cpu_count() or 1, cfg.num_workers), 2), np.int64),
+            "cmd": ((3,), np.int64),
+            "result": ((max(1, os.cpu_count() or 1, cfg.num_workers),), np.int64),
         }
         sc = self.sensor_cfg
         if sc is not None:
@@ -297,25 +324,28 @@ class BatchedSim:
             a["reset_qpos"][i] = self.stand_qpos(self.worlds[self.world_index[i]])
         a["ctrl"][:, self.ctrl_addr] = self._stand
         workers = cfg.num_workers if cfg.num_workers >= 0 else (os.cpu_count() or 1)
-        workers = min(workers, n)
-        self._conns = []
-        self._procs = []
-        self._local: _EnvGroup | None = None
-        if workers == 0:
-            self._local = _EnvGroup(self, np.arange(n))
-        else:
-            ctx = mp.get_context("fork")
-            for ids in np.array_split(np.arange(n), workers):
-                parent, child = ctx.Pipe()
-                p = ctx.Process(target=_worker_main, args=(self, ids, child), daemon=True)
-                p.start()
-                self._conns.append(parent)
-                self._procs.append(p)
-            for c in self._conns:
-                msg = c.recv()
-                if msg != "ready":
-                    self.close()
-                    raise RuntimeError(f"simulation worker failed to start: {msg[1]}")
+        groups = np.array_split(np.arange(n), max(1, min(workers, n)))
+        self._conns: list = []
+        self._procs: list = []
+        self._pipes: list[tuple[int, int]] = []  # per worker: (write end of its command pipe, read end of done)
+        self._local = _EnvGroup(self, groups[0])  # this process steps the first share itself
+        ctx = mp.get_context("fork")
+        for w, ids in enumerate(groups[1:]):
+            parent, child = ctx.Pipe()
+            cmd_r, cmd_w = os.pipe()
+            done_r, done_w = os.pipe()
+            p = ctx.Process(target=_worker_main, args=(self, ids, w, child, cmd_r, done_w), daemon=True)
+            p.start()
+            os.close(cmd_r)
+            os.close(done_w)
+            self._conns.append(parent)
+            self._procs.append(p)
+            self._pipes.append((cmd_w, done_r))
+        for c in self._conns:
+            msg = c.recv()
+            if msg != "ready":
+                self.close()
+                raise RuntimeError(f"simulation worker failed to start: {msg[1]}")
 
     # --- views -----------------------------------------------------------------------------------------
     @property
@@ -438,7 +468,7 @@ class BatchedSim:
         a["reset_mask"][:] = False
         a["reset_mask"][ids] = True
         a["diverged"][ids] = False
-        self._call(("reset", self.sensor_cfg is not None))
+        self._call(_OP_RESET, self.sensor_cfg is not None)
         a["reset_mask"][:] = False
 
     def step(self, joint_targets: np.ndarray) -> np.ndarray:
@@ -448,41 +478,50 @@ class BatchedSim:
         a["ctrl"][:, self.ctrl_addr] = joint_targets
         sense = self.sensor_cfg is not None
         depth = sense and self.sensor_cfg.depth is not None and self.step_count % self._depth_period == 0
-        self.divergence_count += self._call(("step", sense, depth))
+        self.divergence_count += self._call(_OP_STEP, sense, depth)
         self.step_count += 1
         return self.diverged
 
-    def _call(self, msg: tuple) -> int:
-        if self._local is not None:
-            if msg[0] == "step":
-                return self._local.step(msg[1], msg[2])
-            self._local.reset()
-            if msg[1]:
-                self._local.sense(True)
-            return 0
-        for c in self._conns:
-            c.send(msg)
-        total = 0
-        for c in self._conns:
-            r = c.recv()
-            if isinstance(r, tuple):
-                raise RuntimeError(f"simulation worker failed: {r[1]}")
+    @property
+    def num_processes(self) -> int:
+        """Processes stepping envs (this one included)."""
+        return 1 + len(self._procs)
+
+    def _call(self, op: int, sense: bool = False, depth: bool = False) -> int:
+        a = self._shm.arrays
+        sync = a["sync"]
+        if self._procs:
+            a["cmd"][:] = (op, sense, depth)
+            for w, (cmd_w, _) in enumerate(self._pipes):
+                sync[w, 0] += 1
+                os.write(cmd_w, b"x")
+        total = self._local.run(op, sense, depth)
+        for w, (_, done_r) in enumerate(self._pipes):
+            while sync[w, 1] != sync[w, 0]:  # poll: the worker has a core of its own
+                if not self._procs[w].is_alive():
+                    raise RuntimeError(f"simulation worker {w} died (exit code {self._procs[w].exitcode})")
+            os.read(done_r, 1)
+            r = int(a["result"][w])
+            if r < 0:
+                raise RuntimeError(f"simulation worker failed: {self._conns[w].recv()[1]}")
             total += r
         return total
 
     def close(self) -> None:
         """Stop the workers (also called on garbage collection)."""
-        for c in self._conns:
+        if self._procs:
             try:
-                c.send(("close",))
-                c.recv()
-            except (BrokenPipeError, EOFError, OSError):
+                self._call(_OP_CLOSE)
+            except (RuntimeError, OSError):
                 pass
         for p in self._procs:
             p.join(timeout=2)
             if p.is_alive():
                 p.kill()
-        self._conns, self._procs = [], []
+        for fds in self._pipes:
+            for fd in fds:
+                os.close(fd)
+        self._conns, self._procs, self._pipes = [], [], []
 
     def __enter__(self) -> BatchedSim:
         return self

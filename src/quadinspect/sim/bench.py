@@ -75,7 +75,7 @@ def bench_one(num_envs: int, sensors: bool, terrain: str, steps: int, repeats: i
         targets = trot_targets(np.asarray(sim.robot.stand_pose), num_envs, steps)
         # Raw rollout on identical models and controls (ctrl order = actuator order = canonical for Go2).
         model = _sim_model(sim)
-        nthread = max(1, len(sim._procs) or 1)
+        nthread = sim.num_processes
         datas = [mujoco.MjData(model) for _ in range(nthread)]
         d0 = mujoco.MjData(model)
         d0.qpos[:] = sim.qpos[0]
