@@ -45,3 +45,14 @@ def test_command_table_entries_are_module_function_pairs():
         assert module.startswith("quadinspect.") and func.isidentifier(), name
         assert name == name.strip() and 1 <= len(name.split()) <= 2, name
     assert list(COMMANDS) == sorted(COMMANDS)  # "Keep sorted by group"
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["bench", "sim", "--num-envs", "abc"], ["scenario", "show", "bogus", "--out", "x"], ["site", "build"]],
+)
+def test_bad_flags_are_a_one_line_error(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and "--help" in err
+    assert "╭" not in err  # tyro's box folded into one line

@@ -7,8 +7,13 @@ and small commands start fast.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import importlib
+import io
+import re
 import sys
+from collections.abc import Callable
 
 import tyro
 
@@ -52,6 +57,46 @@ def _resolve(argv: list[str]) -> tuple[str, list[str]]:
     raise QuadinspectError(f"unknown command {group!r}; run 'quadinspect --help' for the list")
 
 
+def _parse(fn: Callable[..., object], args: list[str], prog: str) -> Callable[[], object] | int:
+    """Parse ``args`` for ``fn`` with tyro; return a thunk that runs it, or an exit code.
+
+    Parsing happens apart from running so that tyro's boxed error report can be folded into one
+    line (``error: …``) without also capturing what the command itself writes to stderr.
+    """
+
+    @functools.wraps(fn)
+    def bind(*a, **kw):
+        return lambda: fn(*a, **kw)
+
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            return tyro.cli(bind, args=args, prog=prog)
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 1
+        if code != 0:
+            print(f"error: {_one_line(err.getvalue())} (see '{prog} --help')", file=sys.stderr)
+        return code
+
+
+def _one_line(report: str) -> str:
+    """The gist of a tyro error box: its title and the lines before its first rule."""
+    title, body = "", []
+    for raw in report.splitlines():
+        line = raw.strip()
+        if line.startswith("╭"):
+            title = line.strip("╭╮─ ")
+        elif line.startswith("│"):
+            text = line.strip("│ ")
+            if not text.strip("─"):
+                break
+            body.append(text)
+        elif line and not line.startswith("╰"):
+            body.append(line)
+    text = " ".join(body) or "invalid arguments"
+    return re.sub(r"\s+", " ", f"{title}: {text}" if title else text)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `quadinspect` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -67,16 +112,16 @@ def main(argv: list[str] | None = None) -> int:
         name, rest = _resolve(argv)
         module, func = COMMANDS[name].split(":")
         fn = getattr(importlib.import_module(module), func)
-        result = tyro.cli(fn, args=rest, prog=f"quadinspect {name}")
-        return int(result or 0)
+        run = _parse(fn, rest, f"quadinspect {name}")
+        if isinstance(run, int):
+            return run
+        return int(run() or 0)
     except QuadinspectError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
         print(f"error: {e.strerror or e}: {e.filename}", file=sys.stderr)
         return 2
-    except SystemExit as e:  # tyro exits for --help (0) and bad flags (2): return the code instead
-        return e.code if isinstance(e.code, int) else 1
     except BrokenPipeError:  # output piped into `head` etc.: stop quietly
         sys.stderr.close()
         return 0
