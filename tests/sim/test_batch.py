@@ -123,3 +123,25 @@ def test_obstacle_blocks_robot():
         for _ in range(100):
             sim.step(np.tile(sim.robot.stand_pose, (1, 1)))
         assert sim.root_pos[0, 0] < 0.55 - 0.1  # trunk front (0.33 m ahead of the root) stops at the wall
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_set_worlds_moves_envs_into_new_scenarios(workers):
+    from quadinspect.sim.sensors import RayRingConfig, SensorConfig
+
+    flat = World(bounds=(-2, -2, 2, 2))
+    walled = World(obstacles=[Obstacle(kind="box", pos=(1.0, 0.0, 0.5), size=(0.05, 2.0, 0.5))], bounds=(-2, -2, 2, 2))
+    sens = SensorConfig(rays=RayRingConfig(num_rays=4))
+    with BatchedSim(flat, SimConfig(num_envs=4, num_workers=workers), sensors=sens) as sim:
+        sim.reset()
+        assert np.all(sim.rays[:, 0] == 5.0)
+        step = _step_world(0.3)
+        sim.set_worlds(
+            [1, 3], [step, walled], qpos=np.stack([sim.stand_qpos(step, (1.0, 0.0)), sim.stand_qpos(walled)])
+        )
+        assert sim.env_worlds[1] is not sim.env_worlds[0]
+        for _ in range(30):
+            sim.step(np.tile(sim.robot.stand_pose, (4, 1)))
+        assert abs(sim.root_pos[1, 2] - sim.root_pos[0, 2] - 0.3) < 0.02  # env 1 now stands on the step
+        assert sim.rays[3, 0] == pytest.approx(0.95 - sim.root_pos[3, 0], abs=0.01)  # env 3 now sees the wall
+        assert sim.rays[2, 0] == 5.0 and sim.divergence_count == 0

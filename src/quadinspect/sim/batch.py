@@ -35,7 +35,7 @@ from quadinspect.sim.scene import (
     foot_geom_ids,
     set_model_foot_friction,
 )
-from quadinspect.sim.sensors import SensorConfig, SensorSuite, surface_raster
+from quadinspect.sim.sensors import SensorConfig, SensorSuite, SurfaceRaster, surface_raster
 from quadinspect.sim.world import World
 
 
@@ -81,48 +81,56 @@ class _EnvGroup:
         self.ids = ids
         self.span = slice(int(ids[0]), int(ids[-1]) + 1)  # groups are contiguous: slices, not fancy copies
         self.a = sim._shm.arrays
+        self.robot, self.physics, self.pd, self.sensor_cfg = sim.robot, sim.cfg.physics, sim.cfg.pd, sim.sensor_cfg
         self.substeps = sim.cfg.substeps
         self.max_joint_vel = sim.cfg.max_joint_vel
         self.max_root_vel = sim.cfg.max_root_vel
-        self.models: list[mujoco.MjModel] = []
-        self.datas: list[mujoco.MjData] = []
-        self.sensors: list[SensorSuite | None] = []
-        self.foot_geoms: list[np.ndarray] = []
-        cache: dict[int, tuple[mujoco.MjModel, object]] = {}
-        for i in ids:
-            w = sim.worlds[sim.world_index[i]]
-            key = id(w)
-            if key not in cache:
-                spec = build_spec(w, sim.robot, foot_friction=1.0, physics=sim.cfg.physics, foot_sensors=True)
-                _apply_pd(spec, sim.cfg.pd)
-                base = spec.compile()
-                raster = surface_raster(w) if sim.sensor_cfg is not None else None
-                cache[key] = (base, raster)
-            base, raster = cache[key]
-            m = base.__copy__()  # own copy: per-env friction without touching the others
-            d = mujoco.MjData(m)
-            self.models.append(m)
-            self.datas.append(d)
-            self.foot_geoms.append(foot_geom_ids(m, sim.robot))
-            self.sensors.append(SensorSuite(sim.sensor_cfg, w, raster) if sim.sensor_cfg is not None else None)
-        self.reset_state = [np.zeros(0)] * len(ids)
-        self.sensor_adr = self.models[0].nsensordata - FOOT_SENSOR_DIM
+        n = len(ids)
+        self.models: list[mujoco.MjModel] = [None] * n  # type: ignore[list-item]
+        self.datas: list[mujoco.MjData] = [None] * n  # type: ignore[list-item]
+        self.sensors: list[SensorSuite | None] = [None] * n
+        self.foot_geoms: list[np.ndarray] = [np.zeros(0, np.int64)] * n
+        self.rows: list[tuple] = [()] * n
+        self.reset_state = [np.zeros(0)] * n
+        cache: dict[int, tuple[mujoco.MjModel, SurfaceRaster | None]] = {}
+        for k, i in enumerate(ids):
+            self._build_env(k, sim.env_worlds[i], cache)
         self.half_dt = 0.5 * self.models[0].opt.timestep
+
+    def _build_env(self, k: int, world: World, cache: dict) -> None:
+        """(Re)build env ``k`` in ``world``: its own model copy, data, sensors and array views."""
+        key = id(world)
+        if key not in cache:
+            spec = build_spec(world, self.robot, foot_friction=1.0, physics=self.physics, foot_sensors=True)
+            _apply_pd(spec, self.pd)
+            base = spec.compile()
+            cache[key] = (base, surface_raster(world) if self.sensor_cfg is not None else None)
+        base, raster = cache[key]
+        m = base.__copy__()  # own copy: per-env friction without touching the others
+        d = mujoco.MjData(m)
+        i = int(self.ids[k])
         a = self.a
-        # Views made once: per-env rows of the shared arrays and of each MjData, so the hot loop does
+        self.models[k], self.datas[k] = m, d
+        self.foot_geoms[k] = foot_geom_ids(m, self.robot)
+        self.sensors[k] = SensorSuite(self.sensor_cfg, world, raster) if self.sensor_cfg is not None else None
+        feet = d.sensordata[m.nsensordata - FOOT_SENSOR_DIM :]
+        # Views made once: per-env rows of the shared arrays and of the MjData, so the hot loop does
         # only copies (each MjData attribute access would otherwise build a new numpy wrapper).
-        self.rows = [
-            (
-                m,
-                d,
-                a["ctrl"][i],
-                d.ctrl,
-                (a["qpos"][i], d.qpos),
-                (a["qvel"][i], d.qvel),
-                (a["foot_sensors"][i], d.sensordata[self.sensor_adr :]),
-            )
-            for m, d, i in zip(self.models, self.datas, ids, strict=True)
-        ]
+        self.rows[k] = (
+            m,
+            d,
+            a["ctrl"][i],
+            d.ctrl,
+            (a["qpos"][i], d.qpos),
+            (a["qvel"][i], d.qvel),
+            (a["foot_sensors"][i], feet),
+        )
+
+    def set_worlds(self, worlds: dict[int, World]) -> None:
+        """Move the given envs (global ids) into new worlds; they must be reset afterwards."""
+        cache: dict = {}
+        for i, world in worlds.items():
+            self._build_env(int(i) - self.span.start, world, cache)
 
     # The per-env loop below runs once per policy step, not per physics substep.
     def reset(self) -> None:
@@ -200,8 +208,11 @@ class _EnvGroup:
             if depth and s.cfg.depth is not None:
                 s.depth(pos, d.xmat[1].reshape(3, 3), a["depth"][i])
 
-    def run(self, op: int, sense: bool, depth: bool) -> int:
+    def run(self, op: int, sense: bool, depth: bool, payload: object = None) -> int:
         """Execute one command; returns the number of diverged envs (steps) or 0."""
+        if op == _OP_WORLDS:
+            self.set_worlds(payload)  # type: ignore[arg-type]
+            return 0
         if op == _OP_STEP:
             return self.step(sense, depth)
         if op == _OP_RESET:
@@ -220,7 +231,7 @@ def _apply_pd(spec: mujoco.MjSpec, pd: PDConfig) -> None:
         act.forcerange = (-lim, lim)
 
 
-_OP_STEP, _OP_RESET, _OP_CLOSE = 1, 2, 3
+_OP_STEP, _OP_RESET, _OP_CLOSE, _OP_WORLDS = 1, 2, 3, 4
 
 
 def _worker_main(sim: BatchedSim, ids: np.ndarray, w: int, conn, cmd_r: int, done_w: int) -> None:
@@ -247,7 +258,8 @@ def _worker_main(sim: BatchedSim, ids: np.ndarray, w: int, conn, cmd_r: int, don
         seen = int(sync[w, 0])
         op, sense, depth = (int(x) for x in cmd)
         try:
-            result[w] = group.run(op, bool(sense), bool(depth))
+            payload = conn.recv() if op == _OP_WORLDS else None
+            result[w] = group.run(op, bool(sense), bool(depth), payload)
         except Exception as e:
             conn.send(("error", f"{type(e).__name__}: {e}"))
             result[w] = -1
@@ -276,14 +288,15 @@ class BatchedSim:
         n = cfg.num_envs
         if n < 1:
             raise ValueError(f"num_envs must be >= 1, got {n}")
-        self.worlds = [worlds] if isinstance(worlds, World) else list(worlds)
-        if len(self.worlds) not in (1, n):
-            raise ValueError(f"give one world or one per env ({n}), got {len(self.worlds)}")
-        self.world_index = np.arange(n) if len(self.worlds) == n else np.zeros(n, dtype=np.int64)
+        worlds = [worlds] if isinstance(worlds, World) else list(worlds)
+        if len(worlds) not in (1, n):
+            raise ValueError(f"give one world or one per env ({n}), got {len(worlds)}")
+        self.env_worlds: list[World] = worlds if len(worlds) == n else worlds * n
+        """The world each env is in (the same object for envs sharing one)."""
         self.sensor_cfg = sensors if sensors and (sensors.height_map or sensors.depth or sensors.rays) else None
         if self.sensor_cfg is not None:
             raycast.warmup()  # compile once here; forked workers inherit the compiled kernels
-        probe = build_spec(self.worlds[0], self.robot, physics=cfg.physics).compile()
+        probe = build_spec(self.env_worlds[0], self.robot, physics=cfg.physics).compile()
         self.jmap = joint_map(probe, self.robot)
         self.nq, self.nv = probe.nq, probe.nv
         self.rng = np.random.default_rng(cfg.seed)
@@ -321,7 +334,7 @@ class BatchedSim:
         self.step_count = 0
         self._stand = np.asarray(self.robot.stand_pose)
         for i in range(n):  # default state before the first reset: standing at the world origin
-            a["reset_qpos"][i] = self.stand_qpos(self.worlds[self.world_index[i]])
+            a["reset_qpos"][i] = self.stand_qpos(self.env_worlds[i])
         a["ctrl"][:, self.ctrl_addr] = self._stand
         workers = cfg.num_workers if cfg.num_workers >= 0 else (os.cpu_count() or 1)
         groups = np.array_split(np.arange(n), max(1, min(workers, n)))
@@ -329,6 +342,7 @@ class BatchedSim:
         self._procs: list = []
         self._pipes: list[tuple[int, int]] = []  # per worker: (write end of its command pipe, read end of done)
         self._local = _EnvGroup(self, groups[0])  # this process steps the first share itself
+        self._worker_stops = [int(g[-1]) + 1 for g in groups[1:]]
         ctx = mp.get_context("fork")
         for w, ids in enumerate(groups[1:]):
             parent, child = ctx.Pipe()
@@ -487,15 +501,45 @@ class BatchedSim:
         """Processes stepping envs (this one included)."""
         return 1 + len(self._procs)
 
-    def _call(self, op: int, sense: bool = False, depth: bool = False) -> int:
+    def set_worlds(
+        self,
+        env_ids: np.ndarray | Sequence[int],
+        worlds: Sequence[World],
+        qpos: np.ndarray | None = None,
+        foot_friction: np.ndarray | float | None = None,
+    ) -> None:
+        """Move ``env_ids`` into new worlds (e.g. a freshly sampled scenario per episode) and reset them.
+
+        Each env gets a model compiled from its world (envs given the same World object share one
+        compile). ``qpos`` defaults to standing at the world's origin.
+        """
+        ids = np.asarray(env_ids, dtype=np.int64)
+        if len(ids) != len(worlds):
+            raise ValueError(f"{len(ids)} env ids but {len(worlds)} worlds")
+        for i, w in zip(ids, worlds, strict=True):
+            self.env_worlds[int(i)] = w
+        moved = dict(zip(ids.tolist(), worlds, strict=True))
+        self._local.set_worlds({i: w for i, w in moved.items() if i < self._local.span.stop})
+        edges = [self._local.span.stop, *self._worker_stops]  # worker k owns [edges[k], edges[k + 1])
+        payloads = [
+            {i: w for i, w in moved.items() if lo <= i < hi} for lo, hi in zip(edges[:-1], edges[1:], strict=True)
+        ]
+        self._call(_OP_WORLDS, payloads=payloads)
+        if qpos is None:
+            qpos = np.stack([self.stand_qpos(w) for w in worlds])
+        self.reset(ids, qpos=qpos, foot_friction=foot_friction)
+
+    def _call(self, op: int, sense: bool = False, depth: bool = False, payloads: list | None = None) -> int:
         a = self._shm.arrays
         sync = a["sync"]
         if self._procs:
             a["cmd"][:] = (op, sense, depth)
             for w, (cmd_w, _) in enumerate(self._pipes):
+                if payloads is not None:
+                    self._conns[w].send(payloads[w])
                 sync[w, 0] += 1
                 os.write(cmd_w, b"x")
-        total = self._local.run(op, sense, depth)
+        total = 0 if op == _OP_WORLDS else self._local.run(op, sense, depth)
         for w, (_, done_r) in enumerate(self._pipes):
             while sync[w, 1] != sync[w, 0]:  # poll: the worker has a core of its own
                 if not self._procs[w].is_alive():

@@ -115,7 +115,7 @@ def _sim_model(sim: BatchedSim) -> mujoco.MjModel:
     from quadinspect.sim.batch import _apply_pd
     from quadinspect.sim.scene import build_spec
 
-    spec = build_spec(sim.worlds[0], sim.robot, foot_friction=0.7, physics=sim.cfg.physics, foot_sensors=True)
+    spec = build_spec(sim.env_worlds[0], sim.robot, foot_friction=0.7, physics=sim.cfg.physics, foot_sensors=True)
     _apply_pd(spec, sim.cfg.pd)
     return spec.compile()
 
