@@ -145,3 +145,13 @@ def test_set_worlds_moves_envs_into_new_scenarios(workers):
         assert abs(sim.root_pos[1, 2] - sim.root_pos[0, 2] - 0.3) < 0.02  # env 1 now stands on the step
         assert sim.rays[3, 0] == pytest.approx(0.95 - sim.root_pos[3, 0], abs=0.01)  # env 3 now sees the wall
         assert sim.rays[2, 0] == 5.0 and sim.divergence_count == 0
+
+
+def test_stage_configs_carry_the_paper_frictions():
+    from quadinspect.sim.batch import primitive_sim_config, site_sim_config, skill_sim_config
+
+    assert primitive_sim_config().foot_friction_range == (0.4, 1.0)
+    assert skill_sim_config().foot_friction_range == (0.2, 0.7)
+    assert site_sim_config().foot_friction_range == (0.7, 0.7)
+    cfg = primitive_sim_config()
+    assert (cfg.substeps, cfg.physics.timestep, cfg.pd.kp, cfg.pd.kd) == (5, 0.002, 50.0, 0.5)

@@ -61,6 +61,21 @@ class SimConfig:
     pd: PDConfig = field(default_factory=PDConfig)
 
 
+def primitive_sim_config(num_envs: int = 64) -> SimConfig:
+    """Primitive level (paper Sec. III): foot friction U(0.4, 1.0) per episode, plane ground."""
+    return SimConfig(num_envs=num_envs, foot_friction_range=(0.4, 1.0))
+
+
+def skill_sim_config(num_envs: int = 64) -> SimConfig:
+    """Skill level (Sec. III.A): friction sampled from 0.2–0.7 in the modular scenarios."""
+    return SimConfig(num_envs=num_envs, foot_friction_range=(0.2, 0.7))
+
+
+def site_sim_config(num_envs: int = 1) -> SimConfig:
+    """Inspection on the highway site (Sec. III.A): friction 0.7."""
+    return SimConfig(num_envs=num_envs, foot_friction_range=(0.7, 0.7))
+
+
 class _Shared:
     """Named numpy views over one anonymous shared mapping (inherited by forked workers)."""
 
