@@ -43,6 +43,10 @@ class PhysicsConfig:
     """Constraint solver iterations; values below ~10 made the robot diverge (facts.md)."""
     ls_iterations: int = 10
     """Line-search iterations of the Newton solver."""
+    contact_timeconst: float = 0.005
+    """Contact stiffness as MuJoCo's solref time constant (s), on robot and world geoms. MuJoCo's
+    default 0.02 let standing/trotting Go2 feet sink 4 mm on average (16 mm peak); 0.005 (2.5
+    physics steps, above the 2-step stability bound) gives 0.8 mm (4.6 mm) at the same speed."""
 
 
 def build_spec(
@@ -63,7 +67,10 @@ def build_spec(
     spec.option.iterations = physics.iterations
     spec.option.ls_iterations = physics.ls_iterations
     spec.option.impratio = 1.0  # impratio only matters for elliptic cones
-    _add_terrain(spec, world)
+    for g in spec.geoms:  # the robot's colliding geoms
+        if g.contype:
+            g.solref = [physics.contact_timeconst, 1.0]
+    _add_terrain(spec, world, physics.contact_timeconst)
     for i, ob in enumerate(world.obstacles):
         g = spec.worldbody.add_geom()
         g.name = f"obstacle_{i}"
@@ -72,7 +79,7 @@ def build_spec(
         g.pos = list(ob.pos)
         g.quat = list(ob.quat)
         g.rgba = list(ob.rgba)
-        _world_geom(g, world.friction, OBSTACLE_GEOM_GROUP)
+        _world_geom(g, world.friction, OBSTACLE_GEOM_GROUP, physics.contact_timeconst)
     if foot_friction is not None:
         set_spec_foot_friction(spec, robot, foot_friction)
     if foot_sensors:
@@ -121,18 +128,19 @@ def build_model(
     return build_spec(world, robot, foot_friction=foot_friction, physics=physics).compile()
 
 
-def _world_geom(g: mujoco.MjsGeom, friction: float, group: int) -> None:
+def _world_geom(g: mujoco.MjsGeom, friction: float, group: int, timeconst: float) -> None:
     g.contype, g.conaffinity = WORLD_CONTYPE, WORLD_CONAFFINITY
     g.group = group
     g.friction = [friction, 0.005, 0.0001]
+    g.solref = [timeconst, 1.0]
 
 
-def _add_terrain(spec: mujoco.MjSpec, world: World) -> None:
+def _add_terrain(spec: mujoco.MjSpec, world: World, timeconst: float) -> None:
     hf = world.heightfield
     g = spec.worldbody.add_geom()
     g.name = "terrain"
     g.rgba = [0.55, 0.52, 0.45, 1.0]
-    _world_geom(g, world.friction, TERRAIN_GEOM_GROUP)
+    _world_geom(g, world.friction, TERRAIN_GEOM_GROUP, timeconst)
     if hf is None:
         g.type = mujoco.mjtGeom.mjGEOM_PLANE
         g.size = [0.0, 0.0, 1.0]  # infinite plane
