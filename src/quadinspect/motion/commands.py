@@ -147,7 +147,8 @@ def retarget_command(
         + _changed_flags(ik)
     )
     rows, entries = [], []
-    with tqdm(total=sum(c.num_frames for c in loaded), unit="frame", desc="retarget", leave=False) as bar:
+    total = sum(c.num_frames for c in loaded)
+    with tqdm(total=total, unit="frame", desc="retarget", leave=False, disable=None) as bar:  # None: off without a tty
         for path, clip in zip(clips, loaded, strict=True):
             try:
                 source = _robot(clip.robot, model)
