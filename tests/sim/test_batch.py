@@ -155,3 +155,19 @@ def test_stage_configs_carry_the_paper_frictions():
     assert site_sim_config().foot_friction_range == (0.7, 0.7)
     cfg = primitive_sim_config()
     assert (cfg.substeps, cfg.physics.timestep, cfg.pd.kp, cfg.pd.kd) == (5, 0.002, 50.0, 0.5)
+
+
+def test_trotting_feet_barely_penetrate_the_ground():
+    from quadinspect.sim.bench import trot_targets
+
+    with BatchedSim(World(), SimConfig(num_envs=2, num_workers=0, foot_friction_range=(0.7, 0.7))) as sim:
+        sim.reset()
+        targets = trot_targets(np.asarray(sim.robot.stand_pose), 2, 400)
+        depth = []
+        for k in range(400):
+            sim.step(targets[k])
+            on = sim.foot_contact > 0
+            depth.append((sim.robot.foot_radius - sim.foot_pos[..., 2])[on])
+        depth = np.concatenate(depth)
+        # With MuJoCo's default contact time constant (0.02 s) the peak was 16 mm and the mean 4 mm.
+        assert depth.max() < 0.006 and depth.mean() < 0.0015

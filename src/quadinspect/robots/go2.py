@@ -10,6 +10,7 @@ world only (contype/conaffinity bits, see :data:`ROBOT_CONTYPE`).
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
@@ -97,11 +98,14 @@ def load_go2_spec(pd: PDConfig | None = None, collision: str = "locomotion") -> 
     return spec
 
 
-def go2_robot() -> RobotSpec:
-    """The Go2 robot spec (joint names, keypoint bodies, stand pose)."""
+def go2_robot(collision: str = "locomotion") -> RobotSpec:
+    """The Go2 robot spec (joint names, keypoint bodies, stand pose); ``collision`` as in
+    :data:`COLLISION_SETS`."""
+    if collision not in COLLISION_SETS:
+        raise ValueError(f"collision set must be one of {sorted(COLLISION_SETS)}, got {collision!r}")
     return RobotSpec(
         name="go2",
-        load_spec=load_go2_spec,
+        load_spec=functools.partial(load_go2_spec, collision=collision),
         root_body="base",
         joint_names=tuple(f"{leg}_{seg}_joint" for leg in LEGS for seg in SEGMENTS),
         foot_bodies=tuple(f"{leg}_foot" for leg in LEGS),

@@ -22,6 +22,7 @@ import numpy as np
 from mujoco import rollout
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.batch import BatchedSim, SimConfig
 from quadinspect.sim.sensors import SensorConfig
 from quadinspect.sim.world import Heightfield, Obstacle, World
@@ -58,6 +59,7 @@ class BenchResult:
     num_envs: int
     sensors: bool
     terrain: str
+    collision: str
     workers: int
     policy_steps_per_s: float
     raw_physics_steps_per_s: float
@@ -65,16 +67,19 @@ class BenchResult:
     divergences: int
 
 
-def bench_one(num_envs: int, sensors: bool, terrain: str, steps: int, repeats: int, workers: int) -> BenchResult:
+def bench_one(
+    num_envs: int, sensors: bool, terrain: str, steps: int, repeats: int, workers: int, collision: str = "locomotion"
+) -> BenchResult:
     """Measure one configuration (see the module docstring)."""
     world = bench_world(terrain)
     cfg = SimConfig(num_envs=num_envs, num_workers=workers, foot_friction_range=(0.7, 0.7))
-    sim = BatchedSim(world, cfg, sensors=SensorConfig.all() if sensors else None)
+    robot = go2_robot(collision)
+    sim = BatchedSim(world, cfg, sensors=SensorConfig.all() if sensors else None, robot=robot)
     try:
         sim.reset()
         targets = trot_targets(np.asarray(sim.robot.stand_pose), num_envs, steps)
         # Raw rollout on identical models and controls (ctrl order = actuator order = canonical for Go2).
-        model = _sim_model(sim)
+        model = sim._local.models[0]  # the very model env 0 steps, built in this process
         nthread = sim.num_processes
         datas = [mujoco.MjData(model) for _ in range(nthread)]
         d0 = mujoco.MjData(model)
@@ -100,6 +105,7 @@ def bench_one(num_envs: int, sensors: bool, terrain: str, steps: int, repeats: i
             num_envs=num_envs,
             sensors=sensors,
             terrain=terrain,
+            collision=collision,
             workers=nthread,
             policy_steps_per_s=round(best_policy, 1),
             raw_physics_steps_per_s=round(best_raw, 1),
@@ -110,16 +116,6 @@ def bench_one(num_envs: int, sensors: bool, terrain: str, steps: int, repeats: i
         sim.close()
 
 
-def _sim_model(sim: BatchedSim) -> mujoco.MjModel:
-    """The model the simulator's envs step (rebuilt identically in this process)."""
-    from quadinspect.sim.batch import _apply_pd
-    from quadinspect.sim.scene import build_spec
-
-    spec = build_spec(sim.env_worlds[0], sim.robot, foot_friction=0.7, physics=sim.cfg.physics, foot_sensors=True)
-    _apply_pd(spec, sim.cfg.pd)
-    return spec.compile()
-
-
 def bench_sim_command(
     num_envs: list[int] = [64, 256],  # noqa: B006 - tyro reads the default
     sensors: list[Literal["off", "on"]] = ["off", "on"],  # noqa: B006
@@ -127,6 +123,7 @@ def bench_sim_command(
     steps: int = 100,
     repeats: int = 3,
     workers: int = -1,
+    collision: Literal["locomotion", "all"] = "locomotion",
     json: Path | None = None,
 ) -> int:
     """Benchmark the batched simulator against raw ``mujoco.rollout`` on the same model.
@@ -137,7 +134,8 @@ def bench_sim_command(
         terrain: Bench world: a 0.1 m heightfield with boxes, or a plane with boxes.
         steps: Policy steps timed per repeat.
         repeats: Alternating repeats; the best of each is kept.
-        workers: Worker processes (-1: one per core).
+        workers: Processes stepping envs, this one included (-1: one per core).
+        collision: Go2 geoms colliding with the world: trunk + calves + feet, or all 31.
         json: Where to write the JSON (default: print only).
     """
     if any(n < 1 for n in num_envs) or steps < 1 or repeats < 1:
@@ -145,13 +143,19 @@ def bench_sim_command(
     runs = []
     for n in num_envs:
         for s in sensors:
-            r = bench_one(n, s == "on", terrain, steps, repeats, workers)
+            r = bench_one(n, s == "on", terrain, steps, repeats, workers, collision)
             runs.append(asdict(r))
             print(
                 f"envs {n:4d}  sensors {s:3s}  policy {r.policy_steps_per_s:8.0f} steps/s  "
                 f"raw physics {r.raw_physics_steps_per_s:8.0f} steps/s  ratio {r.ratio:.3f}"
             )
-    out = {"runs": runs, "cpu_count": os.cpu_count(), "mujoco": mujoco.__version__, "terrain": terrain}
+    out = {
+        "runs": runs,
+        "cpu_count": os.cpu_count(),
+        "mujoco": mujoco.__version__,
+        "terrain": terrain,
+        "collision": collision,
+    }
     if json is not None:
         json.parent.mkdir(parents=True, exist_ok=True)
         json.write_text(jsonlib.dumps(out, indent=2))
