@@ -169,5 +169,5 @@ def test_trotting_feet_barely_penetrate_the_ground():
             on = sim.foot_contact > 0
             depth.append((sim.robot.foot_radius - sim.foot_pos[..., 2])[on])
         depth = np.concatenate(depth)
-        # With MuJoCo's default contact time constant (0.02 s) the peak was 16 mm and the mean 4 mm.
+        # MuJoCo's default contact time constant (0.02 s) gives a 14.5 mm peak, 2.8 mm mean here; 0.005: 3.4 / -0.6.
         assert depth.max() < 0.006 and depth.mean() < 0.0015

@@ -45,8 +45,9 @@ class PhysicsConfig:
     """Line-search iterations of the Newton solver."""
     contact_timeconst: float = 0.005
     """Contact stiffness as MuJoCo's solref time constant (s), on robot and world geoms. MuJoCo's
-    default 0.02 let standing/trotting Go2 feet sink 4 mm on average (16 mm peak); 0.005 (2.5
-    physics steps, above the 2-step stability bound) gives 0.8 mm (4.6 mm) at the same speed."""
+    default 0.02 let trotting Go2 feet sink 2.8 mm on average, 14.5 mm at peak; 0.005 (2.5 physics
+    steps, above the 2-step stability bound) gives -0.6 / 3.4 mm at the same speed
+    (tests/sim/test_batch.py::test_trotting_feet_barely_penetrate_the_ground)."""
 
 
 def build_spec(
