@@ -54,8 +54,9 @@ COLLISION_SETS: dict[str, tuple[str, ...]] = {
     "all": ("base", "_hip", "_thigh", "_calf", "_foot"),
 }
 """Bodies (name or suffix) whose geoms collide with the world. ``locomotion`` (trunk, calves, feet)
-stepped 15–20% faster than ``all`` here (31 primitives, incl. hip and thigh capsules that sit inside
-the envelope of trunk and calves); the uncolliding geoms stay for reference with no contact bits."""
+drops the hip and thigh capsules, which sit inside the envelope of trunk and calves: raw physics
++11% on the 0.1 m heightfield bench world, +3% on the plane (``quadinspect bench sim --collision``,
+64 envs); the uncolliding geoms stay in the model with no contact bits."""
 
 
 def load_go2_spec(pd: PDConfig | None = None, collision: str = "locomotion") -> mujoco.MjSpec:
