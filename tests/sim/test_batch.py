@@ -171,3 +171,14 @@ def test_trotting_feet_barely_penetrate_the_ground():
         depth = np.concatenate(depth)
         # MuJoCo's default contact time constant (0.02 s) gives a 14.5 mm peak, 2.8 mm mean here; 0.005: 3.4 / -0.6.
         assert depth.max() < 0.006 and depth.mean() < 0.0015
+
+
+def test_a_dead_worker_is_a_clear_error_not_a_hang():
+    sim = BatchedSim(World(), SimConfig(num_envs=4, num_workers=2))
+    sim.reset()
+    sim._procs[0].kill()
+    sim._procs[0].join()
+    with pytest.raises(RuntimeError, match="died"):
+        for _ in range(3):
+            sim.step(np.tile(sim.robot.stand_pose, (4, 1)))
+    sim.close()

@@ -1,16 +1,15 @@
 """N Go2 environments stepped together on all cores.
 
 Each env owns a persistent ``MjData`` and its own ``MjModel`` (its own scenario instance and foot
-friction). Envs are split over worker processes (fork) that share numpy arrays with the parent
-through anonymous shared memory; a policy step is one message per worker, after which each worker
-runs ``mj_step(model, data, nstep=substeps)`` per env — MuJoCo's C loop runs the 500 Hz PD
-(position actuators) — then computes the sensors, so sensing is parallel too. Measured here: worker
-processes with persistent MjData beat ``mujoco.rollout`` threads by 5–15% (facts.md); ``quadinspect
-bench sim`` measures both in the same run.
+friction). The envs are split into contiguous shares: this process steps the first, forked worker
+processes the others, all reading and writing numpy arrays in anonymous shared memory. A policy
+step is one ``mj_step(model, data, nstep=substeps)`` per env — MuJoCo's C loop runs the 500 Hz PD
+(position actuators) — followed by the sensors, so sensing runs in parallel too. ``quadinspect
+bench sim`` measures this against ``mujoco.rollout`` on the same model in the same run.
 
-A diverging env (NaN/Inf, a MuJoCo BADQACC instability warning, or velocities beyond physical
-limits) is put back to its last reset state inside the worker and flagged in :attr:`BatchedSim.diverged`;
-the caller ends that episode. Divergences are counted, never raised.
+A diverging env (NaN/Inf in state or action, one of MuJoCo's instability resets, or velocities
+beyond physical limits) is put back to its last reset state and flagged in
+:attr:`BatchedSim.diverged`; the caller ends that episode. Divergences are counted, never raised.
 """
 
 from __future__ import annotations
@@ -553,11 +552,18 @@ class BatchedSim:
                 if payloads is not None:
                     self._conns[w].send(payloads[w])
                 sync[w, 0] += 1
-                os.write(cmd_w, b"x")
+                try:
+                    os.write(cmd_w, b"x")
+                except BrokenPipeError as e:
+                    code = self._procs[w].exitcode
+                    raise RuntimeError(f"simulation worker {w} died (exit code {code})") from e
         total = 0 if op == _OP_WORLDS else self._local.run(op, sense, depth)
         for w, (_, done_r) in enumerate(self._pipes):
-            while sync[w, 1] != sync[w, 0]:  # poll: the worker has a core of its own
-                if not self._procs[w].is_alive():
+            polls = 0
+            while sync[w, 1] != sync[w, 0]:  # poll; yielding keeps an oversubscribed machine fair
+                os.sched_yield()
+                polls += 1
+                if polls % 4096 == 0 and not self._procs[w].is_alive():
                     raise RuntimeError(f"simulation worker {w} died (exit code {self._procs[w].exitcode})")
             os.read(done_r, 1)
             r = int(a["result"][w])
