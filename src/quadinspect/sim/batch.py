@@ -152,15 +152,9 @@ class _EnvGroup:
         for k, i in enumerate(self.ids):
             if not a["reset_mask"][i]:
                 continue
-            m, d = self.models[k], self.datas[k]
-            mujoco.mj_resetData(m, d)
-            d.qpos[:] = a["reset_qpos"][i]
-            d.qvel[:] = a["reset_qvel"][i]
-            d.ctrl[:] = a["ctrl"][i]
-            set_model_foot_friction(m, self.foot_geoms[k], float(a["foot_friction"][i]))
-            mujoco.mj_forward(m, d)  # also evaluates the foot sensors for this state
-            self.reset_state[k] = np.concatenate([d.qpos, d.qvel, d.ctrl])
-            self._read(k)
+            set_model_foot_friction(self.models[k], self.foot_geoms[k], float(a["foot_friction"][i]))
+            self._restore(k, a["reset_qpos"][i], a["reset_qvel"][i], a["ctrl"][i])
+            self.reset_state[k] = np.concatenate([a["reset_qpos"][i], a["reset_qvel"][i], a["ctrl"][i]])
 
     def step(self, sense: bool, depth: bool) -> int:
         a = self.a
@@ -188,18 +182,23 @@ class _EnvGroup:
         if flagged:
             bad[list(flagged)] = True
         a["diverged"][span] = bad
+        nq, nv = self.models[0].nq, self.models[0].nv
         for k in np.flatnonzero(bad):
-            m, d = self.models[k], self.datas[k]
             st = self.reset_state[k]
-            mujoco.mj_resetData(m, d)
-            d.qpos[:] = st[: m.nq]
-            d.qvel[:] = st[m.nq : m.nq + m.nv]
-            d.ctrl[:] = st[m.nq + m.nv :]
-            mujoco.mj_forward(m, d)
-            self._read(k)
+            self._restore(k, st[:nq], st[nq : nq + nv], st[nq + nv :])
         if sense:
             self.sense(depth)
         return int(bad.sum())
+
+    def _restore(self, k: int, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray) -> None:
+        """Put env ``k`` into a state from scratch (clean MjData, no warm start) and publish it."""
+        m, d = self.models[k], self.datas[k]
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        d.ctrl[:] = ctrl
+        mujoco.mj_forward(m, d)  # also evaluates the foot sensors for this state
+        self._read(k)
 
     def _read(self, k: int) -> None:
         for dst, src in self.rows[k][4:]:
