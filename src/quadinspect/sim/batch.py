@@ -161,7 +161,7 @@ class _EnvGroup:
         span, nstep, half_dt = self.span, self.substeps, self.half_dt
         # A non-finite target would make MuJoCo reset the data behind our back (BADCTRL): catch it first.
         flagged = set(np.flatnonzero(~np.isfinite(a["ctrl"][span]).all(axis=1)).tolist())
-        for k, (m, d, ctrl_row, d_ctrl, qpos, qvel, feet) in enumerate(self.rows):
+        for k, (m, d, ctrl_row, d_ctrl, *outputs) in enumerate(self.rows):
             if k in flagged:
                 continue
             d_ctrl[:] = ctrl_row
@@ -171,9 +171,8 @@ class _EnvGroup:
             # which zeroes the clock: a clock that went back is a divergence.
             if d.time < t_before + half_dt:
                 flagged.add(k)
-            qpos[0][:] = qpos[1]
-            qvel[0][:] = qvel[1]
-            feet[0][:] = feet[1]
+            for shared, own in outputs:  # qpos, qvel, foot sensors
+                shared[:] = own
         # Vectorised sanity check over the whole group, then a Python loop over the bad ones only.
         qpos, qvel = a["qpos"][span], a["qvel"][span]
         bad = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
