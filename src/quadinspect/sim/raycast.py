@@ -57,6 +57,17 @@ def yaw_grid_heights(
         out[k] = _bilinear(h, x0, y0, inv, px + c * u[k] - s * v[k], py + s * u[k] + c * v[k]) - pz
 
 
+@numba.njit(cache=True, fastmath=True)
+def yaw_rotate(local: np.ndarray, yaw: float, out: np.ndarray) -> None:
+    """``out = Rz(yaw) @ local`` row by row ([n, 3] directions)."""
+    c = math.cos(yaw)
+    s = math.sin(yaw)
+    for r in range(local.shape[0]):
+        out[r, 0] = c * local[r, 0] - s * local[r, 1]
+        out[r, 1] = s * local[r, 0] + c * local[r, 1]
+        out[r, 2] = local[r, 2]
+
+
 BLOCK = 8
 """Cells per side of the coarse max-height tiles used to skip empty space while marching."""
 
@@ -134,6 +145,7 @@ def warmup() -> None:
     heights_at(h, 0.0, 0.0, 1.0, one, one, out, 0.0)
     yaw_grid_heights(h, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, one, one, out)
     march(h, coarse_max(h), 0.0, 0.0, 1.0, np.ones(3), np.array([[1.0, 0.0, -1.0]]), 1.0, 0.5, out)
+    yaw_rotate(np.zeros((1, 3)), 0.0, np.zeros((1, 3)))
     prims = primitive_arrays([])
     rays_vs_primitives(*prims, np.zeros(3), np.array([[1.0, 0.0, 0.0]]), 1.0, out)
 

@@ -153,6 +153,7 @@ class SensorSuite:
             self._ring_dist = np.zeros(rr.num_rays)
             self._ring_dirs = np.zeros((rr.num_rays, 3))
             self._ring_terrain = np.zeros(rr.num_rays)
+            self._ring_origin = np.zeros(3)
         dc = cfg.depth
         if dc is not None:
             # Pinhole directions in the camera frame (x forward, y left, z up), row 0 = top of image.
@@ -224,13 +225,10 @@ class SensorSuite:
     def rays(self, root_pos: np.ndarray, yaw: float, out: np.ndarray) -> None:
         """Distance (m) to the nearest terrain or obstacle along each horizontal ray."""
         rr = self.cfg.rays
-        c, s = math.cos(yaw), math.sin(yaw)
-        d, dirs = self._ring_local, self._ring_dirs
-        np.multiply(d[:, 0], c, out=dirs[:, 0])
-        dirs[:, 0] -= s * d[:, 1]
-        np.multiply(d[:, 0], s, out=dirs[:, 1])
-        dirs[:, 1] += c * d[:, 1]
-        o = root_pos + np.array([0.0, 0.0, rr.height_offset])
+        dirs, o = self._ring_dirs, self._ring_origin
+        raycast.yaw_rotate(self._ring_local, yaw, dirs)
+        o[:] = root_pos
+        o[2] += rr.height_offset
         ob = self._obstacles(o, dirs, self._ring_dist, rr.max_range)
         np.minimum(ob, self._march(o, dirs, rr.max_range, self._ring_terrain), out=out)
 
