@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.motion.capture import CaptureConfig, run_capture
 from quadinspect.motion.controller import (
     GAITS,
     GaitCommand,
@@ -121,3 +122,14 @@ def test_go_to_drives_the_controller_to_a_waypoint() -> None:
         mujoco.mj_step(model, data)
     assert reached
     assert data.xmat[jm.root_body, 8] > 0.9  # upright
+
+
+def test_laikago_runs_straight_at_the_commanded_speed() -> None:
+    # Tall and narrow, Laikago is where a lateral lead pushed through the stance joint targets rolls
+    # the trunk about the diagonal support and winds up: it ran at 1.40 m/s drifting +0.10 m/s
+    # sideways (3 s: vx 1.40, vy +0.099) until the lateral lead acted only on the wrench and the
+    # landing points (3 s: 1.50, −0.02).
+    r = run_capture(get_robot("laikago"), "run", CaptureConfig(duration_s=3.0), progress=False).report
+    assert r["fell"] is False
+    assert r["ratio"] > 0.97, r
+    assert abs(r["mean_vy_mps"]) < 0.05, r

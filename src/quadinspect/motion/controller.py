@@ -12,15 +12,21 @@ Per control step (every ``decimation`` physics steps: 250 Hz by default; the PD 
    taller robots step proportionally slower (same Froude number).
 2. **Reference.** A horizontal reference pose integrates the command (vx, vy, wz) in the yaw frame.
    Its lead over the measured pose is the integral of the velocity error (clamped), which removes
-   the 15–45 % speed shortfall a pure velocity feed-forward leaves (facts.md).
+   the 15–45 % speed shortfall a pure velocity feed-forward leaves (facts.md). The trot's stance
+   joint targets take only its fore-aft part: a diagonal pair is a line support, and shifting the
+   feet sideways under it rolls the trunk instead of moving it (Laikago's run wound the lateral lead
+   up and drifted 0.1 m/s sideways, at 0.94 of the speed); laterally the lead acts through the
+   stance wrench and the landing points.
 3. **Stance legs** hold their world foothold: their targets are the footholds seen from the
    *desired* base pose (reference xy and yaw, stand height above the local ground, level), so the
    joint PD pushes the body toward it, with desired joint velocities consistent with the commanded
    body motion. Feed-forward stance forces ``τ = −Jᵀ F``: F solves the body's desired wrench
    (gravity + height PD + velocity and attitude feedback) over the stance feet in least squares.
 4. **Swing legs** follow a bell-shaped path from lift-off to a Raibert landing point: the hip's
-   predicted position at mid-stance plus ``k (v − v_ref)``, with the footprint centred under the COM
-   (without it MAX and Laikago pitch over).
+   predicted position at mid-stance plus ``k (v − v_ref')``, with the footprint centred under the COM
+   (without it MAX and Laikago pitch over). Both the prediction and the Raibert term use
+   ``v_ref' = v_ref + (position_gain / velocity_gain) · lead``, the velocity the stance wrench
+   steers to, so the integral term reaches the footholds too.
 5. **Leg IK** by damped Newton steps on ``mj_jac`` of the foot in a scratch MjData whose base sits at
    the origin: no per-robot joint conventions anywhere (folded Spirit40 knees, MAX's −y axes).
 6. **Output.** MuJoCo position actuators are the joint PD (kp, kd of the robot spec, run every
@@ -398,8 +404,15 @@ class LocomotionController:
         if stance.any():
             self._ground = float(np.mean(self._foothold[stance, 2])) - cfg.foot_radius
 
-        # Desired base pose and motion.
-        p_des = np.array([p[0] + lead[0], p[1] + lead[1], self._ground + h_target])
+        # Desired base pose and motion. In a trot the support is a diagonal pair, a line running
+        # mostly fore-aft: a lateral shift of the joint targets pushes the feet sideways under the
+        # COM and rolls the trunk about that line instead of moving it (on Laikago, tall and
+        # narrow, the roll correction then pushed the body the other way: the lateral lead wound up
+        # and the run drifted 0.1 m/s sideways). So the stance targets take only the fore-aft lead;
+        # the lateral lead acts through the stance wrench, whose distribution accounts for the
+        # line support, and through the landing points. The hop pushes on all four feet: full lead.
+        lead_pd = lead if jumping else Rz_ref[:2, 0] * float(Rz_ref[:2, 0] @ lead)
+        p_des = np.array([p[0] + lead_pd[0], p[1] + lead_pd[1], self._ground + h_target])
         R_des = Rz_ref
         w_ref = np.array([0.0, 0.0, wz_cmd])
 
@@ -419,7 +432,12 @@ class LocomotionController:
             if jumping:
                 self._flight_targets(sw, p, v, targets_w, vel_w)
             else:
-                self._swing_targets(sw, swing_s, timing, p, v, v_ref, yaw, wz_cmd, targets_w, vel_w)
+                # The landing point aims at the same lead-corrected velocity as the stance wrench
+                # (acc ∝ v_ref + (kp/kv)·lead − v): on a diagonal support, foot placement is the
+                # only lateral actuator, so the integral term must reach it too.
+                v_land = v_ref.copy()
+                v_land[:2] += (cfg.position_gain / cfg.velocity_gain) * lead
+                self._swing_targets(sw, swing_s, timing, p, v, v_land, yaw, wz_cmd, targets_w, vel_w)
 
         # Targets into the base frame: stance from the desired pose, swing from the actual one.
         tb = np.empty((4, 3))
