@@ -74,7 +74,7 @@ def test_joint_names_follow_canonical_order() -> None:
                 assert leg in robot.joint_names[3 * i + j]
 
 
-MAX_URDF = Path("/work/shared/experts/max/max.urdf")
+MAX_URDF = Path(__file__).resolve().parents[3] / "shared" / "experts" / "max" / "max.urdf"  # ../shared beside the repo
 
 
 @pytest.mark.slow

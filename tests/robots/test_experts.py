@@ -15,7 +15,7 @@ from quadinspect.robots.urdf import _sanitize_urdf
 from quadinspect.sim.scene import build_model
 from quadinspect.sim.world import World
 
-MAX_URDF = Path("/work/shared/experts/max/max.urdf")
+MAX_URDF = Path(__file__).resolve().parents[3] / "shared" / "experts" / "max" / "max.urdf"  # ../shared beside the repo
 ALL = [*EXPERT_ROBOTS, "max"]
 
 
