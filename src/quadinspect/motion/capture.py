@@ -240,12 +240,6 @@ def capture_report(
     }
 
 
-def capture_clip(robot: RobotSpec, gait: str, duration_s: float = 10.0, fps: float = 120.0, seed: int = 0) -> Clip:
-    """Record ``robot`` performing ``gait`` for ``duration_s`` at ``fps`` (see :func:`run_capture`)."""
-    cfg = CaptureConfig(duration_s=duration_s, fps=fps, seed=seed)
-    return run_capture(robot, gait, cfg, progress=False).clip
-
-
 def _summary(report: dict) -> str:
     r = report
     if r["gait"] == "jump":

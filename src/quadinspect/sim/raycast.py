@@ -26,16 +26,6 @@ def _bilinear(h: np.ndarray, x0: float, y0: float, inv_res: float, x: float, y: 
 
 
 @numba.njit(cache=True, fastmath=True)
-def heights_at(
-    h: np.ndarray, x0: float, y0: float, res: float, xs: np.ndarray, ys: np.ndarray, out: np.ndarray, offset: float
-) -> None:
-    """``out[k] = bilinear(h, xs[k], ys[k]) - offset`` (grid vertex [0, 0] at (x0, y0), clamped at edges)."""
-    inv = 1.0 / res
-    for k in range(xs.shape[0]):
-        out[k] = _bilinear(h, x0, y0, inv, xs[k], ys[k]) - offset
-
-
-@numba.njit(cache=True, fastmath=True)
 def yaw_grid_heights(
     h: np.ndarray,
     x0: float,
@@ -142,7 +132,6 @@ def warmup() -> None:
     h = np.zeros((2, 2))
     out = np.zeros(1)
     one = np.zeros(1)
-    heights_at(h, 0.0, 0.0, 1.0, one, one, out, 0.0)
     yaw_grid_heights(h, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, one, one, out)
     march(h, coarse_max(h), 0.0, 0.0, 1.0, np.ones(3), np.array([[1.0, 0.0, -1.0]]), 1.0, 0.5, out)
     yaw_rotate(np.zeros((1, 3)), 0.0, np.zeros((1, 3)))

@@ -96,18 +96,6 @@ class SurfaceRaster:
     resolution: float
     origin: tuple[float, float]
 
-    def lookup(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Bilinear surface height at world points (clamped to the raster)."""
-        h = self.heights
-        ny, nx = h.shape
-        fx = np.clip((x - self.origin[0]) / self.resolution, 0.0, nx - 1.000001)
-        fy = np.clip((y - self.origin[1]) / self.resolution, 0.0, ny - 1.000001)
-        j = fx.astype(np.intp)
-        i = fy.astype(np.intp)
-        tx = fx - j
-        ty = fy - i
-        return (h[i, j] * (1 - tx) + h[i, j + 1] * tx) * (1 - ty) + (h[i + 1, j] * (1 - tx) + h[i + 1, j + 1] * tx) * ty
-
 
 def surface_raster(world: World, resolution: float = 0.05) -> SurfaceRaster:
     """Rasterise terrain + obstacle tops once per world (rays straight down onto obstacle footprints);
