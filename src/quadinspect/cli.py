@@ -22,6 +22,7 @@ from quadinspect.errors import QuadinspectError
 # "group sub" -> "module:function". Keep sorted by group.
 COMMANDS: dict[str, str] = {
     "bench sim": "quadinspect.sim.bench:bench_sim_command",
+    "export primitive": "quadinspect.rl.export:export_primitive_command",
     "motions capture": "quadinspect.motion.capture:capture_command",
     "motions import": "quadinspect.motion.commands:import_command",
     "motions list": "quadinspect.motion.commands:list_command",
