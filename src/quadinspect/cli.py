@@ -23,6 +23,7 @@ from quadinspect.errors import QuadinspectError
 COMMANDS: dict[str, str] = {
     "bench sim": "quadinspect.sim.bench:bench_sim_command",
     "export primitive": "quadinspect.rl.export:export_primitive_command",
+    "inspect": "quadinspect.mission.commands:inspect_command",
     "motions capture": "quadinspect.motion.capture:capture_command",
     "motions import": "quadinspect.motion.commands:import_command",
     "motions list": "quadinspect.motion.commands:list_command",
@@ -30,6 +31,7 @@ COMMANDS: dict[str, str] = {
     "motions show": "quadinspect.motion.commands:show_command",
     "pipeline": "quadinspect.pipeline:pipeline_command",
     "plan": "quadinspect.planning.commands:plan_command",
+    "report": "quadinspect.report.table:report_command",
     "scenario show": "quadinspect.terrain.commands:scenario_show_command",
     "site build": "quadinspect.terrain.commands:site_build_command",
 }
