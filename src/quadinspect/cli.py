@@ -22,6 +22,8 @@ from quadinspect.errors import QuadinspectError
 # "group sub" -> "module:function". Keep sorted by group.
 COMMANDS: dict[str, str] = {
     "bench sim": "quadinspect.sim.bench:bench_sim_command",
+    "bench train": "quadinspect.rl.bench:bench_train_command",
+    "eval primitive": "quadinspect.rl.commands:eval_primitive_command",
     "export primitive": "quadinspect.rl.export:export_primitive_command",
     "inspect": "quadinspect.mission.commands:inspect_command",
     "motions capture": "quadinspect.motion.capture:capture_command",
@@ -30,10 +32,12 @@ COMMANDS: dict[str, str] = {
     "motions retarget": "quadinspect.motion.commands:retarget_command",
     "motions show": "quadinspect.motion.commands:show_command",
     "pipeline": "quadinspect.pipeline:pipeline_command",
+    "play primitive": "quadinspect.rl.play:play_primitive_command",
     "plan": "quadinspect.planning.commands:plan_command",
     "report": "quadinspect.report.table:report_command",
     "scenario show": "quadinspect.terrain.commands:scenario_show_command",
     "site build": "quadinspect.terrain.commands:site_build_command",
+    "train primitive": "quadinspect.rl.commands:train_primitive_command",
 }
 
 

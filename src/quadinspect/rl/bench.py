@@ -1,0 +1,139 @@
+"""``quadinspect bench train``: how much of the simulator's speed survives into training.
+
+Measured in one run on the same world (the imitation task's plane) and the same envs:
+
+(a) ``physics_policy_steps_per_s`` — ``BatchedSim.step`` alone, PD targets read from the reference
+    table, no observation, reward or network work;
+(b) ``train_env_steps_per_s`` — the teacher's PPO iterations end to end (rollout + update), with
+    the time split into physics (inside the simulator), observations + reward (the task's own
+    torch code), policy inference (actor + critic forward during the rollout) and the PPO update.
+
+``ratio = (b) / (a)``. (a) and (b) alternate ``repeats`` times, best of each kept.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json as jsonlib
+import os
+import time
+from pathlib import Path
+
+import torch
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.rl.primitive import ROLLOUT_THREADS, UPDATE_THREADS, PPOConfig, make_teacher
+from quadinspect.tasks.imitation import ImitationConfig, ImitationEnv
+
+
+def _physics_only(env: ImitationEnv, steps: int) -> float:
+    r = env.ref
+    frame = env.frame.clone()
+    t0 = time.perf_counter()
+    for k in range(steps):
+        row = r.start[env.clip] + torch.minimum(frame + k + 1, r.length[env.clip] - 1)
+        env.sim.step(r.joint_pos[row].double().numpy())
+    return env.num_envs * steps / (time.perf_counter() - t0)
+
+
+def _train_iterations(env: ImitationEnv, alg, iterations: int, n_steps: int) -> dict[str, float]:
+    obs = env.get_observations()
+    split = {"physics": 0.0, "task": 0.0, "inference": 0.0, "update": 0.0}
+    t_start = time.perf_counter()
+    for _ in range(iterations):
+        torch.set_num_threads(ROLLOUT_THREADS)
+        with torch.inference_mode():
+            for _ in range(n_steps):
+                t0 = time.perf_counter()
+                actions = alg.act(obs)
+                t1 = time.perf_counter()
+                p0 = env.physics_s
+                obs, rew, done, extras = env.step(actions)
+                t2 = time.perf_counter()
+                alg.process_env_step(obs, rew, done, extras)
+                t3 = time.perf_counter()
+                phys = env.physics_s - p0
+                split["inference"] += (t1 - t0) + (t3 - t2)
+                split["physics"] += phys
+                split["task"] += (t2 - t1) - phys
+            t0 = time.perf_counter()
+            alg.compute_returns(obs)
+            split["inference"] += time.perf_counter() - t0
+        torch.set_num_threads(UPDATE_THREADS)
+        t0 = time.perf_counter()
+        alg.update()
+        split["update"] += time.perf_counter() - t0
+    wall = time.perf_counter() - t_start
+    return {"env_steps_per_s": env.num_envs * n_steps * iterations / wall, "wall_s": wall, **split}
+
+
+def bench_train(num_envs: int, iterations: int, repeats: int, ppo: PPOConfig, task: ImitationConfig) -> dict:
+    """Measure (a) and (b) of the module docstring for one batch size."""
+    env = ImitationEnv(dataclasses.replace(task, num_envs=num_envs, action_base="reference"))
+    try:
+        torch.manual_seed(0)
+        alg = make_teacher(env, ppo)
+        best_a, best_b = 0.0, None
+        torch.set_num_threads(ROLLOUT_THREADS)
+        for _ in range(repeats):
+            best_a = max(best_a, _physics_only(env, ppo.num_steps_per_env * iterations))
+            env.load_state_dict(env.state_dict())  # fresh, consistent states after the open-loop run
+            b = _train_iterations(env, alg, iterations, ppo.num_steps_per_env)
+            if best_b is None or b["env_steps_per_s"] > best_b["env_steps_per_s"]:
+                best_b = b
+        assert best_b is not None
+        wall = best_b["wall_s"]
+        return {
+            "num_envs": num_envs,
+            "physics_policy_steps_per_s": round(best_a, 1),
+            "train_env_steps_per_s": round(best_b["env_steps_per_s"], 1),
+            "ratio": round(best_b["env_steps_per_s"] / best_a, 3),
+            "time_split": {k: round(best_b[k] / wall, 3) for k in ("physics", "task", "inference", "update")},
+            "iterations": iterations,
+        }
+    finally:
+        env.close()
+
+
+def bench_train_command(
+    num_envs: list[int] = [256],  # noqa: B006 - tyro reads the default
+    iterations: int = 5,
+    repeats: int = 2,
+    json: Path | None = None,
+) -> int:
+    """Benchmark training throughput (teacher PPO on the imitation task) against physics alone.
+
+    Args:
+        num_envs: Batch sizes to measure.
+        iterations: PPO iterations timed per repeat (24 steps each).
+        repeats: Alternating repeats of (a) physics-only and (b) end-to-end; best of each kept.
+        json: Where to write the JSON (default: print only).
+    """
+    if any(n < 1 for n in num_envs) or iterations < 1 or repeats < 1:
+        raise QuadinspectError("--num-envs, --iterations and --repeats must be >= 1")
+    ppo, task = PPOConfig(), ImitationConfig()
+    runs = []
+    for n in num_envs:
+        r = bench_train(n, iterations, repeats, ppo, task)
+        runs.append(r)
+        s = r["time_split"]
+        print(
+            f"envs {n:4d}  physics {r['physics_policy_steps_per_s']:7.0f} steps/s  "
+            f"train {r['train_env_steps_per_s']:7.0f}"
+            f" env steps/s  ratio {r['ratio']:.3f}  split physics {s['physics']:.2f} task {s['task']:.2f}"
+            f" inference {s['inference']:.2f} update {s['update']:.2f}"
+        )
+    out = {
+        "runs": runs,
+        "ppo": dataclasses.asdict(ppo),
+        "cpu_count": os.cpu_count(),
+        "torch": torch.__version__,
+        "threads": {"rollout": ROLLOUT_THREADS, "update": UPDATE_THREADS},
+    }
+    if json is not None:
+        json.parent.mkdir(parents=True, exist_ok=True)
+        tmp = json.with_name(json.name + ".tmp")
+        tmp.write_text(jsonlib.dumps(out, indent=2, allow_nan=False))
+        tmp.replace(json)
+        print(f"wrote {json}")
+    return 0

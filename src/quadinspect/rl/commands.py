@@ -1,0 +1,127 @@
+"""Command-line entry points of the learning stages (wired in :mod:`quadinspect.cli`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import tyro
+
+from quadinspect.rl.evaluate import EvalConfig
+from quadinspect.rl.primitive import PrimitiveTrainConfig
+
+
+def train_primitive_command(
+    cfg: Annotated[PrimitiveTrainConfig, tyro.conf.arg(name="")],
+    resume: bool = False,
+) -> int:
+    """Train the primitive level (teacher PPO, then DAgger into the VQ-VAE); resumable with --resume.
+
+    Args:
+        cfg: Training configuration; every field is a flag (e.g. --task.num-envs 256).
+        resume: Continue from the newest checkpoint in the run directory.
+    """
+    from quadinspect.rl.primitive import train_primitive
+
+    summary = train_primitive(cfg, resume=resume)
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
+def eval_primitive_command(
+    out: Path,
+    checkpoint: Path | None = None,
+    clip: tuple[Path, ...] = (),
+    cfg: Annotated[EvalConfig, tyro.conf.arg(name="")] = EvalConfig(),  # noqa: B008 - tyro reads the default
+    progress: tuple[Path, ...] = (),
+) -> int:
+    """Evaluate a primitive on every library clip (or on --clip files): eval.json + figures.
+
+    Args:
+        out: Output directory (eval.json, eval_raw.npz, PNG figures).
+        checkpoint: Primitive checkpoint (default: the shipped primitive).
+        clip: Evaluate these clip files (.npz, Go2) instead of the library.
+        cfg: Evaluation settings.
+        progress: Training progress.jsonl files to draw learning curves from (default: the run's own,
+            found next to the checkpoint, or the shipped curves).
+    """
+    from quadinspect.policies.primitive import load_vqvae, shipped_primitive_path
+    from quadinspect.report.primitive import primitive_figures
+    from quadinspect.rl.evaluate import evaluate, vqvae_policy, write_json
+    from quadinspect.tasks.imitation import ImitationConfig
+
+    _check_out_dir(out)
+    net, meta = load_vqvae(checkpoint)
+    task = ImitationConfig(**_task_fields(meta["task"]))
+    doc, raw = evaluate(vqvae_policy(net), task, cfg, tuple(str(c) for c in clip), net.cfg.num_codes)
+    doc["checkpoint"] = str(checkpoint or shipped_primitive_path())
+    doc["config"] = dataclasses.asdict(cfg)
+    write_json(out / "eval.json", doc)
+    tmp = out / ".eval_raw.tmp.npz"
+    np.savez_compressed(tmp, **raw)
+    tmp.replace(out / "eval_raw.npz")
+    ckpt = Path(checkpoint) if checkpoint else shipped_primitive_path()
+    found = _progress_files(ckpt, progress)
+    figs = primitive_figures(out, found, tsne=cfg.tsne)
+    _print_eval(doc)
+    print(f"wrote {out / 'eval.json'} and {len(figs)} figures")
+    return 0
+
+
+def _check_out_dir(out: Path) -> None:
+    from quadinspect.errors import QuadinspectError
+
+    if out.exists() and not out.is_dir():
+        raise QuadinspectError(f"--out {out}: exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _task_fields(d: dict) -> dict:
+    """ImitationConfig fields from a checkpoint's task dict (lists back to tuples, nested configs rebuilt)."""
+    from quadinspect.sim.batch import primitive_sim_config
+    from quadinspect.tasks.imitation import ImitationConfig, RewardWeights
+
+    names = {f.name for f in dataclasses.fields(ImitationConfig)}
+    out = {}
+    for k, v in d.items():
+        if k not in names or k in ("sim",):
+            continue
+        out[k] = tuple(v) if isinstance(v, list) else v
+    if "rewards" in d:
+        out["rewards"] = RewardWeights(**d["rewards"])
+    out["sim"] = primitive_sim_config()
+    out["clips"], out["clip_files"], out["library"] = (), (), ""
+    return out
+
+
+def _progress_files(ckpt: Path, given: tuple[Path, ...]) -> dict[str, Path]:
+    if given:
+        return {p.parent.name or f"run{i}": p for i, p in enumerate(given)}
+    for root in (ckpt.parent.parent, ckpt.parent):  # runs/primitive/X/student/student.pt or pretrained/
+        files = {s: root / s / "progress.jsonl" for s in ("teacher", "student")}
+        files = {s: p for s, p in files.items() if p.is_file()}
+        if files:
+            return files
+        shipped = {s: root / f"progress_{s}.jsonl" for s in ("teacher", "student")}
+        shipped = {s: p for s, p in shipped.items() if p.is_file()}
+        if shipped:
+            return shipped
+    return {}
+
+
+def _print_eval(doc: dict) -> None:
+    print(
+        f"{'clip':20s} {'gait':9s} {'success':>7s} {'compl':>6s} {'fall':>5s} {'joint':>6s} {'root':>6s} "
+        f"{'toe':>6s} {'v/ref':>11s} {'yaw/ref':>11s} {'flight':>6s}"
+    )
+    for name, c in doc["clips"].items():
+        print(
+            f"{name:20s} {c['gait']:9s} {c['success_rate']:7.2f} {c['completion']:6.3f} {c['fall_rate']:5.2f} "
+            f"{c['joint_error_rad']:6.3f} {c['root_pos_error_m']:6.3f} {c['toe_error_m']:6.3f} "
+            f"{c['speed_mps']:5.2f}/{c['ref_speed_mps']:5.2f} {c['yaw_rate_radps']:5.2f}/{c['ref_yaw_rate_radps']:5.2f}"
+            f" {c['flight_fraction']:6.3f}"
+        )
+    print(f"codes in use: {doc['codes_in_use']}  summary: {json.dumps(doc['summary'])}")

@@ -1,0 +1,549 @@
+"""Primitive level: Go2 imitates reference clips (paper Sec. II.A.2, Table I).
+
+Batched over :class:`~quadinspect.sim.batch.BatchedSim` on a plane, foot friction U(0.4, 1.0) per
+episode. Every episode starts at a random frame of a clip (reference state initialisation); clips are
+drawn in proportion to how badly each is tracked (:class:`ClipSampler`), so hard clips are not starved.
+
+Observation groups (TensorDict, float32; layout in :func:`observation_layout`, saved in checkpoints):
+
+* ``proprio`` — s_t^p, the last ``history`` policy steps, newest first, each
+  ``[root height, projected gravity (3), joint pos (12), root lin vel body (3), root ang vel body (3),
+  joint vel (12), last joint targets − stand pose (12)]`` = 46 values. The "action" slot is the applied
+  PD target (relative to the stand pose), which means the same thing whatever the action
+  parameterisation, so a teacher and a student see the same observation.
+* ``reference`` — s^f, for each offset in ``ref_offsets_s``: reference root position relative to the
+  robot (3), reference orientation (rot6d, 6), reference joint positions (12), reference root linear
+  velocity (3) — all in the robot's current heading frame — and reference angular velocity in the
+  reference body frame (3) = 27 values. No world position is needed at deployment.
+* ``privileged`` — for the critic only: foot friction, clip phase, root error (m), orientation error.
+
+Action ``a`` (12, canonical joint order) becomes PD targets ``base + action_scale · a`` where
+``base`` is the current joint position (``"current"``, the paper's residual), the reference pose of the
+next frame (``"reference"``, a training-time teacher) or the stand pose (``"stand"``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.motion.clip import Clip, load_clip
+from quadinspect.motion.kinematics import RobotKinematics
+from quadinspect.motion.library import library_dir, load_manifest
+from quadinspect.motion.reference import ClipSampler as _ClipReference
+from quadinspect.robots.go2 import go2_robot
+from quadinspect.sim.batch import BatchedSim, SimConfig, primitive_sim_config
+from quadinspect.sim.world import World
+from quadinspect.tasks import quat as Q
+
+ActionBase = Literal["current", "reference", "stand"]
+PROPRIO_FRAME: tuple[tuple[str, int], ...] = (
+    ("root_height", 1),
+    ("projected_gravity", 3),
+    ("joint_pos", 12),
+    ("root_lin_vel_body", 3),
+    ("root_ang_vel_body", 3),
+    ("joint_vel", 12),
+    ("last_target_minus_stand", 12),
+)
+REFERENCE_FRAME: tuple[tuple[str, int], ...] = (
+    ("ref_root_pos_heading", 3),
+    ("ref_root_rot6d_heading", 6),
+    ("ref_joint_pos", 12),
+    ("ref_root_lin_vel_heading", 3),
+    ("ref_root_ang_vel_body", 3),
+)
+PRIVILEGED: tuple[tuple[str, int], ...] = (
+    ("foot_friction", 1),
+    ("clip_phase", 1),
+    ("root_pos_error", 1),
+    ("orientation_error", 1),
+)
+PROPRIO_FRAME_DIM = sum(n for _, n in PROPRIO_FRAME)
+REFERENCE_FRAME_DIM = sum(n for _, n in REFERENCE_FRAME)
+
+
+@dataclass(kw_only=True)
+class RewardWeights:
+    """Table I weights (paper Sec. III.B)."""
+
+    root_pose: float = 0.15
+    root_vel: float = 0.1
+    end_effector: float = 0.1
+    joint_pos: float = 0.6
+    joint_vel: float = 0.05
+
+
+@dataclass(kw_only=True)
+class ImitationConfig:
+    """The imitation task; defaults = the paper where it speaks, measured choices where it is silent."""
+
+    num_envs: int = 256
+    """Parallel environments."""
+    library: str = ""
+    """Directory of the reference library (manifest.json + clips); empty = the shipped Go2 library."""
+    clips: tuple[str, ...] = ()
+    """Clip names from the library to train on; empty = all of them."""
+    clip_files: tuple[str, ...] = ()
+    """Extra clip files (.npz) used in addition to (or, with ``clips=("none",)``, instead of) the library."""
+    ref_offsets_s: tuple[float, ...] = (0.01, 0.03)
+    """Times ahead (s) of the reference frames in the observation (k = 2 frames: 10 and 30 ms)."""
+    history: int = 3
+    """Policy steps of proprioception in s_t^p (the paper's t−2 … t)."""
+    action_scale: float = 0.25
+    """PD target = base + action_scale · action (rad)."""
+    action_base: ActionBase = "current"
+    """What the scaled action is added to: current joint pos (paper), reference pose (teacher), stand."""
+    rewards: RewardWeights = field(default_factory=RewardWeights)
+    max_tilt_rad: float = math.radians(60.0)
+    """Episode ends (fall) when the trunk tilts further than this from upright."""
+    max_root_error_m: float = 0.5
+    """Episode ends when the root is further than this from the reference root."""
+    max_orientation_error_rad: float = 1.0
+    """Episode ends when the root orientation differs from the reference by more than this (catches a
+    policy that stands still through a spin)."""
+    max_episode_s: float = 20.0
+    """Longest training episode (s); clips normally end it first (time-out, bootstrapped)."""
+    sampler_floor: float = 0.1
+    """Clip sampling weight = floor + (1 − tracking score); the floor keeps mastered clips in the mix."""
+    sampler_ema: float = 0.02
+    """EMA rate of each clip's tracking score, per finished episode."""
+    start_uniform: bool = True
+    """Episodes start at a uniformly random frame (RSI); False = always at frame 0 (evaluation)."""
+    seed: int = 0
+    sim: SimConfig = field(default_factory=primitive_sim_config)
+
+
+@dataclass
+class ReferenceTable:
+    """All clips resampled at the policy rate, concatenated (torch, float32). Frame ``k`` of clip ``c``
+    is row ``start[c] + k``; rows past a clip's end repeat its last frame for look-ahead."""
+
+    names: list[str]
+    gaits: list[str]
+    start: torch.Tensor  # [C] long
+    length: torch.Tensor  # [C] long, frames at the policy rate
+    root_pos: torch.Tensor
+    root_quat: torch.Tensor
+    joint_pos: torch.Tensor
+    root_lin_vel: torch.Tensor  # world
+    root_ang_vel_body: torch.Tensor
+    root_ang_vel_world: torch.Tensor
+    joint_vel: torch.Tensor
+    foot_rel_heading: torch.Tensor  # [F, 4, 3] feet − root in the reference heading frame
+    foot_pos: torch.Tensor  # [F, 4, 3] feet, world frame
+    qpos0: np.ndarray  # float64 copies for resets
+    qvel0: np.ndarray
+
+    @property
+    def num_clips(self) -> int:
+        return len(self.names)
+
+
+def build_reference_table(clips: list[tuple[str, Clip]], dt: float, pad: int, sim: BatchedSim) -> ReferenceTable:
+    """Resample ``clips`` (name, clip) at the policy period ``dt`` with ``pad`` look-ahead rows each."""
+    robot = sim.robot
+    kin = RobotKinematics(robot)
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in ("pos", "quat", "jp", "v", "wb", "jv", "feet", "qpos", "qvel")}
+    start, length = [], []
+    total = 0
+    for name, clip in clips:
+        ref = _ClipReference(clip, robot, kin)
+        n = int(math.floor(ref.duration / dt + 1e-9)) + 1
+        if n < 3:
+            raise QuadinspectError(f"clip {name}: {ref.duration:.3f} s is too short to imitate (needs ≥ {2 * dt} s)")
+        times = np.minimum(np.arange(n + pad) * dt, ref.duration)
+        s = ref.sample(times)
+        rows["pos"].append(s.root_pos)
+        rows["quat"].append(s.root_quat)
+        rows["jp"].append(s.joint_pos)
+        rows["v"].append(s.root_lin_vel)
+        rows["wb"].append(s.root_ang_vel)
+        rows["jv"].append(s.joint_vel)
+        rows["feet"].append(s.foot_pos)
+        rows["qpos"].append(s.qpos(sim.nq, sim.jmap.qpos, sim.jmap.root_qpos))
+        rows["qvel"].append(s.qvel(sim.nv, sim.jmap.qvel, sim.jmap.root_qvel))
+        start.append(total)
+        length.append(n)
+        total += n + pad
+    cat = {k: np.concatenate(v) for k, v in rows.items()}
+
+    def t(x: np.ndarray) -> torch.Tensor:
+        return torch.as_tensor(x, dtype=torch.float32)
+
+    quat = t(cat["quat"])
+    pos = t(cat["pos"])
+    hq = Q.heading_quat(quat)
+    feet_rel = Q.quat_rotate_inv(hq[:, None, :].expand(-1, 4, -1), t(cat["feet"]) - pos[:, None, :])
+    wb = t(cat["wb"])
+    return ReferenceTable(
+        names=[n for n, _ in clips],
+        gaits=[c.gait for _, c in clips],
+        start=torch.tensor(start, dtype=torch.long),
+        length=torch.tensor(length, dtype=torch.long),
+        root_pos=pos,
+        root_quat=quat,
+        joint_pos=t(cat["jp"]),
+        root_lin_vel=t(cat["v"]),
+        root_ang_vel_body=wb,
+        root_ang_vel_world=Q.quat_rotate(quat, wb),
+        joint_vel=t(cat["jv"]),
+        foot_rel_heading=feet_rel,
+        foot_pos=t(cat["feet"]),
+        qpos0=cat["qpos"],
+        qvel0=cat["qvel"],
+    )
+
+
+def load_clips(cfg: ImitationConfig) -> list[tuple[str, Clip]]:
+    """The (name, clip) pairs ``cfg`` asks for: library clips by name plus extra files."""
+    out: list[tuple[str, Clip]] = []
+    if cfg.clips != ("none",):
+        directory = Path(cfg.library) if cfg.library else library_dir()
+        entries = {e["name"]: e for e in load_manifest(directory)}
+        names = list(cfg.clips) or sorted(entries)
+        unknown = [n for n in names if n not in entries]
+        if unknown:
+            raise QuadinspectError(f"clips {unknown} are not in the library at {directory} (has: {sorted(entries)})")
+        out += [(n, load_clip(directory / entries[n]["file"])) for n in names]
+    for f in cfg.clip_files:
+        out.append((Path(f).stem, load_clip(f)))
+    if not out:
+        raise QuadinspectError("no clips to imitate: the library is empty and no --clip-files were given")
+    for name, clip in out:
+        if clip.robot != "go2":
+            raise QuadinspectError(f"clip {name}: robot is {clip.robot!r}; imitation needs Go2 clips (retarget first)")
+    return out
+
+
+# --- reward terms (Table I), each a pure function of batched tensors ---------------------------------------
+def reward_root_pose(p_ref: torch.Tensor, p: torch.Tensor, q_ref: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """r^p = exp(−20‖p* − p‖² − 10θ²), θ = angle(R* R⁻¹)."""
+    theta = Q.quat_angle(Q.quat_mul(q_ref, Q.quat_conj(q)))
+    return torch.exp(-20.0 * (p_ref - p).square().sum(-1) - 10.0 * theta.square())
+
+
+def reward_root_vel(v_ref: torch.Tensor, v: torch.Tensor, w_ref: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    """r^v = exp(−2‖v* − v‖² − 0.2‖ω* − ω‖²)."""
+    return torch.exp(-2.0 * (v_ref - v).square().sum(-1) - 0.2 * (w_ref - w).square().sum(-1))
+
+
+def reward_end_effector(x_ref: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """r^e = exp(−40 Σ_e ‖x*_e − x_e‖²), toes relative to the root ``[N, 4, 3]``."""
+    return torch.exp(-40.0 * (x_ref - x).square().sum((-1, -2)))
+
+
+def reward_joint_pos(q_ref: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """r^jp = exp(−5 Σ_j (q*_j − q_j)²)."""
+    return torch.exp(-5.0 * (q_ref - q).square().sum(-1))
+
+
+def reward_joint_vel(qd_ref: torch.Tensor, qd: torch.Tensor) -> torch.Tensor:
+    """r^jv = exp(−0.1 Σ_j (q̇*_j − q̇_j)²)."""
+    return torch.exp(-0.1 * (qd_ref - qd).square().sum(-1))
+
+
+def observation_layout(cfg: ImitationConfig) -> dict[str, list[list]]:
+    """Names and slices of every observation group: ``{group: [[name, start, stop], …]}``."""
+    out: dict[str, list[list]] = {}
+    for group, frames, frame in (
+        ("proprio", [f"t-{i}" for i in range(cfg.history)], PROPRIO_FRAME),
+        ("reference", [f"+{o * 1000:.0f}ms" for o in cfg.ref_offsets_s], REFERENCE_FRAME),
+        ("privileged", [""], PRIVILEGED),
+    ):
+        rows, i = [], 0
+        for tag in frames:
+            for name, n in frame:
+                rows.append([f"{name}[{tag}]" if tag else name, i, i + n])
+                i += n
+        out[group] = rows
+    return out
+
+
+class ClipSampler:
+    """Chooses the clip of each new episode: weight = floor + (1 − score), score = EMA over finished
+    episodes of (reward collected / steps the episode could have lasted) — falls and poor tracking
+    both lower it."""
+
+    def __init__(self, num_clips: int, floor: float, ema: float, generator: torch.Generator):
+        self.score = torch.zeros(num_clips)
+        self.floor, self.ema, self.gen = floor, ema, generator
+
+    @property
+    def weights(self) -> torch.Tensor:
+        w = self.floor + (1.0 - self.score).clamp(min=0.0)
+        return w / w.sum()
+
+    def sample(self, n: int) -> torch.Tensor:
+        return torch.multinomial(self.weights, n, replacement=True, generator=self.gen)
+
+    def update(self, clip: torch.Tensor, score: torch.Tensor) -> None:
+        for c, s in zip(clip.tolist(), score.tolist(), strict=True):  # a handful per step
+            self.score[c] += self.ema * (s - self.score[c])
+
+    def state_dict(self) -> dict:
+        return {"score": self.score.clone()}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.score.copy_(d["score"])
+
+
+class ImitationEnv:
+    """The batched imitation task with rsl-rl's VecEnv interface (``get_observations``, ``step``)."""
+
+    def __init__(self, cfg: ImitationConfig, clips: list[tuple[str, Clip]] | None = None):
+        self.cfg = cfg
+        if cfg.history < 1:
+            raise QuadinspectError(f"history must be >= 1, got {cfg.history}")
+        if not cfg.ref_offsets_s or any(o <= 0 for o in cfg.ref_offsets_s):
+            raise QuadinspectError(f"ref_offsets_s must be positive times, got {cfg.ref_offsets_s}")
+        sim_cfg = SimConfig(**{**cfg.sim.__dict__, "num_envs": cfg.num_envs, "seed": cfg.seed})
+        self.sim = BatchedSim(World(), sim_cfg, robot=go2_robot())
+        self.dt = sim_cfg.physics.timestep * sim_cfg.substeps
+        self.offsets = torch.tensor([max(1, round(o / self.dt)) for o in cfg.ref_offsets_s], dtype=torch.long)
+        clips = clips if clips is not None else load_clips(cfg)
+        self.ref = build_reference_table(clips, self.dt, int(self.offsets.max()) + 1, self.sim)
+        self.num_envs = n = cfg.num_envs
+        self.num_actions = 12
+        self.device = "cpu"
+        self.max_episode_length = int(round(cfg.max_episode_s / self.dt))
+        self.gen = torch.Generator().manual_seed(cfg.seed)
+        self.sampler = ClipSampler(self.ref.num_clips, cfg.sampler_floor, cfg.sampler_ema, self.gen)
+        self.stand = torch.tensor(self.sim.robot.stand_pose, dtype=torch.float32)
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
+        self.clip = torch.zeros(n, dtype=torch.long)
+        self.frame = torch.zeros(n, dtype=torch.long)  # frame index inside the clip (policy rate)
+        self.available = torch.ones(n)  # steps this episode could last (for the sampler score)
+        self.ep_reward = torch.zeros(n)
+        self.targets = torch.zeros(n, 12)
+        self.hist = torch.zeros(n, cfg.history, PROPRIO_FRAME_DIM)
+        self.forced_clip: torch.Tensor | None = None
+        """Evaluation: clip of each env (overrides the sampler) when set."""
+        self.forced_friction: torch.Tensor | None = None
+        """Evaluation: foot friction of each env (overrides the sampled one) when set."""
+        self.layout = observation_layout(cfg)
+        self.physics_s = 0.0
+        """Seconds spent inside the simulator (steps and resets) since construction (for bench train)."""
+        self._read_state()
+        self._reset_envs(torch.arange(n))
+        self._obs = self._observe()
+
+    # --- state ------------------------------------------------------------------------------------------
+    def _read_state(self) -> None:
+        s = self.sim
+        # float32 copies of MuJoCo's float64 arrays: one small copy per step ([N, 19] + [N, 18] + feet)
+        self.qpos = torch.from_numpy(s.qpos).float()
+        self.qvel = torch.from_numpy(s.qvel).float()
+        jq, jv = s.jmap.qpos, s.jmap.qvel
+        r, rv = s.jmap.root_qpos, s.jmap.root_qvel
+        self.root_pos = self.qpos[:, r : r + 3]
+        self.root_quat = self.qpos[:, r + 3 : r + 7]
+        self.joint_pos = self.qpos[:, jq]
+        self.lin_vel_world = self.qvel[:, rv : rv + 3]
+        self.ang_vel_body = self.qvel[:, rv + 3 : rv + 6]
+        self.joint_vel = self.qvel[:, jv]
+        self.foot_pos = torch.from_numpy(s.foot_pos).float()
+
+    def _proprio_frame(self) -> torch.Tensor:
+        q = self.root_quat
+        return torch.cat(
+            (
+                self.root_pos[:, 2:3],
+                Q.projected_gravity(q),
+                self.joint_pos,
+                Q.quat_rotate_inv(q, self.lin_vel_world),
+                self.ang_vel_body,
+                self.joint_vel,
+                self.targets - self.stand,
+            ),
+            dim=-1,
+        )
+
+    def _reference_obs(self) -> torch.Tensor:
+        r = self.ref
+        hq = Q.heading_quat(self.root_quat)
+        parts = []
+        for off in self.offsets.tolist():
+            row = self._row(self.frame + off)
+            rq = r.root_quat[row]
+            parts += [
+                Q.quat_rotate_inv(hq, r.root_pos[row] - self.root_pos),
+                Q.rot6d(Q.quat_mul(Q.quat_conj(hq), rq)),
+                r.joint_pos[row],
+                Q.quat_rotate_inv(hq, r.root_lin_vel[row]),
+                r.root_ang_vel_body[row],
+            ]
+        return torch.cat(parts, dim=-1)
+
+    def _row(self, frame: torch.Tensor) -> torch.Tensor:
+        return self.ref.start[self.clip] + torch.minimum(frame, self.ref.length[self.clip] - 1 + self.offsets.max())
+
+    def _privileged(self) -> torch.Tensor:
+        row = self._row(self.frame)
+        err = (self.ref.root_pos[row] - self.root_pos).norm(dim=-1)
+        ori = Q.quat_angle(Q.quat_mul(self.ref.root_quat[row], Q.quat_conj(self.root_quat)))
+        phase = self.frame.float() / self.ref.length[self.clip].float()
+        fr = torch.from_numpy(self.sim.foot_friction).float()
+        return torch.stack((fr, phase, err, ori), dim=-1)
+
+    def _observe(self) -> TensorDict:
+        return TensorDict(
+            {
+                "proprio": self.hist.flatten(1),
+                "reference": self._reference_obs(),
+                "privileged": self._privileged(),
+            },
+            batch_size=[self.num_envs],
+        )
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    # --- episodes ---------------------------------------------------------------------------------------
+    def _reset_envs(self, ids: torch.Tensor) -> None:
+        if len(ids) == 0:
+            return
+        n = len(ids)
+        clip = self.forced_clip[ids] if self.forced_clip is not None else self.sampler.sample(n)
+        length = self.ref.length[clip]
+        if self.cfg.start_uniform:
+            # any frame that leaves at least 2 steps to track
+            frame = (torch.rand(n, generator=self.gen) * (length - 2).float()).long()
+        else:
+            frame = torch.zeros(n, dtype=torch.long)
+        self.clip[ids], self.frame[ids] = clip, frame
+        self.available[ids] = torch.minimum(length - 1 - frame, torch.tensor(self.max_episode_length)).float()
+        rows = (self.ref.start[clip] + frame).numpy()
+        qpos = self.ref.qpos0[rows].copy()
+        friction = None if self.forced_friction is None else self.forced_friction[ids].double().numpy()
+        t0 = time.perf_counter()
+        self.sim.reset(ids.numpy(), qpos=qpos, qvel=self.ref.qvel0[rows], foot_friction=friction)
+        self.physics_s += time.perf_counter() - t0
+        self._read_state()
+        self.targets[ids] = self.joint_pos[ids]
+        self.episode_length_buf[ids] = 0
+        self.ep_reward[ids] = 0.0
+        frame0 = self._proprio_frame()[ids]
+        self.hist[ids] = frame0[:, None, :].expand(-1, self.cfg.history, -1)
+
+    def action_base(self) -> torch.Tensor:
+        """[N, 12] what the scaled action is added to under ``cfg.action_base``."""
+        if self.cfg.action_base == "current":
+            return self.joint_pos
+        if self.cfg.action_base == "reference":
+            return self.ref.joint_pos[self._row(self.frame + 1)]
+        return self.stand.expand(self.num_envs, -1)
+
+    def targets_to_actions(self, targets: torch.Tensor, base: ActionBase) -> torch.Tensor:
+        """Express PD targets as actions of parameterisation ``base`` in the current state (DAgger labels)."""
+        if base == "current":
+            b = self.joint_pos
+        elif base == "reference":
+            b = self.ref.joint_pos[self._row(self.frame + 1)]
+        else:
+            b = self.stand.expand(self.num_envs, -1)
+        return (targets - b) / self.cfg.action_scale
+
+    def step_targets(self, targets: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """Advance one policy step with PD ``targets`` directly (rad); see :meth:`step`."""
+        self.targets = targets.detach().float().clone()
+        t0 = time.perf_counter()
+        self.sim.step(self.targets.double().numpy())
+        self.physics_s += time.perf_counter() - t0
+        diverged = torch.from_numpy(self.sim.diverged.copy())
+        self._read_state()
+        self.frame += 1
+        self.episode_length_buf += 1
+        r = self.ref
+        row = self._row(self.frame)
+        hq = Q.heading_quat(self.root_quat)
+        feet_rel = Q.quat_rotate_inv(hq[:, None, :].expand(-1, 4, -1), self.foot_pos - self.root_pos[:, None, :])
+        w = self.cfg.rewards
+        terms = {
+            "root_pose": reward_root_pose(r.root_pos[row], self.root_pos, r.root_quat[row], self.root_quat),
+            "root_vel": reward_root_vel(
+                r.root_lin_vel[row],
+                self.lin_vel_world,
+                r.root_ang_vel_world[row],
+                Q.quat_rotate(self.root_quat, self.ang_vel_body),
+            ),
+            "end_effector": reward_end_effector(r.foot_rel_heading[row], feet_rel),
+            "joint_pos": reward_joint_pos(r.joint_pos[row], self.joint_pos),
+            "joint_vel": reward_joint_vel(r.joint_vel[row], self.joint_vel),
+        }
+        reward = sum(getattr(w, k) * v for k, v in terms.items())
+        root_err = (r.root_pos[row] - self.root_pos).norm(dim=-1)
+        ori_err = Q.quat_angle(Q.quat_mul(r.root_quat[row], Q.quat_conj(self.root_quat)))
+        fell = Q.tilt_angle(self.root_quat) > self.cfg.max_tilt_rad
+        lost = (root_err > self.cfg.max_root_error_m) | (ori_err > self.cfg.max_orientation_error_rad)
+        terminated = fell | lost | diverged
+        time_out = (self.frame >= r.length[self.clip] - 1) | (self.episode_length_buf >= self.max_episode_length)
+        time_out &= ~terminated
+        reward = torch.where(terminated, torch.zeros_like(reward), reward)
+        self.ep_reward += reward
+        done = terminated | time_out
+        # history: newest first
+        self.hist = torch.roll(self.hist, 1, dims=1)
+        self.hist[:, 0] = self._proprio_frame()
+        extras: dict = {
+            "time_outs": time_out,
+            "terminated": terminated,
+            "fell": fell,
+            "diverged": diverged,
+            "terms": terms,
+            "root_err": root_err,
+        }
+        ids = done.nonzero().flatten()
+        if len(ids):
+            score = self.ep_reward[ids] / self.available[ids].clamp(min=1.0)
+            self.sampler.update(self.clip[ids], score)
+            extras["done_clip"] = self.clip[ids].clone()
+            extras["done_frame"] = self.frame[ids].clone()
+            extras["done_terminated"] = terminated[ids].clone()
+            extras["done_score"] = score
+            self._reset_envs(ids)
+        self._obs = self._observe()
+        return self._obs, reward, done, extras
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """Apply actions (``[N, 12]``, the configured parameterisation); returns obs, reward, done, extras
+        (``time_outs`` = truncations to bootstrap)."""
+        return self.step_targets(self.action_base() + self.cfg.action_scale * actions)
+
+    # --- exact resume -------------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Everything the task needs to continue bit-identically after :meth:`load_state_dict`."""
+        return {
+            "qpos": self.sim.qpos.copy(),
+            "qvel": self.sim.qvel.copy(),
+            "foot_friction": self.sim.foot_friction.copy(),
+            "sim_rng": self.sim.rng.bit_generator.state,
+            "gen": self.gen.get_state(),
+            "sampler": self.sampler.state_dict(),
+            **{
+                k: getattr(self, k).clone()
+                for k in ("clip", "frame", "available", "ep_reward", "targets", "hist", "episode_length_buf")
+            },
+        }
+
+    def load_state_dict(self, d: dict) -> None:
+        """Put every env back into a saved state (a fresh MjData state; see ``sim.reset``)."""
+        self.sim.reset(None, qpos=d["qpos"], qvel=d["qvel"], foot_friction=d["foot_friction"])
+        self.sim.rng.bit_generator.state = d["sim_rng"]
+        self.gen.set_state(d["gen"])
+        self.sampler.load_state_dict(d["sampler"])
+        for k in ("clip", "frame", "available", "ep_reward", "targets", "hist", "episode_length_buf"):
+            setattr(self, k, d[k].clone())
+        self._read_state()
+        self._obs = self._observe()
+
+    def close(self) -> None:
+        self.sim.close()

@@ -1,0 +1,131 @@
+"""Primitive training: a tiny real run, exact resume, the frozen API, evaluation schema, bad files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from quadinspect.cli import main
+from quadinspect.errors import QuadinspectError
+from quadinspect.policies.primitive import load_primitive, load_vqvae
+from quadinspect.rl.evaluate import EvalConfig, evaluate, vqvae_policy
+from quadinspect.rl.primitive import PrimitiveTrainConfig, _StopFlag, train_primitive, train_teacher
+from quadinspect.sim.batch import SimConfig
+from quadinspect.tasks.imitation import ImitationConfig
+
+CLIPS = ("a1_walk", "a1_jump")
+
+
+def _cfg(out: Path, teacher: int = 4, student: int = 4, save_every: int = 2) -> PrimitiveTrainConfig:
+    cfg = PrimitiveTrainConfig(
+        out=str(out), teacher_iterations=teacher, student_iterations=student, save_every=save_every
+    )
+    cfg.task = ImitationConfig(num_envs=16, clips=CLIPS, sim=SimConfig(num_workers=0))
+    cfg.ppo.num_steps_per_env = 8
+    cfg.dagger.num_steps_per_env = 8
+    cfg.dagger.batch_size = 128
+    cfg.dagger.updates_per_iteration = 4
+    cfg.dagger.buffer_size = 4096
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("prim")
+    summary = train_primitive(_cfg(out))
+    assert not summary["stopped"]
+    return out
+
+
+def test_tiny_training_writes_a_loadable_primitive_and_logs(tiny_run: Path):
+    ckpt = tiny_run / "student" / "student.pt"
+    net, meta = load_vqvae(ckpt)
+    assert meta["clip_names"] == list(CLIPS)
+    assert set(meta["obs_layout"]) == {"proprio", "reference", "privileged"}
+    assert (tiny_run / "config.yaml").is_file()
+    rows = [json.loads(x) for x in (tiny_run / "teacher" / "progress.jsonl").read_text().splitlines()]
+    assert [r["iter"] for r in rows] == [1, 2, 3, 4]
+    assert any(p.name.startswith("events") for p in (tiny_run / "teacher" / "tb").iterdir())
+    assert sorted(p.name for p in (tiny_run / "teacher" / "checkpoints").iterdir()) == ["model_2.pt", "model_4.pt"]
+
+
+def test_frozen_primitive_decodes_without_gradient_and_guards_its_codebook(tiny_run: Path):
+    prim = load_primitive(tiny_run / "student" / "student.pt")
+    proprio = torch.randn(3, prim.proprio_dim)
+    idx = torch.tensor([0, 17, 255])
+    a = prim.decode(idx, proprio)
+    assert a.shape == (3, 12) and not a.requires_grad
+    assert torch.allclose(a, prim.decode(prim.codebook[idx], proprio))  # index and vector give the same action
+    cb = prim.codebook
+    cb += 100.0  # a caller's copy: the primitive's own vocabulary is untouched
+    assert torch.allclose(prim.decode(idx, proprio), a)
+    assert all(not p.requires_grad for p in prim._net.parameters())
+    with pytest.raises(ValueError, match="code indices"):
+        prim.decode(torch.tensor([256]), proprio[:1])
+    q = torch.zeros(3, 12)
+    assert torch.allclose(prim.joint_targets(idx, proprio, q), prim.action_scale * a)
+
+
+def test_resume_equals_an_uninterrupted_run(tmp_path: Path):
+    torch.set_num_threads(1)
+    straight = _cfg(tmp_path / "a", teacher=4, save_every=2)
+    flag = _StopFlag()
+    try:
+        train_teacher(straight, resume=False, stop=flag)
+        interrupted = _cfg(tmp_path / "b", teacher=4, save_every=2)
+        flag.requested = 1  # a SIGTERM arrived: the run stops at its next checkpoint (iteration 2)
+        train_teacher(interrupted, resume=False, stop=flag)
+        assert not (tmp_path / "b" / "teacher" / "teacher.pt").exists()
+        flag.requested = 0
+        train_teacher(interrupted, resume=True, stop=flag)
+    finally:
+        flag.restore()
+    a = torch.load(tmp_path / "a" / "teacher" / "teacher.pt", weights_only=False)["actor_state_dict"]
+    b = torch.load(tmp_path / "b" / "teacher" / "teacher.pt", weights_only=False)["actor_state_dict"]
+    assert a.keys() == b.keys()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_eval_json_schema_on_a_tiny_primitive(tiny_run: Path):
+    net, meta = load_vqvae(tiny_run / "student" / "student.pt")
+    task = ImitationConfig(clips=CLIPS, sim=SimConfig(num_workers=0))
+    doc, raw = evaluate(
+        vqvae_policy(net), task, EvalConfig(episodes_per_clip=2, tsne=False, max_seconds=2.0), num_codes=256
+    )
+    assert set(doc) >= {"clips", "codes_in_use", "episodes"}
+    assert doc["episodes"] == 4 and set(doc["clips"]) == set(CLIPS)
+    keys = {
+        "gait",
+        "completion",
+        "fall_rate",
+        "joint_error_rad",
+        "root_pos_error_m",
+        "root_vel_error_mps",
+        "toe_error_m",
+    }
+    for c in doc["clips"].values():
+        assert keys <= set(c)
+        assert 0.0 <= c["completion"] <= 1.0 and 0.0 <= c["fall_rate"] <= 1.0
+        assert c["joint_error_rad"] >= 0.0
+    assert 1 <= doc["codes_in_use"] <= 256
+    assert raw["feet"].shape[0] == 4
+
+
+@pytest.mark.parametrize("content", [b"", b"not a checkpoint at all", None])
+def test_bad_checkpoint_is_a_one_line_error_naming_the_file(tmp_path: Path, capsys, content):
+    bad = tmp_path / "prim.pt"
+    if content is not None:
+        bad.write_bytes(content)
+    rc = main(["eval", "primitive", "--checkpoint", str(bad), "--out", str(tmp_path / "e")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and str(bad) in err and len(err.splitlines()) == 1
+
+
+def test_a_foreign_torch_file_is_rejected(tmp_path: Path):
+    f = tmp_path / "other.pt"
+    torch.save({"actor_state_dict": {}}, f)
+    with pytest.raises(QuadinspectError, match="other.pt"):
+        load_vqvae(f)
