@@ -8,7 +8,10 @@ best-fit plane is tilted less than ``max_slope_deg`` and (3) no terrain sample i
 ``max_roughness_m`` off that plane (no kerb step or gutter under the feet). The respawn spot is the
 safe candidate nearest the last position, searched on rings ``ring_step_m`` apart out to
 ``search_radius_m``, all inside the site shrunk by ``edge_margin_m``; if none is safe the last
-position (clamped inside) is used and the event says so.
+position (clamped inside) is used and the event says so. The robot is placed in its stand pose with
+the trunk parallel to that disc's terrain plane, the base at stand height along the plane's normal,
+so all four feet touch at once: a level trunk dropped onto a 17° bank landed on its uphill feet and
+tipped over while merely standing (5 of 10 respawn spots of a 30 m site's west bank).
 """
 
 from __future__ import annotations
@@ -67,6 +70,12 @@ class SafeSpotFinder:
         """``xy`` moved inside the site bounds shrunk by the edge margin."""
         b, m = self.world.bounds, self.cfg.edge_margin_m
         return np.array([min(max(float(xy[0]), b[0] + m), b[2] - m), min(max(float(xy[1]), b[1] + m), b[3] - m)])
+
+    def plane(self, xy: np.ndarray) -> np.ndarray:
+        """Least-squares terrain plane over the disc around ``xy``: (a, b, c) of z = a·dx + b·dy + c."""
+        x, y = float(xy[0]) + self._dx, float(xy[1]) + self._dy
+        coef, *_ = np.linalg.lstsq(self._A, self.world.ground_height(x, y), rcond=None)
+        return coef
 
     def is_safe(self, xy: np.ndarray) -> bool:
         """The spot rule of the module docstring."""

@@ -96,8 +96,19 @@ class MissionResult:
     trajectory: dict[str, np.ndarray]
 
 
-def _quat_yaw(yaw: float) -> np.ndarray:
-    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+def _stand_on_plane(plane: np.ndarray, xy: np.ndarray, yaw: float, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """Base position and wxyz orientation standing on the terrain plane z = a·dx + b·dy + c at ``xy``:
+    trunk parallel to the plane, heading ``yaw`` projected into it, base ``height`` (+5 mm) along the normal."""
+    a, b, c = (float(v) for v in plane)
+    n = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1.0)
+    h = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    x = h - (h @ n) * n
+    x /= np.linalg.norm(x)
+    R = np.stack([x, np.cross(n, x), n], axis=1)  # columns: body x, y, z in the world
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, R.ravel())
+    pos = np.array([xy[0], xy[1], c]) + (height + 0.005) * n
+    return pos, quat
 
 
 def _validate(cfg: MissionConfig, waypoints: np.ndarray) -> None:
@@ -190,7 +201,6 @@ def run_mission(
         int(mujoco.mjtWarning.mjWARN_BADQPOS),
         int(mujoco.mjtWarning.mjWARN_BADQVEL),
     ]
-    foot_disc = np.stack(np.meshgrid(np.linspace(-0.3, 0.3, 5), np.linspace(-0.3, 0.3, 5)), -1).reshape(-1, 2)
 
     events: list[dict[str, Any]] = []
     outcome = ["not_attempted"] * n
@@ -223,9 +233,9 @@ def run_mission(
         spot, safe = finder.find(xy)
         yaw = math.atan2(float(face[1] - spot[1]), float(face[0] - spot[0])) if np.any(face != spot) else 0.0
         mujoco.mj_resetData(model, data)  # clears velocities, warnings and any diverged state
-        ground = float(world.ground_height(spot[0] + foot_disc[:, 0], spot[1] + foot_disc[:, 1]).max())
-        data.qpos[rq : rq + 3] = [spot[0], spot[1], ground + robot.stand_height + 0.01]
-        data.qpos[rq + 3 : rq + 7] = _quat_yaw(yaw)
+        pos, quat = _stand_on_plane(finder.plane(spot), spot, yaw, robot.stand_height)
+        data.qpos[rq : rq + 3] = pos
+        data.qpos[rq + 3 : rq + 7] = quat
         data.qpos[jm.qpos] = robot.stand_pose
         data.time = sim_t
         mujoco.mj_forward(model, data)
