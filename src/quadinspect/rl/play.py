@@ -1,0 +1,388 @@
+"""Look at a primitive: render Go2 tracking a library clip beside a ghost of the reference (issue 7, item 9).
+
+``quadinspect play primitive --clip NAME --out DIR`` runs the VQ-VAE through :class:`ImitationEnv`
+(one env, the clip from its first frame, foot friction fixed) and renders, offscreen, the simulated
+robot next to a translucent, collision-free second Go2 posed kinematically at the reference frame of
+the same instant. Writes ``DIR/NAME.mp4`` (H.264 via imageio-ffmpeg), ``DIR/NAME_strip.png`` (evenly
+spaced frames side by side) and ``DIR/NAME_play.json``.
+
+Headless GL: the renderer makes its own context with EGL (Mesa's software EGL works without a GPU;
+Debian packages ``libegl1 libegl-mesa0 libgl1-mesa-dri``, see ``scripts/setup.sh``), falling back to
+OSMesa (``libosmesa6``). ``MUJOCO_GL=egl|osmesa`` picks one. Where the episode ends (fall or end of
+the clip) the task resets to the clip's first frame and the video goes on; ``resets`` counts them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import tyro
+
+from quadinspect.errors import QuadinspectError
+
+GHOST_PREFIX = "ghost/"
+BACKENDS: tuple[str, ...] = ("egl", "osmesa")
+
+
+@dataclass(kw_only=True)
+class PlayConfig:
+    """``quadinspect play primitive`` settings."""
+
+    seconds: float | None = None
+    """Video length (s); None = one pass of the clip."""
+    fps: int = 30
+    """Video frame rate (frames/s)."""
+    width: int = 480
+    """Frame width (px)."""
+    height: int = 360
+    """Frame height (px)."""
+    friction: float = 0.7
+    """Foot friction of the run (training samples U(0.4, 1.0))."""
+    ghost_offset: tuple[float, float, float] = (0.0, 0.7, 0.0)
+    """World-frame offset (m) of the reference ghost from the reference pose; zeros overlay it on the robot."""
+    ghost_alpha: float = 0.3
+    """Opacity of the ghost."""
+    strip_frames: int = 6
+    """Frames side by side in the PNG strip."""
+    strip_scale: float = 0.5
+    """Size of a strip frame relative to a video frame."""
+    camera_distance: float = 1.8
+    """Camera distance (m) from the tracked point."""
+    camera_azimuth: float = 60.0
+    """Camera azimuth (deg, MuJoCo convention: 90 looks along +y)."""
+    camera_elevation: float = -18.0
+    """Camera elevation (deg, negative looks down)."""
+    camera_smoothing_s: float = 0.3
+    """Time constant (s) of the camera's follow filter."""
+
+
+_DEFAULTS = PlayConfig()
+
+
+# --- headless GL ----------------------------------------------------------------------------------------
+def _context_class(backend: str):
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    elif backend == "osmesa":
+        from mujoco.osmesa import GLContext
+    else:
+        raise QuadinspectError(f"MUJOCO_GL={backend!r}: offscreen rendering needs 'egl' or 'osmesa'")
+    return GLContext
+
+
+def open_gl_context(width: int, height: int) -> tuple[Any, str]:
+    """A current offscreen GL context and its backend: ``$MUJOCO_GL`` if set, else EGL, else OSMesa."""
+    wanted = os.environ.get("MUJOCO_GL", "").strip().lower()
+    order = (wanted,) if wanted in BACKENDS else BACKENDS
+    errors = []
+    for backend in order:
+        try:
+            ctx = _context_class(backend)(width, height)
+            ctx.make_current()
+            return ctx, backend
+        except Exception as e:  # ImportError, OSError, EGL/OSMesa errors: try the next backend
+            errors.append(f"{backend}: {type(e).__name__}: {e}".splitlines()[0])
+    raise QuadinspectError(
+        "no headless OpenGL backend works (" + "; ".join(errors) + "); install Debian's "
+        "libegl1 libegl-mesa0 libgl1-mesa-dri (scripts/setup.sh), or libosmesa6 and run with MUJOCO_GL=osmesa "
+        "(one process cannot switch from EGL to OSMesa once OpenGL is loaded)"
+    )
+
+
+def gl_available() -> str | None:
+    """The backend that can render here (a 16×16 probe), or None."""
+    try:
+        ctx, backend = open_gl_context(16, 16)
+    except QuadinspectError:
+        return None
+    ctx.free()
+    return backend
+
+
+# --- scene ----------------------------------------------------------------------------------------------
+def render_spec(ghost_alpha: float):
+    """Plane + Go2 + a collision-free translucent Go2 attached under :data:`GHOST_PREFIX`, for drawing only."""
+    import mujoco
+
+    from quadinspect.robots.go2 import go2_robot
+    from quadinspect.sim.scene import build_spec
+    from quadinspect.sim.world import World
+
+    robot = go2_robot()
+    spec = build_spec(World(), robot)
+    for g in spec.geoms:
+        if g.name == "terrain":
+            continue
+        trunk = g.parent.name == robot.root_body
+        g.rgba = [0.22, 0.24, 0.28, 1.0] if trunk else [0.95, 0.55, 0.15, 1.0]
+    ghost = robot.load_spec()
+    for g in ghost.geoms:
+        g.contype, g.conaffinity = 0, 0
+        g.rgba = [0.35, 0.65, 1.0, ghost_alpha]
+    for a in list(ghost.actuators):
+        ghost.delete(a)
+    ghost.option.cone, ghost.option.impratio = spec.option.cone, spec.option.impratio  # no attach conflict
+    spec.attach(ghost, prefix=GHOST_PREFIX, frame=spec.worldbody.add_frame())
+    checker, skybox = mujoco.mjtBuiltin.mjBUILTIN_CHECKER, mujoco.mjtBuiltin.mjBUILTIN_GRADIENT
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=checker,
+        width=256,
+        height=256,
+        rgb1=[0.80, 0.80, 0.78],
+        rgb2=[0.68, 0.68, 0.66],
+    )
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=skybox,
+        width=256,
+        height=256,
+        rgb1=[0.55, 0.70, 0.90],
+        rgb2=[0.95, 0.96, 1.0],
+    )
+    spec.add_material(name="grid", textures=["", "grid"], texrepeat=[8, 8], reflectance=0.0)
+    for g in spec.geoms:
+        if g.name == "terrain":
+            g.material, g.rgba = "grid", [1.0, 1.0, 1.0, 1.0]
+    light = spec.worldbody.add_light()
+    light.pos, light.dir = [0.0, -1.0, 4.0], [0.0, 0.3, -1.0]
+    light.diffuse = [0.6, 0.6, 0.6]
+    spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
+    spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
+    return spec
+
+
+class OffscreenRenderer:
+    """MuJoCo's offscreen renderer on a context from :func:`open_gl_context` (so the backend does not
+    depend on ``MUJOCO_GL`` having been set before ``mujoco`` was first imported)."""
+
+    def __init__(self, model, width: int, height: int):
+        import mujoco
+
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
+        self.ctx, self.backend = open_gl_context(width, height)
+        self.model, self.width, self.height = model, width, height
+        self.con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.con)
+        self.scene = mujoco.MjvScene(model, maxgeom=2000)
+        self.option = mujoco.MjvOption()
+        self.option.geomgroup[:] = 1  # robot geoms live in group 3, hidden by default
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.rect = mujoco.MjrRect(0, 0, width, height)
+        self._buf = np.empty((height, width, 3), dtype=np.uint8)
+
+    def render(self, data) -> np.ndarray:
+        """RGB frame ``[H, W, 3]`` uint8 of ``data`` seen from :attr:`camera`."""
+        import mujoco
+
+        self.ctx.make_current()
+        mujoco.mjv_updateScene(
+            self.model, data, self.option, mujoco.MjvPerturb(), self.camera, mujoco.mjtCatBit.mjCAT_ALL, self.scene
+        )
+        mujoco.mjr_render(self.rect, self.scene, self.con)
+        mujoco.mjr_readPixels(self._buf, None, self.rect, self.con)
+        return np.flipud(self._buf).copy()
+
+    def close(self) -> None:
+        """Free the GL resources (safe to call twice)."""
+        if self.ctx is not None:
+            self.ctx.make_current()
+            self.con.free()
+            self.ctx.free()
+            self.ctx = None
+
+
+# --- the run --------------------------------------------------------------------------------------------
+def _task_config(meta: dict, clip: str, friction: float):
+    from quadinspect.sim.batch import SimConfig
+    from quadinspect.tasks.imitation import ImitationConfig
+
+    task = meta["task"]
+    if task.get("action_base", "current") != "current":
+        raise QuadinspectError(f"checkpoint task action_base is {task['action_base']!r}; play needs 'current'")
+    keep = ("history", "action_scale", "max_tilt_rad", "max_root_error_m", "max_orientation_error_rad")
+    return ImitationConfig(
+        num_envs=1,
+        clips=(clip,),
+        start_uniform=False,
+        action_base="current",
+        ref_offsets_s=tuple(task["ref_offsets_s"]),
+        sim=SimConfig(num_envs=1, num_workers=1, foot_friction_range=(friction, friction)),
+        **{k: task[k] for k in keep if k in task},
+    )
+
+
+def _write_atomic(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def play_primitive(clip: str, out: Path, checkpoint: Path | None = None, cfg: PlayConfig | None = None) -> dict:
+    """Render the primitive tracking ``clip``; returns the summary written to ``NAME_play.json``."""
+    import imageio.v2 as imageio
+    import mujoco
+    import torch
+    from PIL import Image
+
+    from quadinspect.policies.primitive import load_vqvae, shipped_primitive_path
+    from quadinspect.robots.go2 import go2_robot
+    from quadinspect.robots.spec import joint_map
+    from quadinspect.tasks.imitation import ImitationEnv, load_clips
+
+    cfg = cfg or PlayConfig()
+    if cfg.fps < 1 or cfg.width < 16 or cfg.height < 16:
+        raise QuadinspectError(f"--fps/--width/--height must be ≥ 1/16/16, got {cfg.fps}/{cfg.width}/{cfg.height}")
+    if cfg.seconds is not None and cfg.seconds <= 0:
+        raise QuadinspectError(f"--seconds must be positive, got {cfg.seconds}")
+    if out.exists() and not out.is_dir():
+        raise QuadinspectError(f"--out {out}: exists and is not a directory")
+    torch.set_num_threads(1)
+    net, meta = load_vqvae(checkpoint)
+    task = _task_config(meta, clip, cfg.friction)
+    clips = load_clips(task)  # an unknown clip name fails before anything starts
+    model = render_spec(cfg.ghost_alpha).compile()
+    renderer = OffscreenRenderer(model, cfg.width, cfg.height)  # no GL: fail before the simulator starts
+    env = None
+    try:
+        env = ImitationEnv(task, clips=clips)
+        if env.hist.shape[1] * env.hist.shape[2] != net.proprio_dim:
+            raise QuadinspectError(
+                f"{checkpoint}: network takes {net.proprio_dim} proprio values, the task gives "
+                f"{env.hist.shape[1] * env.hist.shape[2]}"
+            )
+        data = mujoco.MjData(model)
+        robot = go2_robot()
+        jm, gm, sm = joint_map(model, robot), joint_map(model, robot, GHOST_PREFIX), env.sim.jmap
+        out.mkdir(parents=True, exist_ok=True)
+        summary = _run(env, net, data, model, renderer, (jm, gm, sm), cfg, out, clip, imageio, Image)
+    finally:
+        renderer.close()
+        if env is not None:
+            env.close()
+    summary["checkpoint"] = str(checkpoint or shipped_primitive_path())
+    _write_atomic(out / f"{clip}_play.json", lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
+    return summary
+
+
+def _run(env, net, data, model, renderer, maps, cfg: PlayConfig, out: Path, clip: str, imageio, Image) -> dict:
+    import mujoco
+    import torch
+
+    jm, gm, sm = maps
+    ref = env.ref
+    env.forced_clip = torch.zeros(1, dtype=torch.long)
+    clip_s = float(ref.length[0] - 1) * env.dt
+    seconds = cfg.seconds if cfg.seconds is not None else clip_s
+    n_frames = max(1, int(round(seconds * cfg.fps)))
+    offset = np.asarray(cfg.ghost_offset, dtype=np.float64)
+    cam = renderer.camera
+    cam.distance, cam.azimuth, cam.elevation = cfg.camera_distance, cfg.camera_azimuth, cfg.camera_elevation
+    alpha = 1.0 - math.exp(-1.0 / (cfg.fps * max(cfg.camera_smoothing_s, 1e-6)))
+    look: np.ndarray | None = None
+    obs = env.get_observations()
+    step, resets, falls = 0, 0, 0
+    joint_err, codes = [], []
+    strip_at = set(np.linspace(0, n_frames - 1, min(cfg.strip_frames, n_frames)).round().astype(int).tolist())
+    strip: list[np.ndarray] = []
+    video = out / f"{clip}.mp4"
+    tmp_video = video.with_name(f".{video.stem}.tmp{os.getpid()}.mp4")
+    writer = imageio.get_writer(
+        tmp_video, fps=cfg.fps, codec="libx264", quality=7, macro_block_size=2, ffmpeg_log_level="error"
+    )
+    try:
+        for k in range(n_frames):
+            target = int(round(k / cfg.fps / env.dt))
+            while step < target:
+                with torch.inference_mode():
+                    action, idx, _ = net(obs["proprio"], obs["reference"])
+                obs, _, done, extras = env.step(action)
+                codes.append(int(idx[0]))
+                if bool(done[0]):
+                    resets += 1
+                    falls += int(bool(extras["terminated"][0]))
+                else:
+                    row = int(ref.start[0] + env.frame[0])
+                    joint_err.append(float((ref.joint_pos[row] - env.joint_pos[0]).abs().mean()))
+                step += 1
+            # the robot as simulated, the ghost at the reference frame of this instant (+ offset)
+            q = env.sim.qpos[0]
+            row = int(ref.start[0] + min(int(env.frame[0]), int(ref.length[0]) - 1))
+            g = ref.qpos0[row]
+            data.qpos[jm.root_qpos : jm.root_qpos + 7] = q[sm.root_qpos : sm.root_qpos + 7]
+            data.qpos[jm.qpos] = q[sm.qpos]
+            data.qpos[gm.root_qpos : gm.root_qpos + 7] = g[sm.root_qpos : sm.root_qpos + 7]
+            data.qpos[gm.root_qpos : gm.root_qpos + 3] += offset
+            data.qpos[gm.qpos] = g[sm.qpos]
+            mujoco.mj_kinematics(model, data)
+            centre = 0.5 * (data.qpos[jm.root_qpos : jm.root_qpos + 3] + data.qpos[gm.root_qpos : gm.root_qpos + 3])
+            centre[2] = 0.25
+            look = centre.copy() if look is None else look + alpha * (centre - look)
+            cam.lookat[:] = look
+            frame = renderer.render(data)
+            writer.append_data(frame)
+            if k in strip_at:
+                strip.append(frame)
+        writer.close()
+        os.replace(tmp_video, video)
+    finally:
+        writer.close()
+        tmp_video.unlink(missing_ok=True)
+    strip_path = out / f"{clip}_strip.png"
+    w, h = max(1, round(cfg.width * cfg.strip_scale)), max(1, round(cfg.height * cfg.strip_scale))
+    img = Image.fromarray(
+        np.concatenate([np.asarray(Image.fromarray(f).resize((w, h), Image.LANCZOS)) for f in strip], 1)
+    )
+    _write_atomic(strip_path, lambda p: img.save(p, format="PNG"))
+    return {
+        "clip": clip,
+        "video": str(video),
+        "strip": str(strip_path),
+        "frames": n_frames,
+        "fps": cfg.fps,
+        "seconds": n_frames / cfg.fps,
+        "clip_seconds": clip_s,
+        "policy_steps": step,
+        "resets": resets,
+        "falls_or_lost": falls,
+        "mean_joint_error_rad": float(np.mean(joint_err)) if joint_err else None,
+        "codes_used": len(set(codes)),
+        "gl_backend": renderer.backend,
+        "size": [cfg.width, cfg.height],
+    }
+
+
+def play_primitive_command(
+    clip: str,
+    out: Path,
+    checkpoint: Path | None = None,
+    cfg: Annotated[PlayConfig, tyro.conf.arg(name="")] = _DEFAULTS,
+) -> int:
+    """Render an mp4 (and a PNG frame strip) of Go2 driven by the primitive tracking a library clip,
+    beside a translucent ghost of the reference.
+
+    Args:
+        clip: Library clip name (see 'quadinspect motions list').
+        out: Output directory (CLIP.mp4, CLIP_strip.png, CLIP_play.json).
+        checkpoint: Primitive checkpoint (default: the shipped primitive).
+        cfg: Rendering settings.
+    """
+    s = play_primitive(clip, out, checkpoint, cfg)
+    print(
+        f"wrote {s['video']} ({s['frames']} frames, {s['fps']} fps, {s['gl_backend']}) and {s['strip']}; "
+        f"resets {s['resets']}, mean joint error {s['mean_joint_error_rad']}"
+    )
+    return 0
