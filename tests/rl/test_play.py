@@ -112,7 +112,7 @@ def test_play_renders_mp4_with_expected_frames_and_a_strip(tmp_path, capsys):
     assert frames[0].std() > 10  # a scene, not a blank image
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # something moved
     strip = Image.open(out / "a1_walk_strip.png")
-    assert strip.size == (4 * 160, 120)
+    assert strip.size == (4 * 160 + 3 * 2, 120)  # 4 half-size frames, 2 px gaps
     doc = json.loads((out / "a1_walk_play.json").read_text())
     assert doc["frames"] == 12 and doc["fps"] == 30 and doc["gl_backend"] == _BACKEND
     assert doc["policy_steps"] == round(11 / 30 / 0.01)  # last frame at 11/30 s, policy at 100 Hz

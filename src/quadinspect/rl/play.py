@@ -19,12 +19,15 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import tyro
 
 from quadinspect.errors import QuadinspectError
+
+if TYPE_CHECKING:
+    from quadinspect.tasks.imitation import ImitationConfig
 
 GHOST_PREFIX = "ghost/"
 BACKENDS: tuple[str, ...] = ("egl", "osmesa")
@@ -203,7 +206,8 @@ class OffscreenRenderer:
 
 
 # --- the run --------------------------------------------------------------------------------------------
-def _task_config(meta: dict, clip: str, friction: float):
+def _task_config(meta: dict, clip: str, friction: float) -> ImitationConfig:
+    """One env, ``clip`` from frame 0, fixed friction; observation settings from the checkpoint."""
     from quadinspect.sim.batch import SimConfig
     from quadinspect.tasks.imitation import ImitationConfig
 
@@ -233,10 +237,8 @@ def _write_atomic(path: Path, write) -> None:
 
 def play_primitive(clip: str, out: Path, checkpoint: Path | None = None, cfg: PlayConfig | None = None) -> dict:
     """Render the primitive tracking ``clip``; returns the summary written to ``NAME_play.json``."""
-    import imageio.v2 as imageio
     import mujoco
     import torch
-    from PIL import Image
 
     from quadinspect.policies.primitive import load_vqvae, shipped_primitive_path
     from quadinspect.robots.go2 import go2_robot
@@ -251,7 +253,8 @@ def play_primitive(clip: str, out: Path, checkpoint: Path | None = None, cfg: Pl
     if out.exists() and not out.is_dir():
         raise QuadinspectError(f"--out {out}: exists and is not a directory")
     torch.set_num_threads(1)
-    net, meta = load_vqvae(checkpoint)
+    ckpt = Path(checkpoint) if checkpoint is not None else shipped_primitive_path()
+    net, meta = load_vqvae(ckpt)
     task = _task_config(meta, clip, cfg.friction)
     clips = load_clips(task)  # an unknown clip name fails before anything starts
     model = render_spec(cfg.ghost_alpha).compile()
@@ -261,26 +264,30 @@ def play_primitive(clip: str, out: Path, checkpoint: Path | None = None, cfg: Pl
         env = ImitationEnv(task, clips=clips)
         if env.hist.shape[1] * env.hist.shape[2] != net.proprio_dim:
             raise QuadinspectError(
-                f"{checkpoint}: network takes {net.proprio_dim} proprio values, the task gives "
+                f"{ckpt}: network takes {net.proprio_dim} proprio values, the task gives "
                 f"{env.hist.shape[1] * env.hist.shape[2]}"
             )
         data = mujoco.MjData(model)
         robot = go2_robot()
         jm, gm, sm = joint_map(model, robot), joint_map(model, robot, GHOST_PREFIX), env.sim.jmap
         out.mkdir(parents=True, exist_ok=True)
-        summary = _run(env, net, data, model, renderer, (jm, gm, sm), cfg, out, clip, imageio, Image)
+        summary = _run(env, net, data, model, renderer, (jm, gm, sm), cfg, out, clip)
     finally:
         renderer.close()
         if env is not None:
             env.close()
-    summary["checkpoint"] = str(checkpoint or shipped_primitive_path())
+    summary["checkpoint"] = str(ckpt)
     _write_atomic(out / f"{clip}_play.json", lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
     return summary
 
 
-def _run(env, net, data, model, renderer, maps, cfg: PlayConfig, out: Path, clip: str, imageio, Image) -> dict:
+def _run(env, net, data, model, renderer: OffscreenRenderer, maps, cfg: PlayConfig, out: Path, clip: str) -> dict:
+    """Step the policy at 100 Hz, render at ``cfg.fps``; writes the mp4 and the strip."""
+    import imageio.v2 as imageio
     import mujoco
     import torch
+    from PIL import Image
+    from tqdm import tqdm
 
     jm, gm, sm = maps
     ref = env.ref
@@ -304,7 +311,7 @@ def _run(env, net, data, model, renderer, maps, cfg: PlayConfig, out: Path, clip
         tmp_video, fps=cfg.fps, codec="libx264", quality=7, macro_block_size=2, ffmpeg_log_level="error"
     )
     try:
-        for k in range(n_frames):
+        for k in tqdm(range(n_frames), desc=f"play {clip}", unit="frame", mininterval=1.0, leave=False):
             target = int(round(k / cfg.fps / env.dt))
             while step < target:
                 with torch.inference_mode():
@@ -343,9 +350,9 @@ def _run(env, net, data, model, renderer, maps, cfg: PlayConfig, out: Path, clip
         tmp_video.unlink(missing_ok=True)
     strip_path = out / f"{clip}_strip.png"
     w, h = max(1, round(cfg.width * cfg.strip_scale)), max(1, round(cfg.height * cfg.strip_scale))
-    img = Image.fromarray(
-        np.concatenate([np.asarray(Image.fromarray(f).resize((w, h), Image.LANCZOS)) for f in strip], 1)
-    )
+    gap = np.full((h, 2, 3), 255, dtype=np.uint8)  # white 2 px between frames
+    tiles = [np.asarray(Image.fromarray(f).resize((w, h), Image.LANCZOS)) for f in strip]
+    img = Image.fromarray(np.concatenate([x for t in tiles for x in (t, gap)][:-1], axis=1))
     _write_atomic(strip_path, lambda p: img.save(p, format="PNG"))
     return {
         "clip": clip,
