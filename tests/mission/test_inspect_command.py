@@ -74,3 +74,21 @@ def test_inspect_and_report_bad_input_name_the_argument(run_dir: Path, tmp_path:
     (tmp_path / "empty").mkdir()
     assert main(["report", "--runs", str(tmp_path / "empty"), "--out", str(tmp_path / "r")]) == 2
     assert "mission.json" in capsys.readouterr().err
+
+
+def test_video_frames_are_the_start_plus_windows_around_the_first_resets() -> None:
+    from quadinspect.report.mission_video import VideoConfig, frame_indices
+
+    t = np.arange(0, 100, 0.05)
+    idx = frame_indices(t, [30.0, 60.0, 90.0], VideoConfig(seconds=5.0, around_reset_s=1.0, max_resets=2))
+    shown = t[idx]
+    assert ((shown < 5.0) | (np.abs(shown - 30) <= 1.0) | (np.abs(shown - 60) <= 1.0)).all()
+    assert len(idx) == 100 + 2 * 41 and not (np.abs(shown - 90) <= 1.0).any()
+
+
+@pytest.mark.slow
+def test_video_renders_an_mp4(run_dir: Path) -> None:
+    from quadinspect.report.mission_video import VideoConfig, render_video
+
+    path = render_video(run_dir, VideoConfig(seconds=1.0, max_resets=1, width=160, height=120))
+    assert path.stat().st_size > 1000 and path.read_bytes()[4:8] == b"ftyp"

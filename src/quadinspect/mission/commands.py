@@ -8,8 +8,10 @@ Files written into ``--out``:
   per-waypoint outcomes, events with simulated times, counts, and where the wall time went.
 * ``trajectory.npz`` — base samples at ``log_hz`` (20 Hz): ``t`` [T] (s), ``pos`` [T, 3] (m),
   ``quat`` [T, 4] wxyz, ``lin_vel`` [T, 3] (m/s, world), ``target`` [T] (index of the current
-  target), ``segment`` [T] (respawns so far), plus ``waypoints`` [N, 2] and ``critical`` [K].
-* ``path.png``, ``position_time.png``, ``speed.png``, ``coverage.png`` (paper Fig. 15 and more).
+  target), ``segment`` [T] (respawns so far), ``joint_pos`` [T, 12]
+  (canonical order, rad), plus ``waypoints`` [N, 2] and ``critical`` [K].
+* ``path.png``, ``position_time.png``, ``speed.png``, ``coverage.png`` (paper Fig. 15 and more);
+  ``mission.mp4`` with ``--video``.
 * ``site/`` and ``route/`` when they were built here (no ``--site`` / ``--route``).
 
 Both data files are written atomically: a killed mission leaves no half-written file.
@@ -53,6 +55,7 @@ def inspect_command(
     speed: float = 2.0,
     max_waypoints: int | None = None,
     max_time: float | None = None,
+    video: float = 0.0,
     progress: bool = True,
 ) -> int:
     """Run an inspection mission (paper Sec. IV.C, Table IV) and write its report files.
@@ -68,6 +71,7 @@ def inspect_command(
         speed: speed command (m/s). Paper: 2.
         max_waypoints: use only the first N route points (quick runs).
         max_time: stop after this much simulated time (s).
+        video: render the first VIDEO seconds plus 2 s around each of the first 10 resets to mission.mp4 (0: none).
         progress: show a progress bar.
     """
     if controller not in CONTROLLERS:
@@ -108,6 +112,10 @@ def inspect_command(
     rec["figures"] = list(FIGURES.values())
     write_json(out / MISSION_FILE, rec)
     plot_mission(out)
+    if video > 0:
+        from quadinspect.report.mission_video import VideoConfig, render_video
+
+        render_video(out, VideoConfig(seconds=video))
     m = rec["metrics"]
     c = rec["counts"]
     print(

@@ -227,7 +227,7 @@ def run_mission(
 
     def record_sample() -> None:
         q = data.qpos
-        log.append((sim_t, *q[rq : rq + 7], *data.qvel[rv : rv + 3], min(target, n - 1), segment))
+        log.append((sim_t, *q[rq : rq + 7], *data.qvel[rv : rv + 3], min(target, n - 1), segment, *q[jm.qpos]))
 
     def spawn(xy: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, bool]:
         spot, safe = finder.find(xy)
@@ -381,6 +381,7 @@ def run_mission(
         "lin_vel": traj[:, 8:11],
         "target": traj[:, 11].astype(np.int64),
         "segment": traj[:, 12].astype(np.int64),
+        "joint_pos": traj[:, 13:25],
         "waypoints": wp,
         "critical": crit,
     }
