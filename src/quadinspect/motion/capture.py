@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Literal
 
@@ -25,7 +25,15 @@ from tqdm import tqdm
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.motion.clip import Clip
-from quadinspect.motion.controller import GAITS, GaitCommand, LocomotionController, default_command
+from quadinspect.motion.controller import (
+    GAITS,
+    ControllerConfig,
+    GaitCommand,
+    GaitTiming,
+    LocomotionController,
+    controller_config,
+    default_command,
+)
 from quadinspect.robots.experts import get_robot
 from quadinspect.robots.spec import RobotSpec, joint_map, keypoint_positions
 from quadinspect.sim.scene import build_model
@@ -55,6 +63,64 @@ class CaptureConfig:
     """…or the trunk's up axis z-component below this (tilt beyond 60°)."""
 
 
+@dataclass(kw_only=True)
+class GaitParams:
+    """Command-line overrides of a gait's command and timing (``--params.speed 3.0``); a field left
+    at None keeps the gait's default (:func:`~quadinspect.motion.controller.default_command` and
+    :func:`~quadinspect.motion.controller.controller_config`). Relative fields (body height, period,
+    swing height) are fractions of the robot's own stand height and trot period, so one set of
+    parameters means the same gait on every robot."""
+
+    speed: float | None = None
+    """Forward velocity in the yaw frame (m/s), negative backward."""
+    lateral_speed: float | None = None
+    """Lateral velocity, left positive (m/s)."""
+    yaw_rate: float | None = None
+    """Yaw rate, counter-clockwise positive (rad/s)."""
+    body_height: float | None = None
+    """Base height above the ground as a fraction of the stand height h0 (-); trot gaits only."""
+    period: float | None = None
+    """Gait cycle as a fraction of the robot's trot period 0.30 s · √(h0 / 0.3) (-)."""
+    duty: float | None = None
+    """Fraction of the cycle each foot is on the ground (-)."""
+    swing_height: float | None = None
+    """Swing-foot apex above the ground as a fraction of h0 (-)."""
+
+
+def resolve_gait(gait: str, params: GaitParams, ctrl: ControllerConfig) -> tuple[GaitCommand, GaitTiming]:
+    """The command and timing ``gait`` runs with on the robot of ``ctrl`` once ``params`` are applied."""
+    if gait not in GAITS:
+        raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
+    cmd = default_command(gait)
+    timing = replace(ctrl.timings[gait])
+    h0 = ctrl.stand_height
+    for value, name, lo, hi in (
+        (params.body_height, "body_height", 0.2, 1.2),
+        (params.period, "period", 0.2, 5.0),
+        (params.duty, "duty", 0.05, 0.95),
+        (params.swing_height, "swing_height", 0.0, 1.0),
+    ):
+        if value is not None and not lo <= value <= hi:
+            raise QuadinspectError(f"--params.{name.replace('_', '-')} must be in [{lo}, {hi}], got {value}")
+    if gait == "jump" and any(v is not None for v in asdict(params).values()):
+        raise QuadinspectError("jump hops in place on its own event-driven timing: it takes no --params")
+    cmd = replace(
+        cmd,
+        vx=cmd.vx if params.speed is None else params.speed,
+        vy=cmd.vy if params.lateral_speed is None else params.lateral_speed,
+        wz=cmd.wz if params.yaw_rate is None else params.yaw_rate,
+        height=cmd.height if params.body_height is None else params.body_height,
+    )
+    trot = 0.30 * math.sqrt(h0 / 0.3)
+    if params.period is not None:
+        timing.period = params.period * trot
+    if params.duty is not None:
+        timing.duty = params.duty
+    if params.swing_height is not None:
+        timing.swing_height = params.swing_height * h0
+    return cmd, timing
+
+
 @dataclass
 class CaptureResult:
     """A capture's clip and its report (the JSON written next to the clip)."""
@@ -63,10 +129,11 @@ class CaptureResult:
     report: dict
 
 
-def _fell(model: mujoco.MjModel, data: mujoco.MjData, robot: RobotSpec, root_body: int, cfg: CaptureConfig) -> bool:
+def _fell(data: mujoco.MjData, robot: RobotSpec, root_body: int, cfg: CaptureConfig, height: float = 1.0) -> bool:
+    """Root below ``fall_height`` of the commanded height (``height`` × h0) or trunk tilted too far."""
     z = data.xpos[root_body, 2]
     up_z = data.xmat[root_body, 8]
-    return bool(z < cfg.fall_height * robot.stand_height or up_z < cfg.fall_tilt)
+    return bool(z < cfg.fall_height * height * robot.stand_height or up_z < cfg.fall_tilt)
 
 
 def _resample(t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray) -> np.ndarray:
@@ -82,24 +149,31 @@ def run_capture(
     config: CaptureConfig | None = None,
     command: GaitCommand | None = None,
     *,
+    timing: GaitTiming | None = None,
+    label: str | None = None,
     progress: bool = True,
 ) -> CaptureResult:
     """Simulate ``robot`` performing ``gait`` and record it; a fall ends the recording early and is
-    reported (``report["fell"]``), never raised."""
+    reported (``report["fell"]``), never raised. ``timing`` replaces the gait's default step timing;
+    ``label`` names the gait in the clip and report (default: ``gait``)."""
     cfg = config or CaptureConfig()
     if gait not in GAITS:
         raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
     if not (cfg.duration_s > 0 and cfg.fps > 0):
         raise QuadinspectError(f"capture duration and fps must be > 0, got {cfg.duration_s} s, {cfg.fps} fps")
     cmd = command or default_command(gait)
+    label = label or gait
     model = build_model(World(), robot=robot)
     data = mujoco.MjData(model)
     jm = joint_map(model, robot)
     rng = np.random.default_rng(cfg.seed)
     data.qpos[jm.root_qpos : jm.root_qpos + 7] = [0.0, 0.0, robot.stand_height, 1.0, 0.0, 0.0, 0.0]
     data.qpos[jm.qpos] = np.asarray(robot.stand_pose) + rng.normal(0.0, cfg.init_noise, 12)
-    controller = LocomotionController(model, data, robot, jmap=jm)
-    controller.set_command(cmd)
+    ctrl_cfg = controller_config(robot, model)
+    if timing is not None:
+        ctrl_cfg.timings[gait] = replace(timing)
+    controller = LocomotionController(model, data, robot, ctrl_cfg, jmap=jm)
+    controller.set_command(replace(cmd, gait=gait))
 
     dt = model.opt.timestep
     n_settle = int(round(cfg.settle_s / dt))
@@ -112,7 +186,7 @@ def run_capture(
     bar = tqdm(
         total=round(cfg.settle_s + cfg.duration_s, 1),
         unit="sim s",
-        desc=f"capture {robot.name} {gait}",
+        desc=f"capture {robot.name} {label}",
         disable=not progress or None,
         leave=False,
     )
@@ -130,7 +204,7 @@ def run_capture(
             break
         controller.update()
         mujoco.mj_step(model, data)
-        if _fell(model, data, robot, jm.root_body, cfg):
+        if _fell(data, robot, jm.root_body, cfg, cmd.height):
             fell_at = float(data.time)
             break
         if i % steps_per_tick == 0:
@@ -167,12 +241,14 @@ def run_capture(
         joint_pos=res[:, 7:],
         joint_names=robot.joint_names,
         robot=robot.name,
-        gait=gait,
-        source=f"capture:{robot.name}:{gait}",
+        gait=label,
+        source=f"capture:{robot.name}:{label}",
         keypoints=keypoints,
         extra={"contact": contact_log[frame_idx]},
     )
     report = capture_report(robot, gait, cmd, qpos_log, vel_log, contact_log, dt, fell_at, cfg)
+    report["gait"], report["schedule"] = label, gait
+    report["timing"] = asdict(ctrl_cfg.timings[gait])
     report["hops"] = controller.state.hop.hops if gait == "jump" else 0
     return CaptureResult(clip=clip, report=report)
 
@@ -201,6 +277,7 @@ def capture_report(
     cmd_xy = np.array([cmd.vx, cmd.vy])
     speed_cmd = float(np.linalg.norm(cmd_xy))
     along = float((mean_vx * cmd.vx + mean_vy * cmd.vy) / speed_cmd) if speed_cmd > 0 else 0.0
+    cross = float((mean_vy * cmd.vx - mean_vx * cmd.vy) / speed_cmd) if speed_cmd > 0 else 0.0
     airborne = float((~contact_log.any(axis=1)).mean())
     if gait == "jump":
         primary, commanded, measured = "airborne_fraction", None, airborne
@@ -210,6 +287,11 @@ def capture_report(
         primary, commanded, measured = "speed_along_command_mps", speed_cmd, along
         ratio = along / speed_cmd
         ok = abs(ratio - 1.0) <= SPEED_TOLERANCE
+        # No sideways drift across the command either (a crouched trot can slide off at 0.5 m/s
+        # while keeping its forward speed), and a turning walk must reach its yaw rate too.
+        ok = ok and abs(cross) <= SPEED_TOLERANCE * speed_cmd
+        if cmd.wz:
+            ok = ok and abs(yaw_rate / cmd.wz - 1.0) <= SPEED_TOLERANCE
     else:
         primary, commanded, measured = "yaw_rate_rps", cmd.wz, yaw_rate
         ratio = yaw_rate / cmd.wz if cmd.wz else None
@@ -231,9 +313,12 @@ def capture_report(
         "ratio": ratio,
         "within_tolerance": bool(ok and not fell),
         "speed_along_command_mps": along,
+        "speed_across_command_mps": cross,
         "mean_vx_mps": mean_vx,
         "mean_vy_mps": mean_vy,
         "yaw_rate_rps": yaw_rate,
+        "yaw_ratio": yaw_rate / cmd.wz if cmd.wz and gait != "jump" else None,
+        "height_ratio": float(qpos_log[:, 2].mean() / robot.stand_height),
         "root_height_min_m": float(qpos_log[:, 2].min()),
         "root_height_max_m": float(qpos_log[:, 2].max()),
         "airborne_fraction": airborne,
@@ -242,7 +327,7 @@ def capture_report(
 
 def _summary(report: dict) -> str:
     r = report
-    if r["gait"] == "jump":
+    if r.get("schedule", r["gait"]) == "jump":
         what = f"airborne {100 * r['airborne_fraction']:.0f}% of the time, {r['hops']} hops"
     elif r["primary"] == "yaw_rate_rps":
         what = f"yaw rate {r['measured']:+.2f} rad/s (command {r['commanded']:+.2f}, ratio {r['ratio']:.2f})"
@@ -252,39 +337,67 @@ def _summary(report: dict) -> str:
             f"vx {r['mean_vx_mps']:+.2f} m/s, vy {r['mean_vy_mps']:+.2f} m/s "
             f"(command {c['vx']:+.2f}, {c['vy']:+.2f}; speed ratio {r['ratio']:.2f})"
         )
+        if r.get("yaw_ratio") is not None:
+            what += f", yaw rate {r['yaw_rate_rps']:+.2f} rad/s (ratio {r['yaw_ratio']:.2f})"
     state = f"FELL at {r['fall_time_s']:.2f} s" if r["fell"] else "upright"
     z = f"root z {r['root_height_min_m']:.3f}..{r['root_height_max_m']:.3f} m"
     return f"{r['robot']} {r['gait']}: {r['duration_s']:.1f} s, {what}, {z}, {state}"
 
 
+GaitName = Literal[
+    "walk",
+    "run",
+    "backward",
+    "spin",
+    "jump",
+    "crawl",
+    "fast_run",
+    "turn_left",
+    "turn_right",
+    "side_left",
+    "side_right",
+]
+"""The gaits of :data:`~quadinspect.motion.clip.GAITS`, spelled out for the command line."""
+
+
 def capture_command(
     robot: str,
-    gait: Literal["walk", "run", "backward", "spin", "jump"],
+    gait: GaitName,
     out: Path,
     duration: float = 10.0,
     model: Path | None = None,
     seed: int = 0,
+    params: GaitParams = GaitParams(),  # noqa: B008 - read-only default, tyro turns it into --params.* flags
+    label: str | None = None,
 ) -> int:
     """Capture an expert robot performing a gait on flat ground (120 fps clip + report).
 
-    Writes ``OUT/<robot>_<gait>.npz`` (clip) and ``OUT/<robot>_<gait>.json`` (report); exits
-    non-zero when the robot fell.
+    Writes ``OUT/<robot>_<label>.npz`` (clip) and ``OUT/<robot>_<label>.json`` (report, with the
+    resolved command and timing); exits non-zero when the robot fell. A new gait needs no code: take
+    the closest gait's schedule and set its parameters, e.g.
+    ``--gait walk --label trot_fast --params.speed 1.0 --params.duty 0.5``.
 
     Args:
         robot: Expert robot: a1, laikago, spirit40, go2, or max (needs --model).
-        gait: Gait to perform.
+        gait: Gait to perform (its schedule and default parameters).
         out: Output folder.
         duration: Recorded duration (s), after 1 s of unrecorded settling.
         model: URDF of a user-supplied robot (max.urdf).
         seed: Seed of the initial-pose perturbation.
+        params: Overrides of the gait's speed, lateral speed, yaw rate, body height and timing.
+        label: Gait name written into the clip and file names (default: GAIT).
     """
     spec = get_robot(robot, model)
     if duration <= 0:
         raise QuadinspectError(f"--duration must be > 0, got {duration}")
-    result = run_capture(spec, gait, CaptureConfig(duration_s=duration, seed=seed))
+    label = label or gait
+    if not label.replace("_", "").isalnum():
+        raise QuadinspectError(f"--label must be letters, digits and underscores, got {label!r}")
+    cmd, timing = resolve_gait(gait, params, controller_config(spec))
+    result = run_capture(spec, gait, CaptureConfig(duration_s=duration, seed=seed), cmd, timing=timing, label=label)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = f"{spec.name}_{gait}"
+    stem = f"{spec.name}_{label}"
     result.clip.save(out / f"{stem}.npz")
     report = dict(result.report, clip=str(out / f"{stem}.npz"))
     (out / f"{stem}.json").write_text(json.dumps(report, indent=2) + "\n")

@@ -16,7 +16,21 @@ import numpy as np
 
 from quadinspect.errors import QuadinspectError
 
-GAITS: tuple[str, ...] = ("walk", "run", "backward", "spin", "jump")
+GAITS: tuple[str, ...] = (
+    "walk",
+    "run",
+    "backward",
+    "spin",
+    "jump",
+    "crawl",
+    "fast_run",
+    "turn_left",
+    "turn_right",
+    "side_left",
+    "side_right",
+)
+"""Every gait the expert controller performs and the library holds (the one definition in the package;
+``motion.controller`` gives each its command and timing)."""
 KEYPOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{kind}" for kind in ("foot", "hip") for leg in ("FL", "FR", "RL", "RR"))
 
 

@@ -51,12 +51,14 @@ import mujoco
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.motion.clip import GAITS
 from quadinspect.robots.spec import JointMap, RobotSpec, joint_map
 
 G = 9.81
-GAITS: tuple[str, ...] = ("walk", "run", "backward", "spin", "jump")
 TROT_OFFSETS: tuple[float, float, float, float] = (0.0, 0.5, 0.5, 0.0)
 """Phase offsets of FL, FR, RL, RR in a trot (diagonal pairs together)."""
+FAST_RUN_PERIOD = 0.8
+"""Fast run: gait cycle as a fraction of the trot period (-)."""
 
 
 @dataclass(kw_only=True)
@@ -71,17 +73,26 @@ class GaitCommand:
     """Lateral velocity, left positive (m/s)."""
     wz: float = 0.0
     """Yaw rate, counter-clockwise positive (rad/s)."""
+    height: float = 1.0
+    """Base height above the ground as a fraction of the stand height h0 (-); trot gaits only."""
 
 
 def default_command(gait: str) -> GaitCommand:
-    """The command each gait is captured with (issue 3): walk 0.5 m/s, run 1.5 m/s, backward
-    −0.5 m/s, spin 1 rad/s in place, jump = repeated hops in place."""
+    """The command each gait is captured with (issues 3 and 10): walk 0.5 m/s, run 1.5 m/s, backward
+    −0.5 m/s, spin 1 rad/s in place, jump = repeated hops in place; crawl 0.4 m/s at 0.55 h0,
+    fast run 2.5 m/s, turns 0.5 m/s at ±0.5 rad/s, side steps ±0.3 m/s."""
     table = {
         "walk": GaitCommand(gait="walk", vx=0.5),
         "run": GaitCommand(gait="run", vx=1.5),
         "backward": GaitCommand(gait="backward", vx=-0.5),
         "spin": GaitCommand(gait="spin", vx=0.0, wz=1.0),
         "jump": GaitCommand(gait="jump", vx=0.0),
+        "crawl": GaitCommand(gait="crawl", vx=0.4, height=0.55),
+        "fast_run": GaitCommand(gait="fast_run", vx=2.5),
+        "turn_left": GaitCommand(gait="turn_left", vx=0.5, wz=0.5),
+        "turn_right": GaitCommand(gait="turn_right", vx=0.5, wz=-0.5),
+        "side_left": GaitCommand(gait="side_left", vx=0.0, vy=0.3),
+        "side_right": GaitCommand(gait="side_right", vx=0.0, vy=-0.3),
     }
     if gait not in table:
         raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
@@ -192,6 +203,12 @@ def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, pre
             "backward": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
             "spin": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
             "jump": GaitTiming(period=0.0, duty=1.0, swing_height=0.0),  # event-driven, see hop_*
+            "crawl": GaitTiming(period=trot, duty=0.6, swing_height=0.15 * h0),
+            "fast_run": GaitTiming(period=FAST_RUN_PERIOD * trot, duty=0.45, swing_height=0.25 * h0),
+            "turn_left": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "turn_right": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "side_left": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "side_right": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
         },
         raibert_gain=math.sqrt(h0 / G),
         hop_takeoff_speed=math.sqrt(2.0 * G * 0.12 * h0),
@@ -392,7 +409,7 @@ class LocomotionController:
             phase = (st.t / timing.period + np.asarray(TROT_OFFSETS)) % 1.0
             stance = phase < timing.duty
             swing_s = np.clip((phase - timing.duty) / (1.0 - timing.duty), 0.0, 1.0)
-            h_target = cfg.stand_height
+            h_target = cfg.stand_height * cmd.height
             thrust = 0.0
         touchdown = stance & ~st.stance
         liftoff = ~stance & st.stance
