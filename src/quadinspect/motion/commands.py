@@ -96,6 +96,32 @@ def _changed_flags(cfg: RetargetConfig) -> list[str]:
     return flags
 
 
+REPORT_NAME = "retarget_report.json"
+
+
+def merge_report(path: Path, command: str, config: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The retarget report at ``path`` with ``rows`` merged in by name (same name → replaced), as
+    :func:`~quadinspect.motion.library.update_manifest` merges the manifest: retargeting a few clips
+    into a library keeps the others' rows. Each row records the ``command`` that produced it; the
+    top level holds the latest command and IK config (a row retargeted with another config keeps
+    its own ``config``)."""
+    old: dict[str, Any] = {}
+    if path.is_file():
+        try:
+            old = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise QuadinspectError(f"{path}: not valid JSON ({e})") from e
+    merged: dict[str, dict[str, Any]] = {}
+    for row in old.get("clips", []):
+        row = dict(row)
+        row.setdefault("command", old.get("command", ""))
+        if old.get("config", config) != config:
+            row.setdefault("config", old["config"])
+        merged[row["name"]] = row
+    merged.update({r["name"]: {**r, "command": command} for r in rows})
+    return {"command": command, "config": config, "clips": list(merged.values())}
+
+
 def _report_table(rows: list[dict[str, Any]]) -> str:
     head = (
         f"{'clip':<28} {'src':<9} {'gait':<9} {'frames':>6} {'kp mean':>8} {'p95':>6} {'max':>6} "
@@ -123,8 +149,9 @@ def retarget_command(
 
     The source robot of each clip is its ``robot`` field. Writes OUT/<stem>.npz per clip,
     OUT/retarget_report.json (one entry per clip: keypoint_error_mm mean/p95/max, joint-limit
-    violations, foot penetration and skating, solver frames/s) and merges the clips into
-    OUT/manifest.json, which makes OUT a motion library.
+    violations, foot penetration and skating, highest collision point, solver frames/s) and merges
+    the clips into OUT/manifest.json, which makes OUT a motion library. Both files are merged by
+    clip name: retargeting a few clips into an existing library keeps the other clips' entries.
 
     Args:
         clips: Clip files (.npz) to retarget.
@@ -159,10 +186,10 @@ def retarget_command(
             dest = result.save(out / f"{name}.npz")
             rows.append({"name": name, "file": dest.name, "from": str(path), **report})
             entries.append(manifest_entry(name, dest.name, result, report, command))
-    _write_json(out / "retarget_report.json", {"command": command, "config": dataclasses.asdict(ik), "clips": rows})
+    _write_json(out / REPORT_NAME, merge_report(out / REPORT_NAME, command, dataclasses.asdict(ik), rows))
     update_manifest(out, entries)
     print(_report_table(rows))
-    print(f"wrote {len(rows)} clip(s), {out / 'retarget_report.json'} and {out / 'manifest.json'}")
+    print(f"wrote {len(rows)} clip(s), {out / REPORT_NAME} and {out / 'manifest.json'}")
     return 0
 
 

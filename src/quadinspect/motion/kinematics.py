@@ -56,6 +56,29 @@ class RobotKinematics:
             out[i] = keypoint_positions(self.model, self.data, self.robot, self.jmap)
         return out
 
+    def collision_top(self, root_pos: np.ndarray, root_quat: np.ndarray, joint_pos: np.ndarray) -> np.ndarray:
+        """[T] highest point (world z, m) of the model's collision geometry in each pose: the top of
+        every box, sphere and capsule/cylinder, colliding or not (the envelope ``terrain.base.GO2``
+        is measured on the same set); planes and meshes are skipped."""
+        m = self.model
+        box, sphere = int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_SPHERE)
+        kinds = (box, sphere, int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_CYLINDER))
+        geoms = np.flatnonzero(np.isin(m.geom_type, kinds))
+        kind = m.geom_type[geoms]
+        size = m.geom_size[geoms]
+        out = np.empty(len(root_pos))
+        for i in range(len(root_pos)):
+            self.set_pose(root_pos[i], root_quat[i], joint_pos[i])
+            R = self.data.geom_xmat[geoms].reshape(-1, 3, 3)
+            z = self.data.geom_xpos[geoms, 2]
+            ext = np.where(
+                kind == box,
+                (np.abs(R[:, 2, :]) * size).sum(axis=1),
+                np.where(kind == sphere, size[:, 0], np.abs(R[:, 2, 2]) * size[:, 1] + size[:, 0]),
+            )
+            out[i] = float((z + ext).max())
+        return out
+
     def leg_length(self) -> float:
         """Mean thigh + calf length (m) over the 4 legs: |thigh joint → knee joint| + |knee → foot
         keypoint|. Both distances are rigid within one link, so any pose gives the same value."""
@@ -103,12 +126,14 @@ def heading(root_quat: np.ndarray) -> np.ndarray:
 
 def motion_summary(clip: Clip) -> dict[str, float]:
     """Root motion of a clip: mean forward speed in the heading frame (m/s, negative = backward),
-    mean yaw rate (rad/s) and the highest root height (m)."""
+    mean lateral speed (m/s, left positive), mean yaw rate (rad/s) and the highest root height (m)."""
     yaw = heading(clip.root_quat)
     v = clip.root_lin_vel
     forward = v[:, 0] * np.cos(yaw) + v[:, 1] * np.sin(yaw)
+    lateral = -v[:, 0] * np.sin(yaw) + v[:, 1] * np.cos(yaw)
     return {
         "mean_speed_mps": float(forward.mean()),
+        "mean_lateral_speed_mps": float(lateral.mean()),
         "mean_yaw_rate_radps": float(clip.root_ang_vel[:, 2].mean()),
         "max_root_height_m": float(clip.root_pos[:, 2].max()),
     }

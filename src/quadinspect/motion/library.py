@@ -41,11 +41,13 @@ def manifest_entry(name: str, file: str, clip: Clip, report: dict[str, Any], com
         "frames": clip.num_frames,
         "duration_s": clip.duration,
         "mean_speed_mps": report["mean_speed_mps"],
+        "mean_lateral_speed_mps": report["mean_lateral_speed_mps"],
         "mean_yaw_rate_radps": report["mean_yaw_rate_radps"],
         "keypoint_error_mm": report["keypoint_error_mm"],
         "joint_limit_violations": report["joint_limit_violations"],
         "foot_penetration_mm": report["foot_penetration_mm"],
         "foot_skating_mm_s": report["foot_skating_mm_s"],
+        "collision_top_m": report["collision_top_m"],
         "scale": report["scale"],
         "command": command,
     }

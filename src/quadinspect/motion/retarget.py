@@ -191,8 +191,9 @@ def retarget(
     """Retarget ``clip`` (performed by ``source``) onto ``target`` (default Go2) by Eq. (1).
 
     Returns the target clip (same fps and gait, keypoints filled, per-frame keypoint error in
-    ``extra["keypoint_error_m"]`` [T, 8] and the scaled source feet in ``extra["source_feet"]``
-    [T, 4, 3]) and the error report (keys documented in :func:`report_fields`).
+    ``extra["keypoint_error_m"]`` [T, 8], the scaled source feet in ``extra["source_feet"]``
+    [T, 4, 3] and the highest point of the target's collision geometry per frame in
+    ``extra["collision_top_m"]`` [T]) and the error report (keys documented in :func:`report_fields`).
     ``progress(n)`` is called every few frames with the number of frames done since the last call.
     """
     target = target or go2_robot()
@@ -228,6 +229,7 @@ def retarget(
     root_pos, root_quat, joint_pos = _postprocess(qs, ik, clip.fps, cfg, target)
     kp = ik.kin.keypoints(root_pos, root_quat, joint_pos)
     err = np.linalg.norm(kp - targets, axis=-1)  # [T, 8]
+    top = ik.kin.collision_top(root_pos, root_quat, joint_pos)  # [T] highest collision point (m)
     out = Clip(
         fps=clip.fps,
         root_pos=root_pos,
@@ -239,7 +241,11 @@ def retarget(
         source=f"retarget:{source.name}:{clip.source}",
         # Derived arrays at float32 precision (µm at 10 m): they compress to half, keeping the library small.
         keypoints=kp.astype(np.float32).astype(np.float64),
-        extra={"keypoint_error_m": err.astype(np.float32), "source_feet": targets[:, :4].astype(np.float32)},
+        extra={
+            "keypoint_error_m": err.astype(np.float32),
+            "source_feet": targets[:, :4].astype(np.float32),
+            "collision_top_m": top.astype(np.float32),
+        },
     )
     count, worst = limit_violations(joint_pos, ik.kin)
     feet_z = kp[:, :4, 2]
@@ -262,6 +268,7 @@ def retarget(
         * foot_skating(targets[:, :4], clip.fps, target.foot_radius, cfg.contact_height_m),
         "solver_frames_per_s": t_frames / max(solve_s, 1e-9),
         "iterations": {"mean": float(iters.mean()), "max": int(iters.max())},
+        "collision_top_m": {"mean": float(top.mean()), "p95": float(np.percentile(top, 95)), "max": float(top.max())},
         **motion_summary(out),
     }
     return out, report
@@ -294,7 +301,8 @@ def report_fields() -> tuple[str, ...]:
         "source_robot", "target_robot", "source", "gait", "fps", "frames", "duration_s", "scale",
         "keypoint_error_mm", "foot_error_mm", "hip_error_mm", "joint_limit_violations",
         "foot_penetration_mm", "foot_skating_mm_s", "source_foot_skating_mm_s", "solver_frames_per_s",
-        "iterations", "mean_speed_mps", "mean_yaw_rate_radps", "max_root_height_m",
+        "iterations", "collision_top_m", "mean_speed_mps", "mean_lateral_speed_mps", "mean_yaw_rate_radps",
+        "max_root_height_m",
     )  # fmt: skip
 
 
