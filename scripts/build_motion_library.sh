@@ -3,34 +3,72 @@
 # each gait in physics (capture, 120 fps), then every capture is retargeted onto Go2 by keypoint IK
 # (Eq. 1) into src/quadinspect/motion/library/ with manifest.json and retarget_report.json.
 #
-#   scripts/build_motion_library.sh            # capture what is missing, retarget everything
-#   RECAPTURE=1 scripts/build_motion_library.sh  # capture again even where a capture exists
+#   scripts/build_motion_library.sh              # add what is missing: capture + retarget only the
+#                                                # clips the library lacks; existing clips stay as
+#                                                # they are (byte for byte), manifest/report merged
+#   REBUILD=1 scripts/build_motion_library.sh    # from scratch: empty the library, capture what is
+#                                                # missing in runs/, retarget every capture
+#   RECAPTURE=1 scripts/build_motion_library.sh  # REBUILD, capturing again even where a capture exists
 #   ROBOTS="a1" GAITS="walk run" scripts/build_motion_library.sh
 #
 # Captures go to runs/motions/capture/<robot>_<gait>.npz + .json report (not shipped). A capture
-# that is missing or whose report says the robot fell is left out of the library and listed at the end.
+# that is missing, fell or missed its commanded speed/yaw rate (report "within_tolerance") is left
+# out of the library and listed at the end. Per-robot gait parameters (crawl height, fast-run speed)
+# are command-line parameters of `motions capture` (PARAMS below), not code.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 QI=.venv/bin/quadinspect
 CAPTURE=runs/motions/capture
 LIB=src/quadinspect/motion/library
 ROBOTS=${ROBOTS:-"a1 laikago spirit40"}
-GAITS=${GAITS:-"walk run backward spin jump"}
+GAITS=${GAITS:-"walk run backward spin jump crawl fast_run turn_left turn_right side_left side_right"}
 CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
+[ -n "${RECAPTURE:-}" ] && REBUILD=1
+# Pairs left out (issue 10): no crawl found that is both steady and under the holes envelope.
+# A1 at 0.54 h0 trots steadily but its Go2 clip peaks at 0.243 m; at 0.50-0.53 h0 it slides sideways
+# (0.2-0.6 m/s) or falls. Spirit40 slides sideways (0.3-0.9 m/s) or loses speed at every 0.5-0.6 h0.
+SKIP=${SKIP:-"a1_crawl spirit40_crawl"}
+
+# Gait parameters per robot where the gait's default does not fit (issue 10): the crawl's height
+# keeps the retargeted Go2 under the holes envelope (every collision point < 0.24 m); the fast run
+# is the fastest each robot sustains for 10 s.
+params() {
+  case "$1_$2" in
+    laikago_crawl) echo "--params.body-height 0.4 --params.swing-height 0.08" ;;
+    a1_fast_run) echo "--params.speed 3.0" ;;
+    spirit40_fast_run) echo "--params.speed 2.0" ;; # fell within 1.3 s at 2.5 and 3.0 m/s
+    laikago_fast_run) echo "--params.speed ${LAIKAGO_FAST_RUN:-2.0}" ;;
+    *) echo "" ;;
+  esac
+}
+
+ok_report() {
+  .venv/bin/python -c 'import json, sys; r = json.load(open(sys.argv[1])); sys.exit(r["fell"] or not r["within_tolerance"])' "$1"
+}
 
 mkdir -p "$CAPTURE" "$LIB"
+if [ -n "${REBUILD:-}" ]; then
+  rm -f "$LIB"/*.npz "$LIB/manifest.json" "$LIB/retarget_report.json"
+fi
 clips=()
 missing=()
 for robot in $ROBOTS; do
   for gait in $GAITS; do
-    file="$CAPTURE/${robot}_${gait}.npz"
-    if [ ! -f "$file" ] || [ -n "${RECAPTURE:-}" ]; then
-      echo "== capture $robot $gait"
-      timeout "$CAPTURE_TIMEOUT" "$QI" motions capture --robot "$robot" --gait "$gait" --out "$CAPTURE" || true
+    if [[ " $SKIP " == *" ${robot}_${gait} "* ]]; then
+      continue
     fi
+    if [ -f "$LIB/${robot}_${gait}.npz" ]; then
+      continue # already in the library: never retargeted again without REBUILD
+    fi
+    file="$CAPTURE/${robot}_${gait}.npz"
     report="$CAPTURE/${robot}_${gait}.json"
-    if [ -f "$file" ] && [ -f "$report" ] \
-      && .venv/bin/python -c 'import json, sys; sys.exit(bool(json.load(open(sys.argv[1]))["fell"]))' "$report"; then
+    if [ ! -f "$file" ] || [ -n "${RECAPTURE:-}" ]; then
+      echo "== capture $robot $gait $(params "$robot" "$gait")"
+      # shellcheck disable=SC2046
+      timeout "$CAPTURE_TIMEOUT" "$QI" motions capture --robot "$robot" --gait "$gait" --out "$CAPTURE" \
+        $(params "$robot" "$gait") || true
+    fi
+    if [ -f "$file" ] && [ -f "$report" ] && ok_report "$report"; then
       clips+=("$file")
     else
       missing+=("${robot}_${gait}")
@@ -38,14 +76,12 @@ for robot in $ROBOTS; do
   done
 done
 
-if [ ${#clips[@]} -eq 0 ]; then
-  echo "no captures in $CAPTURE; nothing to retarget" >&2
-  exit 1
+if [ ${#clips[@]} -gt 0 ]; then
+  "$QI" motions retarget "${clips[@]}" --out "$LIB" # merges into manifest.json and retarget_report.json
+else
+  echo "nothing new to retarget"
 fi
-# The library holds exactly this build: drop clips from earlier builds first.
-rm -f "$LIB"/*.npz "$LIB/manifest.json" "$LIB/retarget_report.json"
-"$QI" motions retarget "${clips[@]}" --out "$LIB"
 du -sh "$LIB"
 if [ ${#missing[@]} -gt 0 ]; then
-  echo "missing or fallen captures (not in the library): ${missing[*]}" >&2
+  echo "missing, fallen or off-speed captures (not in the library): ${missing[*]}" >&2
 fi
