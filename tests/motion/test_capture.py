@@ -78,9 +78,11 @@ MAX_URDF = Path(__file__).resolve().parents[3] / "shared" / "experts" / "max" / 
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("gait", GAITS)
+@pytest.mark.parametrize("gait", [g for g in GAITS if g in ("walk", "run", "backward", "spin", "jump")])
 @pytest.mark.parametrize("name", [*EXPERT_ROBOTS, "max", "go2"])
 def test_every_expert_performs_every_gait_for_10_s(name: str, gait: str) -> None:
+    # Issue 3's gaits on every robot; issue 10's gaits are checked on the shipped library
+    # (tests/motion/test_gait_library.py), with per-robot parameters and documented omissions.
     if name == "max" and not MAX_URDF.is_file():
         pytest.skip("MAX URDF (../shared/experts/max) not available")
     robot = get_robot(name, MAX_URDF if name == "max" else None)
