@@ -80,12 +80,31 @@ def plot_mission(run: Path) -> list[Path]:
         ax.scatter(*wp[skipped].T, s=40, marker="x", color="tab:red", zorder=4, label="skipped")
     if len(crit):
         det = np.array([bool(wps[i].get("hazard_detected")) for i in crit]) if wps else np.zeros(len(crit), bool)
+        # Points a truncated mission never got to are not "missed": drawn apart, in grey.
+        todo = np.array([wps[i].get("outcome") == "not_attempted" for i in crit]) if wps else np.zeros(len(crit), bool)
+        if (todo & ~det).any():
+            ax.scatter(
+                *wp[crit[todo & ~det]].T,
+                s=60,
+                marker="*",
+                color="white",
+                edgecolor="0.6",
+                zorder=5,
+                label="critical, not attempted",
+            )
+        det_or_todo = det | todo
         ax.scatter(
             *wp[crit[det]].T, s=90, marker="*", color="gold", edgecolor="k", zorder=5, label="critical, detected"
         )
-        if (~det).any():
+        if (~det_or_todo).any():
             ax.scatter(
-                *wp[crit[~det]].T, s=90, marker="*", color="white", edgecolor="r", zorder=5, label="critical, missed"
+                *wp[crit[~det_or_todo]].T,
+                s=90,
+                marker="*",
+                color="white",
+                edgecolor="r",
+                zorder=5,
+                label="critical, missed",
             )
     resets = _events(rec, "reset")
     if resets:
@@ -111,10 +130,10 @@ def plot_mission(run: Path) -> list[Path]:
     ax.plot(t, pos[:, 0], label="x")
     ax.plot(t, pos[:, 1], label="y")
     for e in resets:
-        ax.axvline(e["t"], color="tab:orange", lw=0.5, alpha=0.6)
+        ax.axvline(e["t"], color="tab:red", lw=0.5, alpha=0.35)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("position (m)")
-    ax.set_title("base position over time (reset times in orange)", fontsize=9)
+    ax.set_title("base position over time (reset times in red)", fontsize=9)
     ax.legend()
     out.append(run / FIGURES["position_time"])
     _save(fig, out[-1])
