@@ -121,7 +121,7 @@ def _run(env: ImitationEnv, policy: Policy, cfg: EvalConfig, clips: list, e: int
         env.sim.reset(None, qpos=qpos, qvel=env.sim.qvel.copy(), foot_friction=env.forced_friction.double().numpy())
         env._read_state()
         env.targets = env.joint_pos.clone()
-        env.hist[:] = env._proprio_frame()[:, None, :]
+        env.history.fill(torch.arange(n), env._proprio_frame())
         env._obs = env._observe()
     active = torch.ones(n, dtype=torch.bool)
     steps = np.zeros(n)

@@ -93,6 +93,10 @@ class PrimitiveTrainConfig:
     """Checkpoint period (iterations); a SIGINT/SIGTERM stops at the next checkpoint."""
     keep: int = 2
     """Checkpoints kept per stage."""
+    teacher_init: str = ""
+    """Warm start: a teacher checkpoint (``model_<iter>.pt`` or ``teacher.pt``) whose actor, critic and
+    normaliser initialise a fresh teacher run — e.g. to grow the clip set without starting over.
+    Only the network weights are taken (no optimiser, environment or RNG state)."""
     seed: int = 0
     task: ImitationConfig = field(default_factory=ImitationConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -226,6 +230,11 @@ def train_teacher(cfg: PrimitiveTrainConfig, resume: bool, stop: _StopFlag) -> P
         start = 0
         ckpt = newest_checkpoint(out / "checkpoints") if resume else None
         t_offset, steps_offset = 0.0, 0
+        if ckpt is None and cfg.teacher_init:
+            init = load_checkpoint(cfg.teacher_init, ("actor_state_dict",))
+            alg.get_policy().load_state_dict(init["actor_state_dict"])
+            if "critic_state_dict" in init:
+                alg.critic.load_state_dict(init["critic_state_dict"])
         if ckpt is not None:
             d = load_checkpoint(ckpt, ("actor_state_dict", "env_state", "iter"))
             alg.load(d, None, strict=True)

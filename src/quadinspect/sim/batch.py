@@ -103,6 +103,7 @@ class _EnvGroup:
         self.models: list[mujoco.MjModel] = [None] * n  # type: ignore[list-item]
         self.datas: list[mujoco.MjData] = [None] * n  # type: ignore[list-item]
         self.sensors: list[SensorSuite | None] = [None] * n
+        self.worlds: list[World] = [None] * n  # type: ignore[list-item]
         self.foot_geoms: list[np.ndarray] = [np.zeros(0, np.int64)] * n
         self.rows: list[tuple] = [()] * n
         self.reset_state = [np.zeros(0)] * n
@@ -125,6 +126,7 @@ class _EnvGroup:
         i = int(self.ids[k])
         a = self.a
         self.models[k], self.datas[k] = m, d
+        self.worlds[k] = world
         self.foot_geoms[k] = foot_geom_ids(m, self.robot)
         self.sensors[k] = SensorSuite(self.sensor_cfg, world, raster) if self.sensor_cfg is not None else None
         feet = d.sensordata[m.nsensordata - FOOT_SENSOR_DIM :]
@@ -211,6 +213,7 @@ class _EnvGroup:
                 continue
             d = self.datas[k]
             pos = d.qpos[0:3]
+            a["ground_z"][i] = float(self.worlds[k].ground_height(pos[0], pos[1]))
             q = d.qpos[3:7]
             yaw = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] * q[2] + q[3] * q[3]))
             if s.cfg.height_map is not None:
@@ -338,6 +341,7 @@ class BatchedSim:
                 self._depth_period = int(round(period))
             if sc.rays is not None:
                 layout["rays"] = ((n, sc.rays.num_rays), np.float32)
+            layout["ground_z"] = ((n,), np.float64)
         self._shm = _Shared(layout)
         a = self._shm.arrays
         self._foot_pos = a["foot_sensors"][:, 4:].reshape(n, 4, 3)
@@ -447,6 +451,11 @@ class BatchedSim:
     def depth(self) -> np.ndarray:
         """[N, H, W] front depth image (m), refreshed at ``DepthConfig.rate_hz``."""
         return self._shm.arrays["depth"]
+
+    @property
+    def ground_z(self) -> np.ndarray:
+        """[N] terrain height (m, obstacles excluded) under each root, refreshed with the sensors."""
+        return self._shm.arrays["ground_z"]
 
     @property
     def rays(self) -> np.ndarray:

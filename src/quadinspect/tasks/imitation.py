@@ -43,17 +43,9 @@ from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.batch import BatchedSim, SimConfig, primitive_sim_config
 from quadinspect.sim.world import World
 from quadinspect.tasks import quat as Q
+from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout
 
 ActionBase = Literal["current", "reference", "stand"]
-PROPRIO_FRAME: tuple[tuple[str, int], ...] = (
-    ("root_height", 1),
-    ("projected_gravity", 3),
-    ("joint_pos", 12),
-    ("root_lin_vel_body", 3),
-    ("root_ang_vel_body", 3),
-    ("joint_vel", 12),
-    ("last_target_minus_stand", 12),
-)
 REFERENCE_FRAME: tuple[tuple[str, int], ...] = (
     ("ref_root_pos_heading", 3),
     ("ref_root_rot6d_heading", 6),
@@ -67,7 +59,6 @@ PRIVILEGED: tuple[tuple[str, int], ...] = (
     ("root_pos_error", 1),
     ("orientation_error", 1),
 )
-PROPRIO_FRAME_DIM = sum(n for _, n in PROPRIO_FRAME)
 REFERENCE_FRAME_DIM = sum(n for _, n in REFERENCE_FRAME)
 
 
@@ -253,9 +244,8 @@ def reward_joint_vel(qd_ref: torch.Tensor, qd: torch.Tensor) -> torch.Tensor:
 
 def observation_layout(cfg: ImitationConfig) -> dict[str, list[list]]:
     """Names and slices of every observation group: ``{group: [[name, start, stop], …]}``."""
-    out: dict[str, list[list]] = {}
+    out: dict[str, list[list]] = {"proprio": proprio_layout(cfg.history)}
     for group, frames, frame in (
-        ("proprio", [f"t-{i}" for i in range(cfg.history)], PROPRIO_FRAME),
         ("reference", [f"+{o * 1000:.0f}ms" for o in cfg.ref_offsets_s], REFERENCE_FRAME),
         ("privileged", [""], PRIVILEGED),
     ):
@@ -324,7 +314,7 @@ class ImitationEnv:
         self.available = torch.ones(n)  # steps this episode could last (for the sampler score)
         self.ep_reward = torch.zeros(n)
         self.targets = torch.zeros(n, 12)
-        self.hist = torch.zeros(n, cfg.history, PROPRIO_FRAME_DIM)
+        self.history = ProprioHistory(n, cfg.history)
         self.forced_clip: torch.Tensor | None = None
         """Evaluation: clip of each env (overrides the sampler) when set."""
         self.forced_friction: torch.Tensor | None = None
@@ -353,18 +343,16 @@ class ImitationEnv:
         self.foot_pos = torch.from_numpy(s.foot_pos).float()
 
     def _proprio_frame(self) -> torch.Tensor:
-        q = self.root_quat
-        return torch.cat(
-            (
-                self.root_pos[:, 2:3],
-                Q.projected_gravity(q),
-                self.joint_pos,
-                Q.quat_rotate_inv(q, self.lin_vel_world),
-                self.ang_vel_body,
-                self.joint_vel,
-                self.targets - self.stand,
-            ),
-            dim=-1,
+        # plane ground: the root height above the ground is the root z
+        return proprio_frame(
+            self.root_pos[:, 2],
+            self.root_quat,
+            self.joint_pos,
+            self.lin_vel_world,
+            self.ang_vel_body,
+            self.joint_vel,
+            self.targets,
+            self.stand,
         )
 
     def _reference_obs(self) -> torch.Tensor:
@@ -397,12 +385,17 @@ class ImitationEnv:
     def _observe(self) -> TensorDict:
         return TensorDict(
             {
-                "proprio": self.hist.flatten(1),
+                "proprio": self.history.flat(),
                 "reference": self._reference_obs(),
                 "privileged": self._privileged(),
             },
             batch_size=[self.num_envs],
         )
+
+    @property
+    def hist(self) -> torch.Tensor:
+        """[N, history, 46] proprioceptive history, newest first."""
+        return self.history.buf
 
     def get_observations(self) -> TensorDict:
         return self._obs
@@ -431,8 +424,7 @@ class ImitationEnv:
         self.targets[ids] = self.joint_pos[ids]
         self.episode_length_buf[ids] = 0
         self.ep_reward[ids] = 0.0
-        frame0 = self._proprio_frame()[ids]
-        self.hist[ids] = frame0[:, None, :].expand(-1, self.cfg.history, -1)
+        self.history.fill(ids, self._proprio_frame()[ids])
 
     def action_base(self) -> torch.Tensor:
         """[N, 12] what the scaled action is added to under ``cfg.action_base``."""
@@ -491,8 +483,7 @@ class ImitationEnv:
         self.ep_reward += reward
         done = terminated | time_out
         # history: newest first
-        self.hist = torch.roll(self.hist, 1, dims=1)
-        self.hist[:, 0] = self._proprio_frame()
+        self.history.push(self._proprio_frame())
         extras: dict = {
             "time_outs": time_out,
             "terminated": terminated,
@@ -528,9 +519,10 @@ class ImitationEnv:
             "sim_rng": self.sim.rng.bit_generator.state,
             "gen": self.gen.get_state(),
             "sampler": self.sampler.state_dict(),
+            "hist": self.history.buf.clone(),
             **{
                 k: getattr(self, k).clone()
-                for k in ("clip", "frame", "available", "ep_reward", "targets", "hist", "episode_length_buf")
+                for k in ("clip", "frame", "available", "ep_reward", "targets", "episode_length_buf")
             },
         }
 
@@ -540,8 +532,9 @@ class ImitationEnv:
         self.sim.rng.bit_generator.state = d["sim_rng"]
         self.gen.set_state(d["gen"])
         self.sampler.load_state_dict(d["sampler"])
-        for k in ("clip", "frame", "available", "ep_reward", "targets", "hist", "episode_length_buf"):
+        for k in ("clip", "frame", "available", "ep_reward", "targets", "episode_length_buf"):
             setattr(self, k, d[k].clone())
+        self.history.buf = d["hist"].clone()
         self._read_state()
         self._obs = self._observe()
 

@@ -1,0 +1,254 @@
+"""The skill-level network (paper Sec. II.C.3, Sec. III.B, Fig. 2b): perception → codebook logits.
+
+Exteroception arrives flattened (rsl-rl's storage handles 1-D observation groups) and is reshaped here:
+
+* height map ``[L, W]`` and depth map ``[H, W]``: each through 4 conv2d layers — 1×1@4, 4×4@4, 2×2@4,
+  2×2@1 (kernel@channels, stride 1, no padding, ELU between) — then flattened;
+* 360° rays ``[R]``: a circular conv1d 4@4 (wrap-around padding: ray 0 and ray R−1 are neighbours)
+  then three conv1d 4@4, 4@4, 4@1, flattened;
+* l_t = the three embeddings concatenated; [s^p, s^c, l_t] → FC 256 → LSTM 32 → FC → 256 logits: a
+  categorical distribution over the frozen primitive's codebook. A sampled index is decoded by the
+  frozen primitive (:mod:`quadinspect.policies.primitive`) into joint targets.
+
+The value head (critic) is a second network of the same architecture with one output: it has its own
+perception and LSTM, so value learning never perturbs the policy's features.
+
+:class:`SkillModel` implements the model interface rsl-rl's ``PPO`` calls (forward with masks and
+hidden states for recurrent mini-batches, log-prob, entropy, KL, normalisation); rsl-rl has no
+categorical distribution, so :class:`CategoricalDistribution` adds one through its ``Distribution`` API.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+from rsl_rl.modules import EmpiricalNormalization
+from rsl_rl.modules.distribution import Distribution
+from rsl_rl.modules.rnn import RNN
+from rsl_rl.utils import resolve_class
+from tensordict import TensorDict
+
+EXTEROCEPTION: tuple[str, ...] = ("height_map", "depth", "rays")
+"""Observation groups that go through the perception encoder; every other group is a flat vector."""
+
+
+class CategoricalDistribution(Distribution):
+    """A categorical over ``num_codes`` codes; an action is the code index as a float ``[..., 1]``."""
+
+    def __init__(self, output_dim: int, num_codes: int = 256) -> None:
+        super().__init__(output_dim)
+        self.num_codes = num_codes
+        self._logits: torch.Tensor | None = None
+
+    @property
+    def input_dim(self) -> int:
+        return self.num_codes
+
+    def update(self, mlp_output: torch.Tensor) -> None:
+        self._logits = mlp_output - mlp_output.logsumexp(-1, keepdim=True)
+
+    def sample(self) -> torch.Tensor:
+        assert self._logits is not None
+        probs = self._logits.exp()
+        idx = torch.multinomial(probs.reshape(-1, self.num_codes), 1).reshape(*probs.shape[:-1], 1)
+        return idx.to(probs.dtype)
+
+    def deterministic_output(self, mlp_output: torch.Tensor) -> torch.Tensor:
+        return mlp_output.argmax(-1, keepdim=True).to(mlp_output.dtype)
+
+    def as_deterministic_output_module(self) -> nn.Module:
+        return _Argmax()
+
+    @property
+    def probs(self) -> torch.Tensor:
+        assert self._logits is not None
+        return self._logits.exp()
+
+    @property
+    def mean(self) -> torch.Tensor:
+        return self.probs
+
+    @property
+    def std(self) -> torch.Tensor:
+        """Not a spread of a continuous action: the perplexity exp(H) of the code distribution."""
+        return self.entropy.exp()
+
+    @property
+    def entropy(self) -> torch.Tensor:
+        assert self._logits is not None
+        return -(self._logits.exp() * self._logits).sum(-1)
+
+    @property
+    def params(self) -> tuple[torch.Tensor, ...]:
+        assert self._logits is not None
+        return (self._logits,)
+
+    def log_prob(self, outputs: torch.Tensor) -> torch.Tensor:
+        assert self._logits is not None
+        return self._logits.gather(-1, outputs.long()).squeeze(-1)
+
+    def kl_divergence(self, old_params: tuple[torch.Tensor, ...], new_params: tuple[torch.Tensor, ...]) -> torch.Tensor:
+        old, new = old_params[0], new_params[0]
+        return (old.exp() * (old - new)).sum(-1)
+
+    def init_mlp_weights(self, mlp: nn.Module) -> None:
+        pass
+
+
+class _Argmax(nn.Module):
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x.argmax(-1, keepdim=True)
+
+
+def _conv2d_stack(act: type[nn.Module]) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(1, 4, 1), act(), nn.Conv2d(4, 4, 4), act(), nn.Conv2d(4, 4, 2), act(), nn.Conv2d(4, 1, 2), act()
+    )
+
+
+class CircularConv1d(nn.Conv1d):
+    """conv1d whose input wraps around (a ring of rays has no ends)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        k = self.kernel_size[0]
+        left = (k - 1) // 2
+        return super().forward(F.pad(x, (left, k - 1 - left), mode="circular"))
+
+
+class PerceptionEncoder(nn.Module):
+    """Height map, depth map and rays → l_t (Sec. III.B)."""
+
+    def __init__(self, height_shape: tuple[int, int], depth_shape: tuple[int, int], num_rays: int):
+        super().__init__()
+        self.height_shape, self.depth_shape, self.num_rays = tuple(height_shape), tuple(depth_shape), num_rays
+        self.height = _conv2d_stack(nn.ELU)
+        self.depth = _conv2d_stack(nn.ELU)
+        self.rays = nn.Sequential(
+            CircularConv1d(1, 4, 4),
+            nn.ELU(),
+            nn.Conv1d(4, 4, 4),
+            nn.ELU(),
+            nn.Conv1d(4, 4, 4),
+            nn.ELU(),
+            nn.Conv1d(4, 1, 4),
+            nn.ELU(),
+        )
+        with torch.no_grad():
+            self.out_dim = self.forward(
+                torch.zeros(1, self.height_shape[0] * self.height_shape[1]),
+                torch.zeros(1, self.depth_shape[0] * self.depth_shape[1]),
+                torch.zeros(1, num_rays),
+            ).shape[-1]
+
+    def forward(self, height: torch.Tensor, depth: torch.Tensor, rays: torch.Tensor) -> torch.Tensor:
+        """Flattened inputs ``[..., L·W]``, ``[..., H·W]``, ``[..., R]`` (any leading dims) → ``[..., out_dim]``."""
+        lead = height.shape[:-1]
+        h = self.height(height.reshape(-1, 1, *self.height_shape)).flatten(1)
+        d = self.depth(depth.reshape(-1, 1, *self.depth_shape)).flatten(1)
+        r = self.rays(rays.reshape(-1, 1, self.num_rays)).flatten(1)
+        return torch.cat((h, d, r), dim=-1).reshape(*lead, -1)
+
+
+class SkillModel(nn.Module):
+    """rsl-rl-compatible recurrent model: [s^p, s^c] (normalised) + perception → FC → LSTM → FC."""
+
+    is_recurrent: bool = True
+
+    def __init__(
+        self,
+        obs: TensorDict,
+        obs_groups: dict[str, list[str]],
+        obs_set: str,
+        output_dim: int,
+        height_shape: tuple[int, int] = (17, 11),
+        depth_shape: tuple[int, int] = (12, 16),
+        num_rays: int = 72,
+        fc_dim: int = 256,
+        rnn_hidden_dim: int = 32,
+        obs_normalization: bool = True,
+        distribution_cfg: dict | None = None,
+    ) -> None:
+        super().__init__()
+        groups = obs_groups[obs_set]
+        self.vector_groups = [g for g in groups if g not in EXTEROCEPTION]
+        self.obs_groups = groups
+        self.vec_dim = sum(obs[g].shape[-1] for g in self.vector_groups)
+        self.obs_dim = self.vec_dim
+        self.obs_normalization = obs_normalization
+        self.obs_normalizer = EmpiricalNormalization(self.vec_dim) if obs_normalization else nn.Identity()
+        self.perception = PerceptionEncoder(height_shape, depth_shape, num_rays)
+        self.fc = nn.Sequential(nn.Linear(self.vec_dim + self.perception.out_dim, fc_dim), nn.ELU())
+        self.rnn = RNN(fc_dim, rnn_hidden_dim, 1, "lstm")
+        if distribution_cfg is not None:
+            dist_class, dist_cfg = resolve_class(distribution_cfg)
+            self.distribution: Distribution | None = dist_class(output_dim, **dist_cfg)
+            head_out = self.distribution.input_dim
+        else:
+            self.distribution = None
+            head_out = output_dim
+        self.head = nn.Linear(rnn_hidden_dim, head_out)
+        if self.distribution is not None:  # near-uniform codes at the start
+            nn.init.normal_(self.head.weight, std=0.01)
+            nn.init.zeros_(self.head.bias)
+
+    # --- rsl-rl model interface -------------------------------------------------------------------------
+    def _features(self, obs: TensorDict) -> torch.Tensor:
+        vec = self.obs_normalizer(torch.cat([obs[g] for g in self.vector_groups], dim=-1))
+        per = self.perception(obs["height_map"], obs["depth"], obs["rays"])
+        return self.fc(torch.cat((vec, per), dim=-1))
+
+    def forward(
+        self,
+        obs: TensorDict,
+        masks: torch.Tensor | None = None,
+        hidden_state=None,
+        stochastic_output: bool = False,
+    ) -> torch.Tensor:
+        latent = self.rnn(self._features(obs), masks, hidden_state).squeeze(0)
+        out = self.head(latent)
+        if self.distribution is not None:
+            if stochastic_output:
+                self.distribution.update(out)
+                return self.distribution.sample()
+            return self.distribution.deterministic_output(out)
+        return out
+
+    def logits(self, obs: TensorDict, masks: torch.Tensor | None = None, hidden_state=None) -> torch.Tensor:
+        """Raw logits (updates the recurrent state in rollout mode, like :meth:`forward`)."""
+        return self.head(self.rnn(self._features(obs), masks, hidden_state).squeeze(0))
+
+    def reset(self, dones: torch.Tensor | None = None, hidden_state=None) -> None:
+        self.rnn.reset(dones, hidden_state)
+
+    def get_hidden_state(self):
+        return self.rnn.hidden_state
+
+    def detach_hidden_state(self, dones: torch.Tensor | None = None) -> None:
+        self.rnn.detach_hidden_state(dones)
+
+    @property
+    def output_mean(self) -> torch.Tensor:
+        return self.distribution.mean
+
+    @property
+    def output_std(self) -> torch.Tensor:
+        return self.distribution.std
+
+    @property
+    def output_entropy(self) -> torch.Tensor:
+        return self.distribution.entropy
+
+    @property
+    def output_distribution_params(self) -> tuple[torch.Tensor, ...]:
+        return self.distribution.params
+
+    def get_output_log_prob(self, outputs: torch.Tensor) -> torch.Tensor:
+        return self.distribution.log_prob(outputs)
+
+    def get_kl_divergence(self, old_params, new_params) -> torch.Tensor:
+        return self.distribution.kl_divergence(old_params, new_params)
+
+    def update_normalization(self, obs: TensorDict) -> None:
+        if self.obs_normalization:
+            self.obs_normalizer.update(torch.cat([obs[g] for g in self.vector_groups], dim=-1))

@@ -1,0 +1,379 @@
+"""Skill level: reach a target 15–20 m away in a modular scenario (paper Sec. II.C.2, Table II).
+
+Each env lives in a scenario instance (``holes``, ``hurdles``, ``rough``, ``cubes``, or ``flat``: a plane
+with the target at a random bearing, for learning to walk and turn); when an episode ends the env keeps
+its instance and replays it with a new speed command and friction, and with probability
+``world_refresh_prob`` moves into a freshly sampled instance instead (a compile costs ≈ 50 ms, so a new
+world per episode would be ≈ a quarter of the step time at 256 envs, ``../shared/facts.md``).
+
+Observation groups (flat float32, layout in :func:`observation_layout`):
+
+* ``proprio`` — s_t^p exactly as the primitive level (:mod:`quadinspect.tasks.proprio`), root height
+  measured above the terrain under the robot;
+* ``command`` — s_t^c: target position in the heading frame (x, y, m) and the desired speed v* (m/s);
+* ``height_map`` ``[17·11]``, ``depth`` ``[12·16]``, ``rays`` ``[72]`` — the simulator's sensors;
+* ``privileged`` (critic only) — foot friction, time left in the episode (s), d_t / d_0.
+
+Action: one codebook index per step (a float ``[N, 1]`` from the categorical), decoded by the frozen
+primitive with s_t^p into PD targets.
+
+Reward (w = 0.2, 0.2, 1.0, Table II). As written the table teaches standing still (``../shared/facts.md``):
+r_dis ≈ 1 at every step and r_vel pays only at the target, after which the episode ends. The
+``"progress"`` reading (default) keeps each term's form and makes it mean what the text says:
+
+* r_dir = exp(−5 (1 − cos(ψ − θ_target))²) — as written;
+* r_dis = exp(−10 (1 − x)²), x = (d_{t−w} − d_t) / (v* · w · Δt): progress over the last
+  ``progress_window_s`` relative to the progress the commanded speed would make (1 = on pace);
+* r_vel = exp(−4 (v_along − v*)²) every step, v_along = root velocity toward the target, and at arrival
+  (d_t < ε) the paper's exp(−4 (v̄ − v*)²) with v̄ the episode's average speed toward the target, paid
+  ``arrival_bonus_steps`` times, so arriving at v* is worth more than any way of not arriving.
+
+``"paper"`` is Table II verbatim (r_vel only at arrival, once). Time-outs are truncations (bootstrapped).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.policies.primitive import FrozenPrimitive, load_primitive
+from quadinspect.sim.batch import BatchedSim, SimConfig, skill_sim_config
+from quadinspect.sim.sensors import SensorConfig
+from quadinspect.sim.world import World
+from quadinspect.tasks import quat as Q
+from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout
+from quadinspect.terrain.scenario import SCENARIOS, make_scenario
+
+SCENARIO_KINDS: tuple[str, ...] = ("flat", *SCENARIOS)
+
+
+@dataclass(kw_only=True)
+class NavigationRewards:
+    """Table II weights (Sec. III.B)."""
+
+    direction: float = 0.2
+    distance: float = 0.2
+    speed: float = 1.0
+
+
+@dataclass(kw_only=True)
+class NavigationConfig:
+    """The navigation task of one skill."""
+
+    scenario: str = "flat"
+    """Scenario family: flat, holes, hurdles, rough or cubes."""
+    num_envs: int = 256
+    speed_range: tuple[float, float] = (0.5, 3.0)
+    """Desired speed v* ~ U(lo, hi) (m/s), constant per episode (Sec. III.A)."""
+    flat_target_range: tuple[float, float] = (15.0, 20.0)
+    """Target distance on ``flat`` (m); the other scenarios place their own target 15–20 m away."""
+    flat_bearing_range: float = math.pi
+    """Target bearing on ``flat`` ~ U(−b, b) relative to the start heading (rad)."""
+    success_radius_m: float = 0.5
+    """ε: the target is reached when the root is this close (horizontal)."""
+    time_factor: float = 2.0
+    """Episode time limit = time_factor · d_0 / v* + time_extra_s."""
+    time_extra_s: float = 5.0
+    reward_variant: Literal["progress", "paper"] = "progress"
+    rewards: NavigationRewards = field(default_factory=NavigationRewards)
+    progress_window_s: float = 0.2
+    """Window of the progress term (s): a gait cycle's sway averages out."""
+    arrival_bonus_steps: float = 100.0
+    """How many per-step speed rewards the arrival term is worth (``progress`` reading)."""
+    max_tilt_rad: float = math.radians(60.0)
+    """Fall: trunk tilted further than this from upright."""
+    world_refresh_prob: float = 0.1
+    """Chance that an ending episode's env moves into a newly sampled scenario instance."""
+    history: int = 3
+    primitive: str = ""
+    """Frozen primitive checkpoint; empty = the shipped one."""
+    seed: int = 0
+    sim: SimConfig = field(default_factory=skill_sim_config)
+    sensors: SensorConfig = field(default_factory=SensorConfig.all)
+
+
+def observation_layout(cfg: NavigationConfig) -> dict[str, list[list]]:
+    hm = cfg.sensors.height_map.shape if cfg.sensors.height_map else (0, 0)
+    dp = (cfg.sensors.depth.height, cfg.sensors.depth.width) if cfg.sensors.depth else (0, 0)
+    nr = cfg.sensors.rays.num_rays if cfg.sensors.rays else 0
+    return {
+        "proprio": proprio_layout(cfg.history),
+        "command": [["target_x_heading", 0, 1], ["target_y_heading", 1, 2], ["speed_command", 2, 3]],
+        "height_map": [[f"height_map[{hm[0]}x{hm[1]}] (surface − root, m)", 0, hm[0] * hm[1]]],
+        "depth": [[f"depth[{dp[0]}x{dp[1]}] (m)", 0, dp[0] * dp[1]]],
+        "rays": [[f"rays[{nr}] (m, ccw from ahead)", 0, nr]],
+        "privileged": [["foot_friction", 0, 1], ["time_left_s", 1, 2], ["distance_fraction", 2, 3]],
+    }
+
+
+# --- reward terms (Table II), pure functions ------------------------------------------------------------
+def reward_direction(yaw: torch.Tensor, target_bearing: torch.Tensor) -> torch.Tensor:
+    """r_dir = exp(−5 (1 − cos(ψ − θ_target))²)."""
+    return torch.exp(-5.0 * (1.0 - torch.cos(yaw - target_bearing)).square())
+
+
+def reward_distance_paper(d_t: torch.Tensor, d_prev: torch.Tensor, d0: torch.Tensor) -> torch.Tensor:
+    """r_dis as written: exp(−10 ((d_t − d_{t−1}) / d_0)²)."""
+    return torch.exp(-10.0 * ((d_t - d_prev) / d0).square())
+
+
+def reward_distance_progress(
+    progress: torch.Tensor, v_cmd: torch.Tensor, window_s: torch.Tensor | float
+) -> torch.Tensor:
+    """r_dis = exp(−10 (1 − x)²), x = progress over the window / (v* · window)."""
+    x = progress / (v_cmd * window_s)
+    return torch.exp(-10.0 * (1.0 - x).square())
+
+
+def reward_speed(v: torch.Tensor, v_cmd: torch.Tensor) -> torch.Tensor:
+    """exp(−4 (v − v*)²) — the speed-following form of r_vel."""
+    return torch.exp(-4.0 * (v - v_cmd).square())
+
+
+@dataclass
+class _Episode:
+    """Per-env scenario geometry of the current instance."""
+
+    start: np.ndarray  # [N, 3]
+    start_yaw: np.ndarray  # [N]
+    target: np.ndarray  # [N, 2]
+
+
+class NavigationEnv:
+    """Batched navigation task with rsl-rl's VecEnv interface."""
+
+    def __init__(self, cfg: NavigationConfig, primitive: FrozenPrimitive | None = None):
+        if cfg.scenario not in SCENARIO_KINDS:
+            raise QuadinspectError(f"unknown scenario {cfg.scenario!r}; choose one of {', '.join(SCENARIO_KINDS)}")
+        lo, hi = cfg.speed_range
+        if not (0 < lo <= hi):
+            raise QuadinspectError(f"speed_range must satisfy 0 < lo <= hi, got {cfg.speed_range}")
+        self.cfg = cfg
+        self.primitive = primitive or load_primitive(cfg.primitive or None)
+        if self.primitive.proprio_dim != cfg.history * 46:
+            raise QuadinspectError(
+                f"the primitive reads {self.primitive.proprio_dim} proprioceptive values; history {cfg.history} gives"
+                f" {cfg.history * 46}"
+            )
+        n = self.num_envs = cfg.num_envs
+        self.num_actions = 1
+        self.device = "cpu"
+        self.rng = np.random.default_rng(cfg.seed)
+        self.gen = torch.Generator().manual_seed(cfg.seed)
+        self._scenario_counter = cfg.seed * 1_000_003
+        self._flat_world = World(bounds=(-30.0, -30.0, 30.0, 30.0))  # one object: one compile, one raster
+        worlds, geo = zip(*(self._new_instance() for _ in range(n)), strict=True)
+        self.episode_geo = _Episode(
+            start=np.array([g[0] for g in geo]),
+            start_yaw=np.array([g[1] for g in geo]),
+            target=np.array([g[2] for g in geo]),
+        )
+        sim_cfg = SimConfig(**{**cfg.sim.__dict__, "num_envs": n, "seed": cfg.seed})
+        self.sim = BatchedSim(list(worlds), sim_cfg, sensors=cfg.sensors)
+        self.dt = sim_cfg.physics.timestep * sim_cfg.substeps
+        self.window = max(1, round(cfg.progress_window_s / self.dt))
+        self.stand = torch.tensor(self.sim.robot.stand_pose, dtype=torch.float32)
+        self.history = ProprioHistory(n, cfg.history)
+        self.targets = torch.zeros(n, 12)
+        self.target_xy = torch.zeros(n, 2)
+        self.v_cmd = torch.zeros(n)
+        self.d0 = torch.ones(n)
+        self.dist_hist = torch.zeros(n, self.window + 1)  # d_t, d_{t-1}, …, d_{t-w}
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
+        self.time_limit = torch.ones(n, dtype=torch.long)
+        self.max_episode_length = int(round((cfg.time_factor * 20.0 / lo + cfg.time_extra_s) / self.dt))
+        self.layout = observation_layout(cfg)
+        self._bounds = torch.zeros(n, 4)
+        self._reset_envs(torch.arange(n), refresh=False)
+        self._obs = self._observe()
+
+    # --- scenario instances -----------------------------------------------------------------------------
+    def _new_instance(self) -> tuple[World, tuple[np.ndarray, float, np.ndarray]]:
+        """A freshly sampled world and its (start position, start yaw, target)."""
+        self._scenario_counter += 1
+        if self.cfg.scenario == "flat":
+            yaw = float(self.rng.uniform(-math.pi, math.pi))
+            d = float(self.rng.uniform(*self.cfg.flat_target_range))
+            b = yaw + float(self.rng.uniform(-self.cfg.flat_bearing_range, self.cfg.flat_bearing_range))
+            return self._flat_world, (np.array([0.0, 0.0, 0.0]), yaw, np.array([d * math.cos(b), d * math.sin(b)]))
+        sc = make_scenario(self.cfg.scenario, self._scenario_counter)
+        return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))
+
+    def _start_qpos(self, ids: np.ndarray) -> np.ndarray:
+        q = np.stack(
+            [
+                self.sim.stand_qpos(
+                    self.sim.env_worlds[i], tuple(self.episode_geo.start[i, :2]), float(self.episode_geo.start_yaw[i])
+                )
+                for i in ids
+            ]
+        )
+        return q
+
+    @property
+    def bounds(self) -> torch.Tensor:
+        """[N, 4] walkable area (xmin, ymin, xmax, ymax) of each env's world (m)."""
+        return self._bounds
+
+    def _reset_envs(self, ids: torch.Tensor, refresh: bool = True) -> None:
+        if len(ids) == 0:
+            return
+        idn = ids.numpy()
+        if self.cfg.scenario == "flat":  # same plane: a new start heading and target every episode
+            for i in idn:
+                _, (st, y, t) = self._new_instance()
+                self.episode_geo.start[i], self.episode_geo.start_yaw[i], self.episode_geo.target[i] = st, y, t
+        elif refresh and self.cfg.world_refresh_prob > 0:
+            moved = idn[self.rng.random(len(idn)) < self.cfg.world_refresh_prob]
+            if len(moved):
+                new = [self._new_instance() for _ in moved]
+                for i, (_, (s, y, t)) in zip(moved, new, strict=True):
+                    self.episode_geo.start[i], self.episode_geo.start_yaw[i], self.episode_geo.target[i] = s, y, t
+                self.sim.set_worlds(moved, [w for w, _ in new], qpos=self._start_qpos(moved))
+        self.sim.reset(idn, qpos=self._start_qpos(idn))
+        self._bounds[ids] = torch.tensor([self.sim.env_worlds[i].bounds for i in idn], dtype=torch.float32)
+        self.target_xy[ids] = torch.as_tensor(self.episode_geo.target[idn], dtype=torch.float32)
+        lo, hi = self.cfg.speed_range
+        self.v_cmd[ids] = lo + (hi - lo) * torch.rand(len(ids), generator=self.gen)
+        self._read_state()
+        d = (self.target_xy[ids] - self.root_pos[ids, :2]).norm(dim=-1)
+        self.d0[ids] = d.clamp(min=1e-3)
+        self.dist_hist[ids] = d[:, None]
+        limit = (self.cfg.time_factor * d / self.v_cmd[ids] + self.cfg.time_extra_s) / self.dt
+        self.time_limit[ids] = limit.round().long()
+        self.targets[ids] = self.joint_pos[ids]
+        self.episode_length_buf[ids] = 0
+        self.history.fill(ids, self._proprio_frame()[ids])
+
+    # --- state and observations -------------------------------------------------------------------------
+    def _read_state(self) -> None:
+        s = self.sim
+        self.qpos = torch.from_numpy(s.qpos).float()
+        self.qvel = torch.from_numpy(s.qvel).float()
+        r, rv = s.jmap.root_qpos, s.jmap.root_qvel
+        self.root_pos = self.qpos[:, r : r + 3]
+        self.root_quat = self.qpos[:, r + 3 : r + 7]
+        self.joint_pos = self.qpos[:, s.jmap.qpos]
+        self.lin_vel_world = self.qvel[:, rv : rv + 3]
+        self.ang_vel_body = self.qvel[:, rv + 3 : rv + 6]
+        self.joint_vel = self.qvel[:, s.jmap.qvel]
+        self.ground_z = torch.from_numpy(s.ground_z).float()
+
+    def _proprio_frame(self) -> torch.Tensor:
+        return proprio_frame(
+            self.root_pos[:, 2] - self.ground_z,
+            self.root_quat,
+            self.joint_pos,
+            self.lin_vel_world,
+            self.ang_vel_body,
+            self.joint_vel,
+            self.targets,
+            self.stand,
+        )
+
+    def _command(self) -> torch.Tensor:
+        hq = Q.heading_quat(self.root_quat)
+        rel = torch.zeros(self.num_envs, 3)
+        rel[:, :2] = self.target_xy - self.root_pos[:, :2]
+        local = Q.quat_rotate_inv(hq, rel)
+        return torch.stack((local[:, 0], local[:, 1], self.v_cmd), dim=-1)
+
+    def _observe(self) -> TensorDict:
+        s = self.sim
+        n = self.num_envs
+        fr = torch.from_numpy(s.foot_friction).float()
+        left = (self.time_limit - self.episode_length_buf).float() * self.dt
+        frac = self.dist_hist[:, 0] / self.d0
+        return TensorDict(
+            {
+                "proprio": self.history.flat(),
+                "command": self._command(),
+                "height_map": torch.from_numpy(s.height_map).reshape(n, -1).clone(),
+                "depth": torch.from_numpy(s.depth).reshape(n, -1).clone(),
+                "rays": torch.from_numpy(s.rays).clone(),
+                "privileged": torch.stack((fr, left, frac), dim=-1),
+            },
+            batch_size=[n],
+        )
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    # --- stepping ---------------------------------------------------------------------------------------
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """One policy step with code indices ``[N, 1]`` (or ``[N]``)."""
+        codes = actions.reshape(-1).round().long().clamp(0, self.primitive.num_codes - 1)
+        targets = self.primitive.joint_targets(codes, self.history.flat(), self.joint_pos)
+        return self.step_targets(targets, codes)
+
+    def step_targets(self, targets: torch.Tensor, codes: torch.Tensor | None = None) -> tuple:
+        """One policy step with PD targets directly (scripted teachers use this)."""
+        cfg = self.cfg
+        self.targets = targets.detach().float().clone()
+        self.sim.step(self.targets.double().numpy())
+        diverged = torch.from_numpy(self.sim.diverged.copy())
+        self._read_state()
+        self.episode_length_buf += 1
+        to_target = self.target_xy - self.root_pos[:, :2]
+        d = to_target.norm(dim=-1)
+        self.dist_hist = torch.roll(self.dist_hist, 1, dims=1)
+        self.dist_hist[:, 0] = d
+        bearing = torch.atan2(to_target[:, 1], to_target[:, 0])
+        yaw = Q.yaw_of(self.root_quat)
+        unit = to_target / d.clamp(min=1e-6)[:, None]
+        v_along = (self.lin_vel_world[:, :2] * unit).sum(-1)
+        elapsed = self.episode_length_buf.float() * self.dt
+        v_bar = (self.d0 - d) / elapsed
+        arrived = d < cfg.success_radius_m
+        w = cfg.rewards
+        r_dir = reward_direction(yaw, bearing)
+        r_arrive = torch.where(arrived, reward_speed(v_bar, self.v_cmd), torch.zeros_like(d))
+        if cfg.reward_variant == "paper":
+            r_dis = reward_distance_paper(d, self.dist_hist[:, 1], self.d0)
+            r_vel = r_arrive
+        else:
+            # the window is shorter right after a reset: use what there is
+            k = torch.clamp(self.episode_length_buf, max=self.window)
+            d_back = self.dist_hist.gather(1, k[:, None]).squeeze(1)
+            r_dis = reward_distance_progress(d_back - d, self.v_cmd, k.float() * self.dt)
+            r_vel = reward_speed(v_along, self.v_cmd) + cfg.arrival_bonus_steps * r_arrive
+        fell = Q.tilt_angle(self.root_quat) > cfg.max_tilt_rad
+        b = self.bounds
+        xy = self.root_pos[:, :2]
+        # leaving the scenario's walkable area is a fall (the ground may end there)
+        fell |= (xy[:, 0] < b[:, 0]) | (xy[:, 1] < b[:, 1]) | (xy[:, 0] > b[:, 2]) | (xy[:, 1] > b[:, 3])
+        terminated = fell | diverged | arrived
+        reward = w.direction * r_dir + w.distance * r_dis + w.speed * r_vel
+        reward = torch.where(fell | diverged, torch.zeros_like(reward), reward)
+        time_out = (self.episode_length_buf >= self.time_limit) & ~terminated
+        done = terminated | time_out
+        self.history.push(self._proprio_frame())
+        extras = {
+            "time_outs": time_out,
+            "success": arrived,
+            "fell": fell,
+            "diverged": diverged,
+            "terms": {"direction": r_dir, "distance": r_dis, "speed": r_vel},
+            "v_along": v_along,
+        }
+        if codes is not None:
+            extras["codes"] = codes
+        ids = done.nonzero().flatten()
+        if len(ids):
+            extras["done_ids"] = ids
+            extras["done_v_bar"] = v_bar[ids].clone()
+            extras["done_v_cmd"] = self.v_cmd[ids].clone()
+            extras["done_success"] = arrived[ids].clone()
+            extras["done_fell"] = (fell | diverged)[ids].clone()
+            self._reset_envs(ids)
+        self._obs = self._observe()
+        return self._obs, reward, done, extras
+
+    def close(self) -> None:
+        self.sim.close()

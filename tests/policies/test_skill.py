@@ -1,0 +1,74 @@
+"""Skill network: Sec. III.B shapes, circular ray convolution, categorical over the codebook."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+
+from quadinspect.policies.skill import CategoricalDistribution, CircularConv1d, PerceptionEncoder, SkillModel
+
+
+def _obs(n: int = 3) -> TensorDict:
+    g = torch.Generator().manual_seed(0)
+    return TensorDict(
+        {
+            "proprio": torch.randn(n, 138, generator=g),
+            "command": torch.randn(n, 3, generator=g),
+            "height_map": torch.randn(n, 17 * 11, generator=g),
+            "depth": torch.rand(n, 12 * 16, generator=g),
+            "rays": torch.rand(n, 72, generator=g),
+        },
+        batch_size=[n],
+    )
+
+
+def test_perception_sizes_follow_the_paper():
+    enc = PerceptionEncoder((17, 11), (12, 16), 72)
+    # 17×11 → 1×1 → 4×4 → 2×2 → 2×2 (1 channel): 12×6; depth 12×16 → 7×11; rays 72 → 72 → 69 → 66 → 63
+    assert enc.out_dim == 12 * 6 + 7 * 11 + 63
+    kernels = [m.kernel_size for m in enc.height if isinstance(m, torch.nn.Conv2d)]
+    chans = [m.out_channels for m in enc.height if isinstance(m, torch.nn.Conv2d)]
+    assert kernels == [(1, 1), (4, 4), (2, 2), (2, 2)] and chans == [4, 4, 4, 1]
+
+
+def test_circular_conv_commutes_with_rotating_the_ray_ring():
+    torch.manual_seed(0)
+    conv = CircularConv1d(1, 4, 4)
+    x = torch.rand(2, 1, 72)
+    y = conv(x)
+    y_rot = conv(torch.roll(x, 1, dims=-1))
+    assert y.shape == (2, 4, 72)
+    assert torch.allclose(torch.roll(y, 1, dims=-1), y_rot, atol=1e-6)
+    plain = torch.nn.Conv1d(1, 4, 4, padding=2)  # zero padding would break the symmetry at the seam
+    plain.load_state_dict(conv.state_dict())
+    assert not torch.allclose(torch.roll(plain(x)[..., :72], 1, -1), plain(torch.roll(x, 1, -1))[..., :72], atol=1e-4)
+
+
+def test_skill_model_samples_code_indices_and_keeps_lstm_state_per_env():
+    obs = _obs()
+    groups = {"actor": ["proprio", "command", "height_map", "depth", "rays"]}
+    m = SkillModel(obs, groups, "actor", 1, distribution_cfg={"class_name": CategoricalDistribution, "num_codes": 256})
+    a = m(obs, stochastic_output=True)
+    assert a.shape == (3, 1) and a.dtype == torch.float32
+    assert ((a >= 0) & (a < 256) & (a == a.round())).all()
+    lp = m.get_output_log_prob(a)
+    assert lp.shape == (3,) and (lp <= 0).all()
+    assert torch.allclose(m.output_entropy, torch.full((3,), torch.log(torch.tensor(256.0)).item()), atol=0.05)
+    h, c = m.get_hidden_state()
+    assert h.shape == (1, 3, 32) and h.abs().sum() > 0
+    m.reset(torch.tensor([0, 1, 0]))
+    h2, c2 = m.get_hidden_state()
+    assert (h2[0, 1] == 0).all() and (c2[0, 1] == 0).all() and (h2[0, 0] != 0).any()
+
+
+def test_categorical_kl_and_log_prob_are_consistent():
+    d = CategoricalDistribution(1, num_codes=4)
+    logits = torch.tensor([[0.0, 1.0, 2.0, 3.0]])
+    d.update(logits)
+    p = torch.softmax(logits, -1)
+    assert torch.allclose(d.log_prob(torch.tensor([[2.0]])), p[:, 2].log())
+    assert torch.allclose(d.kl_divergence(d.params, d.params), torch.zeros(1), atol=1e-7)
+    d2 = CategoricalDistribution(1, num_codes=4)
+    d2.update(torch.zeros(1, 4))
+    kl = (p * (p.log() - torch.full_like(p, 0.25).log())).sum(-1)
+    assert torch.allclose(d.kl_divergence(d.params, d2.params), kl, atol=1e-6)

@@ -1,0 +1,136 @@
+"""The navigation task: Table II terms (and the progress reading), episodes, codes through the primitive."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.policies.primitive import FrozenPrimitive
+from quadinspect.policies.vqvae import VQVAEConfig, VQVAEPolicy
+from quadinspect.robots.go2 import go2_robot
+from quadinspect.sim.batch import SimConfig
+from quadinspect.tasks.navigation import (
+    NavigationConfig,
+    NavigationEnv,
+    reward_direction,
+    reward_distance_paper,
+    reward_distance_progress,
+    reward_speed,
+)
+
+
+def _primitive() -> FrozenPrimitive:
+    torch.manual_seed(0)
+    net = VQVAEPolicy(VQVAEConfig(), 138, 54)
+    net.eval()
+    robot = go2_robot()
+    meta = {
+        "task": {"action_scale": 0.25},
+        "joint_names": list(robot.joint_names),
+        "stand_pose": list(robot.stand_pose),
+        "obs_layout": {},
+    }
+    return FrozenPrimitive(net, meta)
+
+
+def _env(scenario: str = "flat", n: int = 4, **kw) -> NavigationEnv:
+    cfg = NavigationConfig(
+        scenario=scenario, num_envs=n, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)), **kw
+    )
+    return NavigationEnv(cfg, primitive=_primitive())
+
+
+def test_direction_reward_matches_hand_computation():
+    yaw, target = torch.tensor([0.0, 0.0]), torch.tensor([0.0, math.pi / 2])
+    r = reward_direction(yaw, target)
+    assert r[0].item() == pytest.approx(1.0)
+    assert r[1].item() == pytest.approx(math.exp(-5.0))  # 90° off: (1 − cos)² = 1
+
+
+def test_paper_distance_term_is_nearly_one_for_any_per_step_motion():
+    """The reason the progress reading exists: as written, standing still earns the same as walking."""
+    d0 = torch.tensor([17.0, 17.0])
+    walking = reward_distance_paper(torch.tensor([16.99]), torch.tensor([17.0]), d0[:1])
+    standing = reward_distance_paper(torch.tensor([17.0]), torch.tensor([17.0]), d0[:1])
+    assert standing.item() == pytest.approx(1.0) and walking.item() > 0.9999
+
+
+def test_progress_term_pays_for_moving_at_the_commanded_pace():
+    v = torch.tensor([1.0, 1.0, 1.0])
+    progress = torch.tensor([0.2, 0.0, 0.1])  # over a 0.2 s window: on pace, standing, half pace
+    r = reward_distance_progress(progress, v, 0.2)
+    assert r[0].item() == pytest.approx(1.0)
+    assert r[1].item() == pytest.approx(math.exp(-10.0))
+    assert r[2].item() == pytest.approx(math.exp(-10.0 * 0.25))
+
+
+def test_speed_term_matches_hand_computation():
+    assert reward_speed(torch.tensor([1.5]), torch.tensor([2.0])).item() == pytest.approx(math.exp(-4 * 0.25))
+
+
+def test_observations_have_the_documented_groups_and_the_command_points_at_the_target():
+    env = _env()
+    try:
+        obs = env.get_observations()
+        assert obs["proprio"].shape == (4, 138) and obs["command"].shape == (4, 3)
+        assert obs["height_map"].shape == (4, 17 * 11) and obs["depth"].shape == (4, 12 * 16)
+        assert obs["rays"].shape == (4, 72)
+        cmd = obs["command"]
+        d = (env.target_xy - env.root_pos[:, :2]).norm(dim=-1)
+        assert torch.allclose(cmd[:, :2].norm(dim=-1), d, atol=1e-4)
+        assert ((cmd[:, 2] >= 0.5) & (cmd[:, 2] <= 3.0)).all()
+        assert ((d > 14.5) & (d < 20.5)).all()
+        # root height in s^p is measured above the ground: ≈ stand height on the plane
+        assert ((obs["proprio"][:, 0] > 0.25) & (obs["proprio"][:, 0] < 0.32)).all()
+    finally:
+        env.close()
+
+
+def test_codes_are_decoded_by_the_frozen_primitive_without_gradient():
+    env = _env(n=2)
+    try:
+        prim = env.primitive
+        proprio, q = env.history.flat().clone(), env.joint_pos.clone()
+        codes = torch.tensor([[3.0], [200.0]])
+        expected = prim.joint_targets(codes.flatten().long(), proprio, q)
+        env.step(codes)
+        assert torch.allclose(env.targets, expected)
+        assert not env.targets.requires_grad
+    finally:
+        env.close()
+
+
+def test_reaching_the_target_ends_the_episode_as_a_success_with_the_arrival_term():
+    env = _env(n=2)
+    try:
+        env.target_xy[:] = env.root_pos[:, :2] + torch.tensor([0.1, 0.0])  # within ε = 0.5 m
+        _, reward, done, ex = env.step(torch.zeros(2, 1))
+        assert done.all() and ex["success"].all() and not ex["time_outs"].any()
+        assert (reward > 0).all()
+    finally:
+        env.close()
+
+
+def test_time_limit_is_a_truncation():
+    env = _env(n=2)
+    try:
+        env.time_limit[:] = 1
+        _, _, done, ex = env.step(torch.zeros(2, 1))
+        assert done.all() and ex["time_outs"].all() and not ex["success"].any()
+    finally:
+        env.close()
+
+
+def test_scenario_worlds_are_used_and_unknown_ones_refused():
+    env = _env("hurdles", n=2)
+    try:
+        assert all(len(w.obstacles) > 0 for w in env.sim.env_worlds)
+        d = (env.target_xy - env.root_pos[:, :2]).norm(dim=-1)
+        assert ((d > 14.0) & (d < 21.0)).all()
+    finally:
+        env.close()
+    with pytest.raises(QuadinspectError, match="unknown scenario"):
+        _env("lava")
