@@ -32,12 +32,13 @@ COMMANDS: dict[str, str] = {
     "motions retarget": "quadinspect.motion.commands:retarget_command",
     "motions show": "quadinspect.motion.commands:show_command",
     "pipeline": "quadinspect.pipeline:pipeline_command",
-    "play primitive": "quadinspect.rl.play:play_primitive_command",
     "plan": "quadinspect.planning.commands:plan_command",
+    "play primitive": "quadinspect.rl.play:play_primitive_command",
     "report": "quadinspect.report.table:report_command",
     "scenario show": "quadinspect.terrain.commands:scenario_show_command",
     "site build": "quadinspect.terrain.commands:site_build_command",
     "train primitive": "quadinspect.rl.commands:train_primitive_command",
+    "train skill": "quadinspect.rl.commands:train_skill_command",
 }
 
 

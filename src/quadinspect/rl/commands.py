@@ -5,13 +5,14 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 import tyro
 
 from quadinspect.rl.evaluate import EvalConfig
 from quadinspect.rl.primitive import PrimitiveTrainConfig
+from quadinspect.rl.skill import SkillTrainConfig
 
 
 def train_primitive_command(
@@ -125,3 +126,23 @@ def _print_eval(doc: dict) -> None:
             f" {c['flight_fraction']:6.3f}"
         )
     print(f"codes in use: {doc['codes_in_use']}  summary: {json.dumps(doc['summary'])}")
+
+
+def train_skill_command(
+    scenario: Annotated[Literal["flat", "holes", "hurdles", "rough", "cubes"], tyro.conf.Positional],
+    cfg: Annotated[SkillTrainConfig, tyro.conf.arg(name="")],
+    resume: bool = False,
+) -> int:
+    """Train a skill in a scenario (stage 1: DAgger prior from the motion-matching teacher).
+
+    Args:
+        scenario: Scenario family to train in.
+        cfg: Training configuration; every field is a flag (e.g. --task.num-envs 256).
+        resume: Continue from the newest checkpoint in the run directory.
+    """
+    from quadinspect.rl.skill import train_skill_prior
+
+    cfg.task.scenario = scenario
+    path = train_skill_prior(cfg, resume=resume)
+    print(json.dumps({"prior": str(path) if path else None, "stopped": path is None}, indent=1))
+    return 0

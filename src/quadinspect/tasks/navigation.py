@@ -14,8 +14,9 @@ Observation groups (flat float32, layout in :func:`observation_layout`):
 * ``height_map`` ``[17·11]``, ``depth`` ``[12·16]``, ``rays`` ``[72]`` — the simulator's sensors;
 * ``privileged`` (critic only) — foot friction, time left in the episode (s), d_t / d_0.
 
-Action: one codebook index per step (a float ``[N, 1]`` from the categorical), decoded by the frozen
-primitive with s_t^p into PD targets.
+Action: PD targets ``[N, 12]`` (:meth:`NavigationEnv.step_targets`). The skill policy's action is a
+codebook index, decoded by the frozen primitive with s_t^p into those targets; that wrapper lives in
+:mod:`quadinspect.rl.skill` (tasks never import policies).
 
 Reward (w = 0.2, 0.2, 1.0, Table II). As written the table teaches standing still (``../shared/facts.md``):
 r_dis ≈ 1 at every step and r_vel pays only at the target, after which the episode ends. The
@@ -42,7 +43,6 @@ import torch
 from tensordict import TensorDict
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.policies.primitive import FrozenPrimitive, load_primitive
 from quadinspect.sim.batch import BatchedSim, SimConfig, skill_sim_config
 from quadinspect.sim.sensors import SensorConfig
 from quadinspect.sim.world import World
@@ -91,8 +91,6 @@ class NavigationConfig:
     world_refresh_prob: float = 0.1
     """Chance that an ending episode's env moves into a newly sampled scenario instance."""
     history: int = 3
-    primitive: str = ""
-    """Frozen primitive checkpoint; empty = the shipped one."""
     seed: int = 0
     sim: SimConfig = field(default_factory=skill_sim_config)
     sensors: SensorConfig = field(default_factory=SensorConfig.all)
@@ -148,21 +146,15 @@ class _Episode:
 class NavigationEnv:
     """Batched navigation task with rsl-rl's VecEnv interface."""
 
-    def __init__(self, cfg: NavigationConfig, primitive: FrozenPrimitive | None = None):
+    def __init__(self, cfg: NavigationConfig):
         if cfg.scenario not in SCENARIO_KINDS:
             raise QuadinspectError(f"unknown scenario {cfg.scenario!r}; choose one of {', '.join(SCENARIO_KINDS)}")
         lo, hi = cfg.speed_range
         if not (0 < lo <= hi):
             raise QuadinspectError(f"speed_range must satisfy 0 < lo <= hi, got {cfg.speed_range}")
         self.cfg = cfg
-        self.primitive = primitive or load_primitive(cfg.primitive or None)
-        if self.primitive.proprio_dim != cfg.history * 46:
-            raise QuadinspectError(
-                f"the primitive reads {self.primitive.proprio_dim} proprioceptive values; history {cfg.history} gives"
-                f" {cfg.history * 46}"
-            )
         n = self.num_envs = cfg.num_envs
-        self.num_actions = 1
+        self.num_actions = 12
         self.device = "cpu"
         self.rng = np.random.default_rng(cfg.seed)
         self.gen = torch.Generator().manual_seed(cfg.seed)
@@ -306,14 +298,9 @@ class NavigationEnv:
         return self._obs
 
     # --- stepping ---------------------------------------------------------------------------------------
-    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        """One policy step with code indices ``[N, 1]`` (or ``[N]``)."""
-        codes = actions.reshape(-1).round().long().clamp(0, self.primitive.num_codes - 1)
-        targets = self.primitive.joint_targets(codes, self.history.flat(), self.joint_pos)
-        return self.step_targets(targets, codes)
-
-    def step_targets(self, targets: torch.Tensor, codes: torch.Tensor | None = None) -> tuple:
-        """One policy step with PD targets directly (scripted teachers use this)."""
+    def step_targets(self, targets: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """One policy step with PD targets ``[N, 12]`` (rad, canonical joint order); returns obs, reward,
+        done, extras (``time_outs`` = truncations to bootstrap)."""
         cfg = self.cfg
         self.targets = targets.detach().float().clone()
         self.sim.step(self.targets.double().numpy())
@@ -362,8 +349,6 @@ class NavigationEnv:
             "terms": {"direction": r_dir, "distance": r_dis, "speed": r_vel},
             "v_along": v_along,
         }
-        if codes is not None:
-            extras["codes"] = codes
         ids = done.nonzero().flatten()
         if len(ids):
             extras["done_ids"] = ids

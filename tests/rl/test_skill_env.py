@@ -10,6 +10,7 @@ import torch
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import FrozenPrimitive
 from quadinspect.policies.vqvae import VQVAEConfig, VQVAEPolicy
+from quadinspect.rl.skill import CodebookEnv
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.batch import SimConfig
 from quadinspect.tasks.navigation import (
@@ -40,7 +41,7 @@ def _env(scenario: str = "flat", n: int = 4, **kw) -> NavigationEnv:
     cfg = NavigationConfig(
         scenario=scenario, num_envs=n, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)), **kw
     )
-    return NavigationEnv(cfg, primitive=_primitive())
+    return NavigationEnv(cfg)
 
 
 def test_direction_reward_matches_hand_computation():
@@ -90,15 +91,24 @@ def test_observations_have_the_documented_groups_and_the_command_points_at_the_t
 
 
 def test_codes_are_decoded_by_the_frozen_primitive_without_gradient():
-    env = _env(n=2)
+    env = CodebookEnv(_env(n=2), _primitive())
     try:
         prim = env.primitive
-        proprio, q = env.history.flat().clone(), env.joint_pos.clone()
-        codes = torch.tensor([[3.0], [200.0]])
-        expected = prim.joint_targets(codes.flatten().long(), proprio, q)
-        env.step(codes)
-        assert torch.allclose(env.targets, expected)
-        assert not env.targets.requires_grad
+        proprio, q = env.env.history.flat().clone(), env.env.joint_pos.clone()
+        codes = torch.tensor([[3.0], [200.0]], requires_grad=True)
+        expected = prim.joint_targets(codes.detach().flatten().long(), proprio, q)
+        _, _, _, ex = env.step(codes)
+        assert torch.allclose(env.env.targets, expected)
+        assert not env.env.targets.requires_grad and ex["codes"].tolist() == [3, 200]
+    finally:
+        env.close()
+
+
+def test_a_primitive_with_another_proprioception_size_is_refused():
+    env = _env(n=1, history=2)
+    try:
+        with pytest.raises(QuadinspectError, match="proprioceptive values"):
+            CodebookEnv(env, _primitive())
     finally:
         env.close()
 
@@ -107,7 +117,7 @@ def test_reaching_the_target_ends_the_episode_as_a_success_with_the_arrival_term
     env = _env(n=2)
     try:
         env.target_xy[:] = env.root_pos[:, :2] + torch.tensor([0.1, 0.0])  # within ε = 0.5 m
-        _, reward, done, ex = env.step(torch.zeros(2, 1))
+        _, reward, done, ex = env.step_targets(env.joint_pos.clone())
         assert done.all() and ex["success"].all() and not ex["time_outs"].any()
         assert (reward > 0).all()
     finally:
@@ -118,7 +128,7 @@ def test_time_limit_is_a_truncation():
     env = _env(n=2)
     try:
         env.time_limit[:] = 1
-        _, _, done, ex = env.step(torch.zeros(2, 1))
+        _, _, done, ex = env.step_targets(env.joint_pos.clone())
         assert done.all() and ex["time_outs"].all() and not ex["success"].any()
     finally:
         env.close()

@@ -1,0 +1,244 @@
+"""A scripted skill teacher: motion matching over the reference library, through the primitive encoder.
+
+A categorical over 256 codes trained from scratch only jitters in place for millions of steps
+(``../shared/facts.md``), so the skill policy starts from a prior that already walks toward a target
+at a commanded speed. This teacher provides it, blind (no exteroception), from the library alone:
+
+1. **Choose a clip** from the command (target bearing β in the heading frame, desired speed v*):
+   |β| > ``spin_bearing_rad`` → turn on the spot (the spin clip, or its mirror for clockwise);
+   |β| > ``turn_bearing_rad`` → walk while turning (turn_left / turn_right);
+   else → the forward clip (walk, run, fast_run) whose speed is nearest v*.
+   A choice is held for at least ``min_dwell_s`` so the gait does not chatter.
+2. **Match the phase**: on a switch, start the new clip at the frame whose joint angles (and, weighted,
+   velocities) are nearest the robot's now — classic motion matching.
+3. **Synthesise the reference** the primitive was trained to track: the clip's next frames (the
+   primitive's look-ahead offsets) expressed relative to the clip's own current heading and anchored at
+   the robot (position, heading, and height above the ground), in exactly the imitation task's layout.
+4. **Encode** (proprioception, reference) with the primitive's encoder and quantise: a code index.
+
+The code is the teacher's action (decoded like any other); the skill network learns to predict it
+from proprioception, command and perception (DAgger, :mod:`quadinspect.rl.skill`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.motion.clip import Clip
+from quadinspect.motion.kinematics import RobotKinematics, motion_summary
+from quadinspect.motion.mirror import mirror_clip
+from quadinspect.motion.reference import ClipSampler
+from quadinspect.policies.vqvae import VQVAEPolicy
+from quadinspect.robots.spec import RobotSpec
+from quadinspect.tasks import quat as Q
+
+CATEGORIES: tuple[str, ...] = ("spin_ccw", "spin_cw", "turn_left", "turn_right", "forward")
+
+
+@dataclass(kw_only=True)
+class MotionMatchingConfig:
+    """Rules of the scripted teacher."""
+
+    spin_bearing_rad: float = 0.9
+    """Target further off the heading than this: turn on the spot."""
+    turn_bearing_rad: float = 0.25
+    """Further than this (and within the spin bearing): walk while turning."""
+    min_dwell_s: float = 0.3
+    """Shortest time a chosen clip is kept."""
+    velocity_weight: float = 0.003
+    """Weight of joint-velocity distance (rad²/s² → rad²) in the phase match."""
+
+
+@dataclass
+class ClipBank:
+    """Library clips at the policy rate, concatenated (torch float32), with what each one does."""
+
+    names: list[str]
+    category: list[str]
+    speed: torch.Tensor  # [C] mean forward speed (m/s)
+    start: torch.Tensor  # [C]
+    length: torch.Tensor  # [C]
+    pos: torch.Tensor
+    quat: torch.Tensor
+    yaw: torch.Tensor
+    joint_pos: torch.Tensor
+    joint_vel: torch.Tensor
+    lin_vel: torch.Tensor  # world
+    ang_vel_body: torch.Tensor
+
+
+def _category(gait: str) -> str | None:
+    return {
+        "spin": "spin_ccw",
+        "spin_mirrored": "spin_cw",
+        "turn_left": "turn_left",
+        "turn_right": "turn_right",
+        "walk": "forward",
+        "run": "forward",
+        "fast_run": "forward",
+    }.get(gait)
+
+
+def build_clip_bank(clips: list[tuple[str, Clip]], robot: RobotSpec, dt: float) -> ClipBank:
+    """Resample the clips the teacher uses (spins are mirrored for clockwise turns)."""
+    kin = RobotKinematics(robot)
+    chosen: list[tuple[str, Clip]] = []
+    for name, clip in clips:
+        if _category(clip.gait) is not None:
+            chosen.append((name, clip))
+        if clip.gait == "spin":
+            chosen.append((name + "_mirrored", mirror_clip(clip)))
+    cats = {_category(c.gait) for _, c in chosen}
+    missing = [c for c in CATEGORIES if c not in cats]
+    if missing:
+        raise QuadinspectError(f"the motion-matching teacher needs clips of every kind; the library lacks {missing}")
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in ("pos", "quat", "jp", "jv", "v", "w")}
+    start, length, speed, total = [], [], [], 0
+    for _, clip in chosen:
+        s = ClipSampler(clip, robot, kin)
+        n = int(math.floor(s.duration / dt + 1e-9)) + 1
+        st = s.sample(np.arange(n) * dt)
+        rows["pos"].append(st.root_pos)
+        rows["quat"].append(st.root_quat)
+        rows["jp"].append(st.joint_pos)
+        rows["jv"].append(st.joint_vel)
+        rows["v"].append(st.root_lin_vel)
+        rows["w"].append(st.root_ang_vel)
+        start.append(total)
+        length.append(n)
+        speed.append(motion_summary(clip)["mean_speed_mps"])
+        total += n
+
+    def t(x: list[np.ndarray]) -> torch.Tensor:
+        return torch.as_tensor(np.concatenate(x), dtype=torch.float32)
+
+    quat = t(rows["quat"])
+    return ClipBank(
+        names=[n for n, _ in chosen],
+        category=[_category(c.gait) or "" for _, c in chosen],
+        speed=torch.tensor(speed, dtype=torch.float32),
+        start=torch.tensor(start),
+        length=torch.tensor(length),
+        pos=t(rows["pos"]),
+        quat=quat,
+        yaw=Q.yaw_of(quat),
+        joint_pos=t(rows["jp"]),
+        joint_vel=t(rows["jv"]),
+        lin_vel=t(rows["v"]),
+        ang_vel_body=t(rows["w"]),
+    )
+
+
+class MotionMatchingTeacher:
+    """Batched scripted teacher: command + proprioception → code index (see the module docstring)."""
+
+    def __init__(
+        self,
+        primitive: VQVAEPolicy | None,
+        bank: ClipBank,
+        num_envs: int,
+        offsets: list[int],
+        dt: float,
+        cfg: MotionMatchingConfig | None = None,
+    ):
+        self.net, self.bank, self.cfg = primitive, bank, cfg or MotionMatchingConfig()
+        self.offsets = torch.tensor(offsets)
+        self.dt = dt
+        self.clip = torch.zeros(num_envs, dtype=torch.long)
+        self.phase = torch.zeros(num_envs, dtype=torch.long)
+        self.dwell = torch.zeros(num_envs, dtype=torch.long)
+        self.fresh = torch.ones(num_envs, dtype=torch.bool)
+        self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
+        self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
+
+    def reset(self, ids: torch.Tensor) -> None:
+        self.fresh[ids] = True
+
+    def desired_clip(self, command: torch.Tensor) -> torch.Tensor:
+        """[N] clip index the rules ask for (the first clip of each turning kind, the nearest-speed forward one)."""
+        bearing = torch.atan2(command[:, 1], command[:, 0])
+        v = command[:, 2]
+        fwd = self._forward[(self.bank.speed[self._forward][None, :] - v[:, None]).abs().argmin(-1)]
+        c = self.cfg
+        out = fwd.clone()
+        turn = bearing.abs() > c.turn_bearing_rad
+        spin = bearing.abs() > c.spin_bearing_rad
+        left = bearing > 0
+        out = torch.where(turn & left, self._fixed["turn_left"][0], out)
+        out = torch.where(turn & ~left, self._fixed["turn_right"][0], out)
+        out = torch.where(spin & left, self._fixed["spin_ccw"][0], out)
+        out = torch.where(spin & ~left, self._fixed["spin_cw"][0], out)
+        return out
+
+    def _match(self, ids: torch.Tensor, clip: torch.Tensor, joint_pos: torch.Tensor, joint_vel: torch.Tensor) -> None:
+        b = self.bank
+        margin = int(self.offsets.max()) + 2
+        for i, c in zip(ids.tolist(), clip.tolist(), strict=True):
+            s, n = int(b.start[c]), int(b.length[c])
+            frames = slice(s, s + n - margin)
+            d = (b.joint_pos[frames] - joint_pos[i]).square().sum(-1)
+            d = d + self.cfg.velocity_weight * (b.joint_vel[frames] - joint_vel[i]).square().sum(-1)
+            self.clip[i], self.phase[i] = c, int(d.argmin())
+        self.dwell[ids] = 0
+
+    def reference(self, root_height: torch.Tensor) -> torch.Tensor:
+        """[N, 27·k] synthetic reference in the imitation task's layout, anchored at the robot."""
+        b = self.bank
+        now = b.start[self.clip] + self.phase
+        hq_c = Q.yaw_quat(b.yaw[now])
+        parts = []
+        for k in self.offsets.tolist():
+            row = b.start[self.clip] + torch.minimum(self.phase + k, b.length[self.clip] - 1)
+            rel = Q.quat_rotate_inv(hq_c, b.pos[row] - b.pos[now])
+            rel[:, 2] = b.pos[row, 2] - root_height
+            parts += [
+                rel,
+                Q.rot6d(Q.quat_mul(Q.quat_conj(hq_c), b.quat[row])),
+                b.joint_pos[row],
+                Q.quat_rotate_inv(hq_c, b.lin_vel[row]),
+                b.ang_vel_body[row],
+            ]
+        return torch.cat(parts, dim=-1)
+
+    @torch.no_grad()
+    def act(
+        self,
+        proprio: torch.Tensor,
+        command: torch.Tensor,
+        root_height: torch.Tensor,
+        joint_pos: torch.Tensor,
+        joint_vel: torch.Tensor,
+    ) -> torch.Tensor:
+        """[N] code indices for this step; advances the teacher's clip phases."""
+        ref = self.advance(command, root_height, joint_pos, joint_vel)
+        _, idx = self.net.quantize(self.net.encode(proprio, ref))
+        return idx
+
+    @torch.no_grad()
+    def advance(
+        self, command: torch.Tensor, root_height: torch.Tensor, joint_pos: torch.Tensor, joint_vel: torch.Tensor
+    ) -> torch.Tensor:
+        """Choose clips, match phases, and return this step's synthetic reference; phases advance by one."""
+        want = self.desired_clip(command)
+        min_dwell = max(1, round(self.cfg.min_dwell_s / self.dt))
+        switch = self.fresh | ((want != self.clip) & (self.dwell >= min_dwell))
+        end = self.phase + int(self.offsets.max()) + 2 >= self.bank.length[self.clip]
+        switch |= end  # a clip ran out: re-enter it (or the wanted one) at the best-matching frame
+        ids = switch.nonzero().flatten()
+        if len(ids):
+            self._match(ids, want[ids], joint_pos, joint_vel)
+        self.fresh[:] = False
+        ref = self.reference(root_height)
+        self.phase += 1
+        self.dwell += 1
+        return ref
+
+    def next_joint_pos(self) -> torch.Tensor:
+        """[N, 12] the current clips' joint angles one step ahead (after :meth:`advance`)."""
+        b = self.bank
+        return b.joint_pos[b.start[self.clip] + torch.minimum(self.phase, b.length[self.clip] - 1)]

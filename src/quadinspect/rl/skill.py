@@ -1,0 +1,274 @@
+"""Training a skill: the skill network picks codes, the frozen primitive turns them into joint targets.
+
+Stage 1, **prior** (this module): DAgger from the motion-matching teacher
+(:mod:`quadinspect.rl.motion_matching`). The skill network — perception, FC 256, LSTM 32, logits over
+the 256 codes (:mod:`quadinspect.policies.skill`) — runs in the scenario and learns by cross-entropy to
+pick the teacher's code; the teacher drives a share β of the envs that falls from 1 to 0, so the
+student learns on the states its own choices lead to. This gives a policy that already walks toward the
+target at the commanded speed before any reward is seen (a categorical from scratch only jitters in
+place for millions of steps, ``../shared/facts.md``).
+
+Stage 2, PPO in the scenario with a decaying pull toward the prior, comes next (issue 11).
+
+Why DAgger is ours: rsl-rl's ``Distillation`` regresses continuous actions (MSE/Huber) from a
+policy-shaped teacher; here the label is a code index from a scripted, stateful teacher and the loss
+is a cross-entropy through a recurrent student.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from tensordict import TensorDict
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.policies.primitive import FrozenPrimitive, load_primitive, load_vqvae
+from quadinspect.policies.skill import CategoricalDistribution, SkillModel
+from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, prune_checkpoints, save_checkpoint
+from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher, build_clip_bank
+from quadinspect.rl.primitive import ROLLOUT_THREADS, UPDATE_THREADS, _log_row, _progress, _StopFlag, _writer
+from quadinspect.rl.primitive import config_to_dict as _config_to_dict
+from quadinspect.tasks.imitation import ImitationConfig, load_clips
+from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
+
+ACTOR_GROUPS = ["proprio", "command", "height_map", "depth", "rays"]
+CRITIC_GROUPS = [*ACTOR_GROUPS, "privileged"]
+
+
+class CodebookEnv:
+    """rsl-rl VecEnv over a :class:`NavigationEnv` whose action is one code index per env ``[N, 1]``."""
+
+    def __init__(self, env: NavigationEnv, primitive: FrozenPrimitive):
+        if primitive.proprio_dim != env.history.buf.shape[1] * env.history.buf.shape[2]:
+            raise QuadinspectError(
+                f"the primitive reads {primitive.proprio_dim} proprioceptive values; the task builds"
+                f" {env.history.buf.shape[1] * env.history.buf.shape[2]} (history {env.cfg.history})"
+            )
+        self.env, self.primitive = env, primitive
+        self.num_envs, self.num_actions, self.device = env.num_envs, 1, "cpu"
+        self.cfg = env.cfg
+        self.max_episode_length = env.max_episode_length
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        return self.env.episode_length_buf
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self.env.episode_length_buf = value
+
+    def get_observations(self) -> TensorDict:
+        return self.env.get_observations()
+
+    def decode(self, codes: torch.Tensor) -> torch.Tensor:
+        """PD targets of code indices ``[N]`` in the current state."""
+        return self.primitive.joint_targets(codes, self.env.history.flat(), self.env.joint_pos)
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        codes = actions.reshape(-1).round().long().clamp(0, self.primitive.num_codes - 1)
+        obs, rew, done, extras = self.env.step_targets(self.decode(codes))
+        extras["codes"] = codes
+        return obs, rew, done, extras
+
+    def close(self) -> None:
+        self.env.close()
+
+
+@dataclass(kw_only=True)
+class SkillPriorConfig:
+    """DAgger of the motion-matching teacher into the skill network."""
+
+    iterations: int = 300
+    num_steps_per_env: int = 24
+    learning_rate: float = 1e-3
+    epochs: int = 4
+    num_mini_batches: int = 4
+    beta_iterations: int = 100
+    """β (share of envs the teacher drives) falls linearly from 1 to 0 over these iterations."""
+    teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
+
+
+@dataclass(kw_only=True)
+class SkillTrainConfig:
+    """``quadinspect train skill NAME``."""
+
+    out: str = ""
+    """Run directory; empty = runs/skill/<scenario>."""
+    primitive: str = ""
+    """Frozen primitive checkpoint; empty = the shipped one."""
+    save_every: int = 25
+    keep: int = 2
+    seed: int = 0
+    task: NavigationConfig = field(default_factory=NavigationConfig)
+    prior: SkillPriorConfig = field(default_factory=SkillPriorConfig)
+
+
+def make_skill_model(obs: TensorDict, critic: bool = False) -> SkillModel:
+    groups = {"actor": ACTOR_GROUPS, "critic": CRITIC_GROUPS}
+    if critic:
+        return SkillModel(obs, groups, "critic", 1)
+    return SkillModel(
+        obs, groups, "actor", 1, distribution_cfg={"class_name": CategoricalDistribution, "num_codes": 256}
+    )
+
+
+def _teacher_for(env: NavigationEnv, primitive_path: str | None) -> MotionMatchingTeacher:
+    net, meta = load_vqvae(primitive_path)
+    offsets = [max(1, round(o / env.dt)) for o in meta["task"]["ref_offsets_s"]]
+    bank = build_clip_bank(load_clips(ImitationConfig()), env.sim.robot, env.dt)
+    return MotionMatchingTeacher(net, bank, env.num_envs, offsets, env.dt)
+
+
+def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | None:
+    """Stage 1 (see the module docstring); returns the final prior checkpoint, None when stopped early."""
+    out = Path(cfg.out or f"runs/skill/{cfg.task.scenario}") / "prior"
+    final = out / "prior.pt"
+    if resume and final.is_file():
+        return final
+    pc = cfg.prior
+    torch.manual_seed(cfg.seed)
+    primitive = load_primitive(cfg.primitive or None)
+    env = CodebookEnv(NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed)), primitive)
+    stop = _StopFlag()
+    try:
+        teacher = _teacher_for(env.env, cfg.primitive or None)
+        obs = env.get_observations()
+        student = make_skill_model(obs)
+        opt = torch.optim.Adam(student.parameters(), lr=pc.learning_rate)
+        gen = torch.Generator().manual_seed(cfg.seed + 7)
+        start, t_offset, steps_offset = 0, 0.0, 0
+        ckpt = newest_checkpoint(out / "checkpoints") if resume else None
+        if ckpt is not None:  # resumes the networks and optimiser; episodes restart
+            d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
+            student.load_state_dict(d["student_state_dict"])
+            opt.load_state_dict(d["optimizer_state_dict"])
+            start, t_offset, steps_offset = d["iter"], d["wall_s"], d["env_steps"]
+        writer = _writer(out / "tb")
+        n = env.num_envs
+        t0 = time.time() - t_offset
+        bar = _progress(pc.iterations, start, "skill prior")
+        it = start
+        teacher_driven = torch.zeros(n, dtype=torch.bool)
+        while it < pc.iterations:
+            beta = max(0.0, 1.0 - it / max(pc.beta_iterations, 1))
+            torch.set_num_threads(ROLLOUT_THREADS)
+            h0 = student.get_hidden_state()
+            h0 = tuple(h.clone() for h in h0) if h0 is not None else None
+            seq_obs, seq_label, seq_done = [], [], []
+            stats = {"success": 0, "fell": 0, "done": 0, "agree": 0.0, "v_err": 0.0}
+            with torch.inference_mode():
+                teacher_driven = torch.rand(n, generator=gen) < beta
+                for _ in range(pc.num_steps_per_env):
+                    label = teacher.act(
+                        obs["proprio"], obs["command"], obs["proprio"][:, 0], env.env.joint_pos, env.env.joint_vel
+                    )
+                    s_code = student(obs, stochastic_output=False).reshape(-1).long()
+                    stats["agree"] += float((s_code == label).float().mean()) / pc.num_steps_per_env
+                    seq_obs.append(obs.clone())
+                    seq_label.append(label)
+                    code = torch.where(teacher_driven, label, s_code)
+                    obs, _, done, ex = env.step(code[:, None].float())
+                    seq_done.append(done.clone())
+                    student.reset(done)
+                    if "done_ids" in ex:
+                        ids = ex["done_ids"]
+                        teacher.reset(ids)
+                        own = ~teacher_driven[ids]
+                        stats["done"] += int(own.sum())
+                        stats["success"] += int((ex["done_success"] & own).sum())
+                        stats["fell"] += int((ex["done_fell"] & own).sum())
+                        stats["v_err"] += float(((ex["done_v_bar"] - ex["done_v_cmd"]).abs() * own).sum())
+                        teacher_driven[ids] = torch.rand(len(ids), generator=gen) < beta
+            torch.set_num_threads(UPDATE_THREADS)
+            loss_sum = 0.0
+            for _ in range(pc.epochs):
+                perm = torch.randperm(n, generator=gen)
+                for chunk in perm.chunk(pc.num_mini_batches):
+                    loss = _sequence_loss(student, seq_obs, seq_label, seq_done, h0, chunk)
+                    opt.zero_grad()
+                    loss.backward()
+                    torch.nn.utils.clip_grad_norm_(student.parameters(), 1.0)
+                    opt.step()
+                    loss_sum += loss.item() / (pc.epochs * pc.num_mini_batches)
+            it += 1
+            bar.update(1)
+            env_steps = steps_offset + (it - start) * pc.num_steps_per_env * n
+            row = {
+                "iter": it,
+                "env_steps": env_steps,
+                "wall_s": time.time() - t0,
+                "beta": beta,
+                "loss": loss_sum,
+                "agreement": stats["agree"],
+                "student_episodes": stats["done"],
+                "student_success_rate": stats["success"] / max(stats["done"], 1),
+                "student_fall_rate": stats["fell"] / max(stats["done"], 1),
+                "student_speed_error_mps": stats["v_err"] / max(stats["done"], 1),
+            }
+            for k, v in row.items():
+                if k != "iter":
+                    writer.add_scalar(f"prior/{k}", v, env_steps)
+            _log_row(out / "progress.jsonl", row)
+            bar.set_postfix(loss=f"{loss_sum:.3f}", agree=f"{stats['agree']:.2f}", beta=f"{beta:.2f}")
+            if it % cfg.save_every == 0 or it == pc.iterations:
+                save_checkpoint(
+                    out / "checkpoints" / f"model_{it}.pt",
+                    {
+                        "student_state_dict": student.state_dict(),
+                        "optimizer_state_dict": opt.state_dict(),
+                        "iter": it,
+                        "wall_s": row["wall_s"],
+                        "env_steps": env_steps,
+                        "config": _config_to_dict(cfg),
+                        "obs_layout": env.env.layout,
+                    },
+                )
+                prune_checkpoints(out / "checkpoints", cfg.keep)
+                if stop.requested:
+                    break
+        bar.close()
+        writer.close()
+        if it < pc.iterations:
+            return None
+        save_checkpoint(
+            final,
+            {
+                "kind": "quadinspect.skill_prior",
+                "student_state_dict": student.state_dict(),
+                "config": _config_to_dict(cfg),
+                "obs_layout": env.env.layout,
+                "iter": it,
+            },
+        )
+        return final
+    finally:
+        stop.restore()
+        env.close()
+
+
+def _sequence_loss(
+    student: SkillModel,
+    seq_obs: list[TensorDict],
+    seq_label: list[torch.Tensor],
+    seq_done: list[torch.Tensor],
+    h0,
+    envs: torch.Tensor,
+) -> torch.Tensor:
+    """Cross-entropy over a rollout chunk for a subset of envs, replaying the LSTM from the chunk's
+    initial state and zeroing it where an episode ended (truncated BPTT over the chunk)."""
+    h = None if h0 is None else tuple(x[:, envs].clone() for x in h0)
+    loss = torch.zeros(())
+    for t, (o, label) in enumerate(zip(seq_obs, seq_label, strict=True)):
+        ob = o[envs]
+        feats = student._features(ob)
+        out, h = student.rnn.rnn(feats.unsqueeze(0), h)
+        logits = student.head(out.squeeze(0))
+        loss = loss + F.cross_entropy(logits, label[envs])
+        keep = (~seq_done[t][envs]).float()[None, :, None]
+        h = tuple(x * keep for x in h)
+    return loss / len(seq_obs)

@@ -1,0 +1,69 @@
+"""Motion-matching teacher: rule-based clip choice, phase matching, references in the primitive's layout."""
+
+from __future__ import annotations
+
+import torch
+
+from quadinspect.rl.motion_matching import MotionMatchingTeacher, build_clip_bank
+from quadinspect.robots.go2 import go2_robot
+from quadinspect.sim.batch import SimConfig
+from quadinspect.tasks.imitation import ImitationConfig, ImitationEnv, load_clips
+
+
+def _teacher(n: int = 5) -> MotionMatchingTeacher:
+    bank = build_clip_bank(load_clips(ImitationConfig()), go2_robot(), 0.01)
+    return MotionMatchingTeacher(None, bank, n, [1, 3], 0.01)
+
+
+def test_rules_pick_spins_turns_and_the_nearest_speed():
+    t = _teacher()
+    b = t.bank
+    cmd = torch.tensor(
+        [
+            [0.0, 5.0, 1.0],  # target 90° left: spin counter-clockwise
+            [0.0, -5.0, 1.0],  # 90° right: clockwise (the mirrored spin)
+            [5.0, 2.0, 1.0],  # atan2(2, 5) = 0.38 rad, inside the turn band: walk turning left
+            [10.0, 0.0, 3.0],  # straight ahead at 3 m/s: the fastest forward clip
+            [10.0, 0.0, 0.5],  # straight ahead at 0.5 m/s: a walk
+        ]
+    )
+    want = t.desired_clip(cmd)
+    cats = [b.category[i] for i in want.tolist()]
+    assert cats == ["spin_ccw", "spin_cw", "turn_left", "forward", "forward"]
+    speeds = b.speed[want[3:]]
+    fwd = torch.tensor([s for s, c in zip(b.speed.tolist(), b.category, strict=True) if c == "forward"])
+    assert speeds[0] == fwd[(fwd - 3.0).abs().argmin()] and abs(speeds[1] - 0.5) < 0.1
+
+
+def test_phase_match_finds_the_frame_of_the_current_pose():
+    t = _teacher(1)
+    b = t.bank
+    c = b.names.index("a1_walk")
+    frame = 437
+    q = b.joint_pos[b.start[c] + frame][None]
+    qd = b.joint_vel[b.start[c] + frame][None]
+    t._match(torch.tensor([0]), torch.tensor([c]), q, qd)
+    # a periodic gait repeats its poses: any frame with the same pose and velocity is a correct match
+    assert t.clip[0] == c
+    assert torch.allclose(b.joint_pos[b.start[c] + t.phase[0]], q[0], atol=2e-2)
+    t._match(torch.tensor([0]), torch.tensor([c]), q + 0.3, qd)  # a pose the clip never takes still gets a frame
+    assert 0 <= int(t.phase[0]) < int(b.length[c])
+
+
+def test_synthetic_reference_equals_the_imitation_reference_on_the_clip_itself():
+    """A robot standing exactly in a clip's frame gets the same reference from the teacher as the
+    imitation task gives while tracking that clip: the teacher speaks the primitive's language."""
+    env = ImitationEnv(
+        ImitationConfig(num_envs=1, clips=("a1_walk",), start_uniform=False, sim=SimConfig(num_workers=0))
+    )
+    try:
+        env.forced_clip = torch.zeros(1, dtype=torch.long)
+        env._reset_envs(torch.arange(1))
+        expected = env._reference_obs()[0]
+        t = _teacher(1)
+        t.clip[0] = t.bank.names.index("a1_walk")
+        t.phase[0] = 0
+        got = t.reference(env.root_pos[:, 2])[0]
+        assert torch.allclose(got, expected, atol=2e-4), (got - expected).abs().max()
+    finally:
+        env.close()
