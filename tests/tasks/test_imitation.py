@@ -12,7 +12,6 @@ from quadinspect.errors import QuadinspectError
 from quadinspect.sim.batch import SimConfig
 from quadinspect.tasks import quat as Q
 from quadinspect.tasks.imitation import (
-    PROPRIO_FRAME_DIM,
     REFERENCE_FRAME_DIM,
     ClipSampler,
     ImitationConfig,
@@ -24,6 +23,7 @@ from quadinspect.tasks.imitation import (
     reward_root_pose,
     reward_root_vel,
 )
+from quadinspect.tasks.proprio import PROPRIO_FRAME_DIM
 
 
 def _cfg(**kw) -> ImitationConfig:

@@ -17,14 +17,13 @@ import json
 import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Literal
 
 import mujoco
 import numpy as np
 from tqdm import tqdm
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.motion.clip import Clip
+from quadinspect.motion.clip import Clip, GaitName
 from quadinspect.motion.controller import (
     GAITS,
     ControllerConfig,
@@ -342,22 +341,6 @@ def _summary(report: dict) -> str:
     state = f"FELL at {r['fall_time_s']:.2f} s" if r["fell"] else "upright"
     z = f"root z {r['root_height_min_m']:.3f}..{r['root_height_max_m']:.3f} m"
     return f"{r['robot']} {r['gait']}: {r['duration_s']:.1f} s, {what}, {z}, {state}"
-
-
-GaitName = Literal[
-    "walk",
-    "run",
-    "backward",
-    "spin",
-    "jump",
-    "crawl",
-    "fast_run",
-    "turn_left",
-    "turn_right",
-    "side_left",
-    "side_right",
-]
-"""The gaits of :data:`~quadinspect.motion.clip.GAITS`, spelled out for the command line."""
 
 
 def capture_command(

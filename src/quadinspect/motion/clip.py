@@ -11,12 +11,13 @@ from __future__ import annotations
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
 
-GAITS: tuple[str, ...] = (
+GaitName = Literal[
     "walk",
     "run",
     "backward",
@@ -28,7 +29,9 @@ GAITS: tuple[str, ...] = (
     "turn_right",
     "side_left",
     "side_right",
-)
+]
+"""A gait name, spelled out for type checkers and the command line."""
+GAITS: tuple[str, ...] = get_args(GaitName)
 """Every gait the expert controller performs and the library holds (the one definition in the package;
 ``motion.controller`` gives each its command and timing)."""
 KEYPOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{kind}" for kind in ("foot", "hip") for leg in ("FL", "FR", "RL", "RR"))

@@ -43,7 +43,7 @@ from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.batch import BatchedSim, SimConfig, primitive_sim_config
 from quadinspect.sim.world import World
 from quadinspect.tasks import quat as Q
-from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout
+from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout, read_robot_state
 
 ActionBase = Literal["current", "reference", "stand"]
 REFERENCE_FRAME: tuple[tuple[str, int], ...] = (
@@ -328,19 +328,9 @@ class ImitationEnv:
 
     # --- state ------------------------------------------------------------------------------------------
     def _read_state(self) -> None:
-        s = self.sim
-        # float32 copies of MuJoCo's float64 arrays: one small copy per step ([N, 19] + [N, 18] + feet)
-        self.qpos = torch.from_numpy(s.qpos).float()
-        self.qvel = torch.from_numpy(s.qvel).float()
-        jq, jv = s.jmap.qpos, s.jmap.qvel
-        r, rv = s.jmap.root_qpos, s.jmap.root_qvel
-        self.root_pos = self.qpos[:, r : r + 3]
-        self.root_quat = self.qpos[:, r + 3 : r + 7]
-        self.joint_pos = self.qpos[:, jq]
-        self.lin_vel_world = self.qvel[:, rv : rv + 3]
-        self.ang_vel_body = self.qvel[:, rv + 3 : rv + 6]
-        self.joint_vel = self.qvel[:, jv]
-        self.foot_pos = torch.from_numpy(s.foot_pos).float()
+        for k, v in read_robot_state(self.sim).items():
+            setattr(self, k, v)
+        self.foot_pos = torch.from_numpy(self.sim.foot_pos).float()
 
     def _proprio_frame(self) -> torch.Tensor:
         # plane ground: the root height above the ground is the root z

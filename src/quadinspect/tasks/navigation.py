@@ -47,7 +47,7 @@ from quadinspect.sim.batch import BatchedSim, SimConfig, skill_sim_config
 from quadinspect.sim.sensors import SensorConfig
 from quadinspect.sim.world import World
 from quadinspect.tasks import quat as Q
-from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout
+from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout, read_robot_state
 from quadinspect.terrain.scenario import SCENARIOS, make_scenario
 
 SCENARIO_KINDS: tuple[str, ...] = ("flat", *SCENARIOS)
@@ -245,17 +245,9 @@ class NavigationEnv:
 
     # --- state and observations -------------------------------------------------------------------------
     def _read_state(self) -> None:
-        s = self.sim
-        self.qpos = torch.from_numpy(s.qpos).float()
-        self.qvel = torch.from_numpy(s.qvel).float()
-        r, rv = s.jmap.root_qpos, s.jmap.root_qvel
-        self.root_pos = self.qpos[:, r : r + 3]
-        self.root_quat = self.qpos[:, r + 3 : r + 7]
-        self.joint_pos = self.qpos[:, s.jmap.qpos]
-        self.lin_vel_world = self.qvel[:, rv : rv + 3]
-        self.ang_vel_body = self.qvel[:, rv + 3 : rv + 6]
-        self.joint_vel = self.qvel[:, s.jmap.qvel]
-        self.ground_z = torch.from_numpy(s.ground_z).float()
+        for k, v in read_robot_state(self.sim).items():
+            setattr(self, k, v)
+        self.ground_z = torch.from_numpy(self.sim.ground_z).float()
 
     def _proprio_frame(self) -> torch.Tensor:
         return proprio_frame(

@@ -75,3 +75,19 @@ def proprio_layout(history: int) -> list[list]:
             rows.append([f"{name}[t-{k}]", i, i + n])
             i += n
     return rows
+
+
+def read_robot_state(sim) -> dict[str, torch.Tensor]:
+    """float32 torch copies of a :class:`~quadinspect.sim.batch.BatchedSim`'s robot state (one small copy
+    per step): ``root_pos``, ``root_quat``, ``joint_pos``, ``lin_vel_world``, ``ang_vel_body``, ``joint_vel``."""
+    qpos = torch.from_numpy(sim.qpos).float()
+    qvel = torch.from_numpy(sim.qvel).float()
+    r, rv = sim.jmap.root_qpos, sim.jmap.root_qvel
+    return {
+        "root_pos": qpos[:, r : r + 3],
+        "root_quat": qpos[:, r + 3 : r + 7],
+        "joint_pos": qpos[:, sim.jmap.qpos],
+        "lin_vel_world": qvel[:, rv : rv + 3],
+        "ang_vel_body": qvel[:, rv + 3 : rv + 6],
+        "joint_vel": qvel[:, sim.jmap.qvel],
+    }
