@@ -1,7 +1,10 @@
 """The main job on the built-in defaults: every stage that has shipped artefacts, in order.
 
-Today: build the default highway site (Sec. III.A) and plan its coverage route (Algorithm 1). Each
-stage is the same function its own ``quadinspect`` subcommand runs, reading and writing files only.
+Today: build the default highway site (Sec. III.A), plan its coverage route (Algorithm 1) and run an
+inspection mission over it with the best controller the package ships (``go2-expert`` until the
+learned inspection policy lands; the first ``mission_time`` simulated seconds by default, the whole
+route with ``--mission-time 0``). Each stage is the same function its own ``quadinspect``
+subcommand runs, reading and writing files only.
 """
 
 from __future__ import annotations
@@ -14,13 +17,22 @@ from quadinspect.planning.commands import plan_command
 from quadinspect.terrain.commands import site_build_command
 
 
-def pipeline_command(out: Path = Path("runs/pipeline"), seed: int = 0, size: float = 120.0) -> int:
-    """Run the shipped pipeline: highway site → coverage route. Writes ``OUT/pipeline.json``.
+def pipeline_command(
+    out: Path = Path("runs/pipeline"),
+    seed: int = 0,
+    size: float = 120.0,
+    controller: str = "go2-expert",
+    mission_time: float = 600.0,
+) -> int:
+    """Run the shipped pipeline: highway site → coverage route → inspection mission. Writes
+    ``OUT/pipeline.json``.
 
     Args:
-        out: Output folder (``site/`` and ``route/`` are written inside).
+        out: Output folder (``site/``, ``route/`` and ``mission/`` are written inside).
         seed: Site seed.
         size: Site side length (m).
+        controller: Controller of the mission (see 'quadinspect inspect --help').
+        mission_time: Simulated seconds of the mission (0 = the whole route; ≈ 1/7 of it in wall time here).
     """
     out.mkdir(parents=True, exist_ok=True)
     stages = []
@@ -34,6 +46,23 @@ def pipeline_command(out: Path = Path("runs/pipeline"), seed: int = 0, size: flo
         stages.append(
             {"stage": "plan", "dir": str(route_dir), "rc": rc, "elapsed_s": round(time.perf_counter() - t1, 2)}
         )
+    if rc == 0:
+        from quadinspect.mission.commands import inspect_command
+
+        t2 = time.perf_counter()
+        mission_dir = out / "mission"
+        rc = inspect_command(
+            out=mission_dir,
+            controller=controller,
+            site=site_dir,
+            route=route_dir / "route.json",
+            seed=seed,
+            max_time=mission_time if mission_time > 0 else None,
+            progress=False,
+        )
+        stages.append(
+            {"stage": "mission", "dir": str(mission_dir), "rc": rc, "elapsed_s": round(time.perf_counter() - t2, 2)}
+        )
     summary = {"seed": seed, "size_m": size, "stages": stages, "ok": rc == 0}
     if rc == 0:
         site = json.loads((site_dir / "site.json").read_text())
@@ -45,6 +74,8 @@ def pipeline_command(out: Path = Path("runs/pipeline"), seed: int = 0, size: flo
             "planned_length_m": route["planned_length_m"],
             "figures": [str(site_dir / "site.png"), str(route_dir / "route.png")],
         }
+        mission = json.loads((out / "mission" / "mission.json").read_text())
+        summary["mission"] = {"controller": controller, **mission["metrics"]}
     (out / "pipeline.json").write_text(json.dumps(summary, indent=2))
     print(f"pipeline {'done' if rc == 0 else 'FAILED'} in {time.perf_counter() - t0:.1f} s → {out / 'pipeline.json'}")
     return rc
