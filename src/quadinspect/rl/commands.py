@@ -133,16 +133,15 @@ def train_skill_command(
     cfg: Annotated[SkillTrainConfig, tyro.conf.arg(name="")],
     resume: bool = False,
 ) -> int:
-    """Train a skill in a scenario (stage 1: DAgger prior from the motion-matching teacher).
+    """Train a skill in a scenario: DAgger prior from the motion-matching teacher, then PPO.
 
     Args:
         scenario: Scenario family to train in.
         cfg: Training configuration; every field is a flag (e.g. --task.num-envs 256).
         resume: Continue from the newest checkpoint in the run directory.
     """
-    from quadinspect.rl.skill import train_skill_prior
+    from quadinspect.rl.skill import train_skill
 
     cfg.task.scenario = scenario
-    path = train_skill_prior(cfg, resume=resume)
-    print(json.dumps({"prior": str(path) if path else None, "stopped": path is None}, indent=1))
+    print(json.dumps(train_skill(cfg, resume=resume), indent=1))
     return 0

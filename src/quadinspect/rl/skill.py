@@ -8,7 +8,9 @@ student learns on the states its own choices lead to. This gives a policy that a
 target at the commanded speed before any reward is seen (a categorical from scratch only jitters in
 place for millions of steps, ``../shared/facts.md``).
 
-Stage 2, PPO in the scenario with a decaying pull toward the prior, comes next (issue 11).
+Stage 2, **PPO** in the scenario (rsl-rl's recurrent PPO; the categorical over codes is ours), starting
+from the prior, with a cross-entropy pull toward the teacher's code that decays to zero
+(:class:`PriorPull`), so the reward takes over from the teacher.
 
 Why DAgger is ours: rsl-rl's ``Distillation`` regresses continuous actions (MSE/Huber) from a
 policy-shaped teacher; here the label is a code index from a scripted, stateful teacher and the loss
@@ -21,6 +23,7 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import torch
 import torch.nn.functional as F
@@ -94,6 +97,25 @@ class SkillPriorConfig:
 
 
 @dataclass(kw_only=True)
+class SkillPPOConfig:
+    """Stage 2: recurrent PPO over the codebook (rsl-rl), starting from the prior."""
+
+    iterations: int = 2000
+    num_steps_per_env: int = 24
+    learning_rate: float = 3e-4
+    """Fixed: rsl-rl's adaptive schedule collapsed to its floor in the primitive spike."""
+    num_learning_epochs: int = 4
+    num_mini_batches: int = 4
+    entropy_coef: float = 0.003
+    gamma: float = 0.99
+    lam: float = 0.95
+    prior_coef: float = 0.5
+    """Initial weight of the cross-entropy pull toward the teacher's code."""
+    prior_decay_iterations: int = 500
+    """The pull falls linearly to zero over these iterations."""
+
+
+@dataclass(kw_only=True)
 class SkillTrainConfig:
     """``quadinspect train skill NAME``."""
 
@@ -106,6 +128,9 @@ class SkillTrainConfig:
     seed: int = 0
     task: NavigationConfig = field(default_factory=NavigationConfig)
     prior: SkillPriorConfig = field(default_factory=SkillPriorConfig)
+    ppo: SkillPPOConfig = field(default_factory=SkillPPOConfig)
+    stage: Literal["prior", "ppo", "all"] = "all"
+    """Which stages to run: the DAgger prior, PPO (from the prior when one exists), or both."""
 
 
 def make_skill_model(obs: TensorDict, critic: bool = False) -> SkillModel:
@@ -272,3 +297,235 @@ def _sequence_loss(
         keep = (~seq_done[t][envs]).float()[None, :, None]
         h = tuple(x * keep for x in h)
     return loss / len(seq_obs)
+
+
+# --- stage 2: PPO in the scenario, pulled toward the teacher -------------------------------------------
+class PriorPull:
+    """A cross-entropy pull of the policy toward the motion-matching teacher's code, ``coef · CE``.
+
+    Plugged into rsl-rl's PPO through the auxiliary-loss slot its symmetry extension uses (``augment_batch``
+    + ``compute_loss`` + ``mirror_loss_coeff``): PPO adds ``mirror_loss_coeff · compute_loss(...)`` to its
+    loss after the actor's forward pass on each mini-batch, which is exactly where the policy's log-probs
+    over codes for the batch are available. (rsl-rl refuses symmetry for recurrent policies at
+    construction, so the object is attached afterwards.) The teacher's code of every step travels in the
+    rollout storage as the observation group ``teacher_code``.
+    """
+
+    use_data_augmentation = False
+    use_mirror_loss = True
+
+    def __init__(self, coef: float):
+        self.mirror_loss_coeff = coef
+
+    def augment_batch(self, batch, original_batch_size: int) -> None:
+        """No augmentation: the batch is used as it is."""
+
+    def compute_loss(self, actor: SkillModel, batch, original_batch_size: int) -> torch.Tensor:
+        from rsl_rl.utils import unpad_trajectories
+
+        log_probs = actor.output_distribution_params[0]
+        label = batch.observations["teacher_code"]
+        if batch.masks is not None:
+            label = unpad_trajectories(label, batch.masks)
+        return F.nll_loss(log_probs.reshape(-1, log_probs.shape[-1]), label.reshape(-1).long())
+
+
+class TeacherLabels:
+    """Adds the teacher's code of every step to the observations (group ``teacher_code``, ``[N, 1]``)."""
+
+    def __init__(self, env: CodebookEnv, teacher: MotionMatchingTeacher):
+        self.env, self.teacher = env, teacher
+        self.num_envs, self.num_actions, self.device = env.num_envs, env.num_actions, env.device
+        self.cfg, self.max_episode_length = env.cfg, env.max_episode_length
+        self._obs = self._label(env.get_observations())
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        return self.env.episode_length_buf
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self.env.episode_length_buf = value
+
+    def _label(self, obs: TensorDict) -> TensorDict:
+        e = self.env.env
+        code = self.teacher.act(obs["proprio"], obs["command"], obs["proprio"][:, 0], e.joint_pos, e.joint_vel)
+        obs["teacher_code"] = code[:, None].float()
+        return obs
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def step(self, actions: torch.Tensor):
+        obs, rew, done, extras = self.env.step(actions)
+        if "done_ids" in extras:
+            self.teacher.reset(extras["done_ids"])
+        self._obs = self._label(obs)
+        return self._obs, rew, done, extras
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def make_skill_ppo(env, ppo: SkillPPOConfig):
+    """rsl-rl PPO with the skill network as actor (categorical over codes) and critic."""
+    import contextlib
+    import io
+
+    from rsl_rl.algorithms import PPO
+
+    cfg = {
+        "algorithm": {
+            "class_name": "PPO",
+            "num_learning_epochs": ppo.num_learning_epochs,
+            "num_mini_batches": ppo.num_mini_batches,
+            "learning_rate": ppo.learning_rate,
+            "schedule": "fixed",
+            "entropy_coef": ppo.entropy_coef,
+            "gamma": ppo.gamma,
+            "lam": ppo.lam,
+        },
+        "actor": {
+            "class_name": SkillModel,
+            "distribution_cfg": {"class_name": CategoricalDistribution, "num_codes": 256},
+        },
+        "critic": {"class_name": SkillModel},
+        "obs_groups": {"actor": ACTOR_GROUPS, "critic": CRITIC_GROUPS},
+        "num_steps_per_env": ppo.num_steps_per_env,
+        "multi_gpu": None,
+    }
+    with contextlib.redirect_stdout(io.StringIO()):
+        return PPO.construct_algorithm(env.get_observations(), env, cfg, "cpu")
+
+
+def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = False) -> Path | None:
+    """Stage 2 (see :class:`SkillPPOConfig`); returns the final checkpoint, None when stopped early."""
+    out = Path(cfg.out or f"runs/skill/{cfg.task.scenario}") / "ppo"
+    final = out / "skill.pt"
+    if resume and final.is_file():
+        return final
+    pc = cfg.ppo
+    torch.manual_seed(cfg.seed + 11)
+    base = CodebookEnv(
+        NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed + 11)), load_primitive(cfg.primitive or None)
+    )
+    env = TeacherLabels(base, _teacher_for(base.env, cfg.primitive or None)) if pc.prior_coef > 0 else base
+    stop = _StopFlag()
+    try:
+        alg = make_skill_ppo(env, pc)
+        pull = PriorPull(pc.prior_coef)
+        if pc.prior_coef > 0:
+            alg.symmetry = pull
+        start, t_offset, steps_offset = 0, 0.0, 0
+        ckpt = newest_checkpoint(out / "checkpoints") if resume else None
+        if ckpt is not None:
+            d = load_checkpoint(ckpt, ("actor_state_dict", "iter"))
+            alg.load(d, None, strict=True)
+            start, t_offset, steps_offset = d["iter"], d["wall_s"], d["env_steps"]
+        elif prior is not None:
+            alg.get_policy().load_state_dict(load_checkpoint(prior, ("student_state_dict",))["student_state_dict"])
+        writer = _writer(out / "tb")
+        obs = env.get_observations()
+        n = env.num_envs
+        t0 = time.time() - t_offset
+        bar = _progress(pc.iterations, start, f"skill {cfg.task.scenario}")
+        it = start
+        while it < pc.iterations:
+            pull.mirror_loss_coeff = pc.prior_coef * max(0.0, 1.0 - it / max(pc.prior_decay_iterations, 1))
+            torch.set_num_threads(ROLLOUT_THREADS)
+            st = {"done": 0, "success": 0, "fell": 0, "v_err": 0.0, "reward": 0.0}
+            with torch.inference_mode():
+                for _ in range(pc.num_steps_per_env):
+                    actions = alg.act(obs)
+                    obs, rew, done, ex = env.step(actions)
+                    alg.process_env_step(obs, rew, done, ex)
+                    st["reward"] += float(rew.mean()) / pc.num_steps_per_env
+                    if "done_ids" in ex:
+                        st["done"] += len(ex["done_ids"])
+                        st["success"] += int(ex["done_success"].sum())
+                        st["fell"] += int(ex["done_fell"].sum())
+                        ok = ex["done_success"]
+                        st["v_err"] += float((ex["done_v_bar"] - ex["done_v_cmd"]).abs()[ok].sum())
+                alg.compute_returns(obs)
+            torch.set_num_threads(UPDATE_THREADS)
+            losses = alg.update()
+            it += 1
+            bar.update(1)
+            env_steps = steps_offset + (it - start) * pc.num_steps_per_env * n
+            row = {
+                "iter": it,
+                "env_steps": env_steps,
+                "wall_s": time.time() - t0,
+                "reward_per_step": st["reward"],
+                "episodes": st["done"],
+                "success_rate": st["success"] / max(st["done"], 1),
+                "fall_rate": st["fell"] / max(st["done"], 1),
+                "speed_error_mps": st["v_err"] / max(st["success"], 1),
+                "prior_coef": pull.mirror_loss_coeff,
+                "loss_value": losses["value"],
+                "loss_surrogate": losses["surrogate"],
+                "code_entropy": losses["entropy"],
+                "prior_ce": losses.get("symmetry", 0.0),
+            }
+            for k, v in row.items():
+                if k != "iter":
+                    writer.add_scalar(f"skill/{k}", v, env_steps)
+            _log_row(out / "progress.jsonl", row)
+            bar.set_postfix(succ=f"{row['success_rate']:.2f}", fell=f"{row['fall_rate']:.2f}")
+            if it % cfg.save_every == 0 or it == pc.iterations:
+                save_checkpoint(
+                    out / "checkpoints" / f"model_{it}.pt",
+                    {
+                        **alg.save(),
+                        "iter": it,
+                        "wall_s": row["wall_s"],
+                        "env_steps": env_steps,
+                        "config": _config_to_dict(cfg),
+                        "obs_layout": base.env.layout,
+                    },
+                )
+                prune_checkpoints(out / "checkpoints", cfg.keep)
+                if stop.requested:
+                    break
+        bar.close()
+        writer.close()
+        if it < pc.iterations:
+            return None
+        save_checkpoint(
+            final,
+            {
+                "kind": "quadinspect.skill",
+                "actor_state_dict": alg.get_policy().state_dict(),
+                "config": _config_to_dict(cfg),
+                "obs_layout": base.env.layout,
+                "scenario": cfg.task.scenario,
+                "primitive": cfg.primitive or "shipped",
+                "iter": it,
+            },
+        )
+        return final
+    finally:
+        stop.restore()
+        env.close()
+
+
+def train_skill(cfg: SkillTrainConfig, resume: bool = False) -> dict:
+    """Run the stages ``cfg.stage`` asks for; returns their checkpoint paths."""
+    out = Path(cfg.out or f"runs/skill/{cfg.task.scenario}")
+    out.mkdir(parents=True, exist_ok=True)
+    from quadinspect.rl.primitive import _write_config
+
+    _write_config(out / "config.yaml", cfg)
+    prior = out / "prior" / "prior.pt"
+    result: dict = {"out": str(out)}
+    if cfg.stage in ("prior", "all"):
+        p = train_skill_prior(cfg, resume=resume)
+        result["prior"] = str(p) if p else None
+        if p is None:
+            return result | {"stopped": True}
+    if cfg.stage in ("ppo", "all"):
+        s = train_skill_ppo(cfg, prior if prior.is_file() else None, resume=resume)
+        result["skill"] = str(s) if s else None
+        if s is None:
+            return result | {"stopped": True}
+    return result | {"stopped": False}

@@ -1,0 +1,58 @@
+"""Skill training: the prior pull is PPO's auxiliary loss, a tiny real run writes resumable checkpoints."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from quadinspect.rl.primitive import PrimitiveTrainConfig, train_primitive
+from quadinspect.rl.skill import PriorPull, SkillTrainConfig, train_skill
+from quadinspect.sim.batch import SimConfig
+from quadinspect.tasks.imitation import ImitationConfig
+from quadinspect.tasks.navigation import NavigationConfig
+
+
+def test_prior_pull_is_the_negative_log_likelihood_of_the_teacher_codes():
+    logits = torch.log_softmax(torch.randn(3, 5, 256), -1)  # [T, B, codes], already unpadded
+    actor = SimpleNamespace(output_distribution_params=(logits,))
+    labels = torch.randint(0, 256, (3, 5, 1))
+    batch = SimpleNamespace(observations={"teacher_code": labels.float()}, masks=None)
+    got = PriorPull(0.5).compute_loss(actor, batch, 15)
+    assert torch.allclose(got, F.nll_loss(logits.reshape(-1, 256), labels.reshape(-1)))
+    perfect = torch.full((3, 5, 256), -1e4).scatter(-1, labels, 0.0)
+    actor.output_distribution_params = (perfect,)
+    assert PriorPull(0.5).compute_loss(actor, batch, 15).item() == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.fixture(scope="module")
+def tiny_primitive(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("prim")
+    cfg = PrimitiveTrainConfig(out=str(out), teacher_iterations=1, student_iterations=1, save_every=1)
+    cfg.task = ImitationConfig(num_envs=8, clips=("a1_walk",), sim=SimConfig(num_workers=0))
+    cfg.ppo.num_steps_per_env = 4
+    cfg.dagger.num_steps_per_env = 4
+    cfg.dagger.batch_size = 16
+    cfg.dagger.updates_per_iteration = 1
+    cfg.dagger.buffer_size = 256
+    train_primitive(cfg)
+    return out / "student" / "student.pt"
+
+
+def test_tiny_skill_run_writes_prior_and_ppo_checkpoints(tiny_primitive: Path, tmp_path: Path):
+    cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), save_every=1)
+    cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 2, 4, 1
+    cfg.ppo.iterations, cfg.ppo.num_steps_per_env, cfg.ppo.num_mini_batches = 2, 4, 1
+    res = train_skill(cfg)
+    assert not res["stopped"]
+    assert (tmp_path / "prior" / "prior.pt").is_file() and (tmp_path / "ppo" / "skill.pt").is_file()
+    prior = torch.load(tmp_path / "prior" / "prior.pt", weights_only=False)["student_state_dict"]
+    skill = torch.load(tmp_path / "ppo" / "skill.pt", weights_only=False)["actor_state_dict"]
+    assert prior.keys() == skill.keys()  # PPO's actor is the prior's network, fine-tuned
+    rows = (tmp_path / "ppo" / "progress.jsonl").read_text().splitlines()
+    assert len(rows) == 2 and '"prior_ce"' in rows[0]
+    assert train_skill(cfg, resume=True)["skill"] == res["skill"]  # finished runs resume to their result
