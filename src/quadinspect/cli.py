@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "bench sim": "quadinspect.sim.bench:bench_sim_command",
     "bench train": "quadinspect.rl.bench:bench_train_command",
     "eval primitive": "quadinspect.rl.commands:eval_primitive_command",
+    "eval skill": "quadinspect.rl.commands:eval_skill_command",
     "export primitive": "quadinspect.rl.export:export_primitive_command",
     "inspect": "quadinspect.mission.commands:inspect_command",
     "motions capture": "quadinspect.motion.capture:capture_command",

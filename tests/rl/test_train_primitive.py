@@ -81,12 +81,19 @@ def test_resume_equals_an_uninterrupted_run(tmp_path: Path):
         assert not (tmp_path / "b" / "teacher" / "teacher.pt").exists()
         flag.requested = 0
         train_teacher(interrupted, resume=True, stop=flag)
+        # a finished 2-iteration run continued to 4 with --resume is the same run as well
+        short = _cfg(tmp_path / "c", teacher=2, save_every=2)
+        train_teacher(short, resume=False, stop=flag)
+        train_teacher(_cfg(tmp_path / "c", teacher=4, save_every=2), resume=True, stop=flag)
     finally:
         flag.restore()
-    a = torch.load(tmp_path / "a" / "teacher" / "teacher.pt", weights_only=False)["actor_state_dict"]
-    b = torch.load(tmp_path / "b" / "teacher" / "teacher.pt", weights_only=False)["actor_state_dict"]
-    assert a.keys() == b.keys()
-    assert all(torch.equal(a[k], b[k]) for k in a)
+
+    def actor(run: str) -> dict:
+        return torch.load(tmp_path / run / "teacher" / "teacher.pt", weights_only=False)["actor_state_dict"]
+
+    a, b, c = actor("a"), actor("b"), actor("c")
+    assert a.keys() == b.keys() == c.keys()
+    assert all(torch.equal(a[k], b[k]) and torch.equal(a[k], c[k]) for k in a)
 
 
 def test_eval_json_schema_on_a_tiny_primitive(tiny_run: Path):

@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 import numpy as np
 import tyro
 
+from quadinspect.rl.eval_skill import SkillEvalConfig
 from quadinspect.rl.evaluate import EvalConfig
 from quadinspect.rl.primitive import PrimitiveTrainConfig
 from quadinspect.rl.skill import SkillTrainConfig
@@ -144,4 +145,45 @@ def train_skill_command(
 
     cfg.task.scenario = scenario
     print(json.dumps(train_skill(cfg, resume=resume), indent=1))
+    return 0
+
+
+def eval_skill_command(
+    scenario: Annotated[Literal["flat", "holes", "hurdles", "rough", "cubes"], tyro.conf.Positional],
+    out: Path,
+    checkpoint: Path | None = None,
+    policy: Literal["skill", "prior", "teacher"] = "skill",
+    primitive: Path | None = None,
+    cfg: Annotated[SkillEvalConfig, tyro.conf.arg(name="")] = SkillEvalConfig(),  # noqa: B008 - tyro reads the default
+) -> int:
+    """Evaluate a skill on held-out scenario instances: eval.json + figures (Table III, Figs. 11–12).
+
+    Args:
+        scenario: Scenario family.
+        out: Output directory.
+        checkpoint: skill.pt (policy skill) or prior.pt (policy prior); not needed for the teacher.
+        policy: The trained skill, its DAgger prior, or the blind motion-matching teacher as a baseline.
+        primitive: Frozen primitive the skill decodes through (default: the shipped one).
+        cfg: Evaluation settings.
+    """
+    from quadinspect.report.skill import skill_figures
+    from quadinspect.rl.eval_skill import evaluate_skill
+    from quadinspect.rl.evaluate import write_json
+    from quadinspect.tasks.navigation import NavigationConfig
+
+    _check_out_dir(out)
+    doc, raw = evaluate_skill(
+        NavigationConfig(scenario=scenario), cfg, checkpoint, str(primitive) if primitive else None, policy
+    )
+    doc["checkpoint"] = str(checkpoint) if checkpoint else None
+    write_json(out / "eval.json", doc)
+    tmp = out / ".eval_raw.tmp.npz"
+    np.savez_compressed(tmp, **raw)
+    tmp.replace(out / "eval_raw.npz")
+    figs = skill_figures(out)
+    print(
+        f"{scenario} ({policy}): success {doc['success_rate']:.3f} over {doc['trials']} trials, avg speed"
+        f" {doc['avg_speed_mps']:.2f} m/s (command {doc['speed_cmd_mps']:.2f}), falls {doc['falls']},"
+        f" timeouts {doc['timeouts']}, {doc['codes_in_use']} codes; wrote {out / 'eval.json'} + {len(figs)} figures"
+    )
     return 0

@@ -220,7 +220,7 @@ def train_teacher(cfg: PrimitiveTrainConfig, resume: bool, stop: _StopFlag) -> P
     """PPO of the reference-residual teacher; returns its final checkpoint path."""
     out = Path(cfg.out) / "teacher"
     final = out / "teacher.pt"
-    if final.is_file() and resume:
+    if resume and _finished(final, cfg.teacher_iterations):
         return final
     task = dataclasses.replace(cfg.task, action_base="reference", seed=cfg.seed)
     torch.manual_seed(cfg.seed)
@@ -230,6 +230,8 @@ def train_teacher(cfg: PrimitiveTrainConfig, resume: bool, stop: _StopFlag) -> P
         start = 0
         ckpt = newest_checkpoint(out / "checkpoints") if resume else None
         t_offset, steps_offset = 0.0, 0
+        if ckpt is None:
+            fresh_stage(out)
         if ckpt is None and cfg.teacher_init:
             init = load_checkpoint(cfg.teacher_init, ("actor_state_dict",))
             alg.get_policy().load_state_dict(init["actor_state_dict"])
@@ -322,6 +324,23 @@ def train_teacher(cfg: PrimitiveTrainConfig, resume: bool, stop: _StopFlag) -> P
         env.close()
 
 
+def fresh_stage(out: Path) -> None:
+    """Start a stage from scratch: drop its periodic checkpoints, progress log and final file, so a later
+    ``--resume`` can never pick up a checkpoint of an earlier, different run."""
+    for p in (out / "checkpoints").glob("model_*.pt") if (out / "checkpoints").is_dir() else []:
+        p.unlink()
+    for name in ("progress.jsonl", "teacher.pt", "student.pt", "prior.pt", "skill.pt"):
+        (out / name).unlink(missing_ok=True)
+
+
+def _finished(final: Path, iterations: int) -> bool:
+    """A stage's final checkpoint exists and covers ``iterations`` (asking for more continues the run
+    from its newest periodic checkpoint)."""
+    if not final.is_file():
+        return False
+    return int(load_checkpoint(final).get("iter", iterations)) >= iterations
+
+
 def load_teacher_actor(path: Path, env: ImitationEnv, ppo: PPOConfig) -> torch.nn.Module:
     """The teacher's actor (rsl-rl MLPModel) from its final checkpoint."""
     d = load_checkpoint(path, ("actor_state_dict",))
@@ -342,7 +361,7 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
     """DAgger of the teacher into the VQ-VAE student; returns the final checkpoint (None if stopped)."""
     out = Path(cfg.out) / "student"
     final = out / "student.pt"
-    if final.is_file() and resume:
+    if resume and _finished(final, cfg.student_iterations):
         return final
     task = dataclasses.replace(cfg.task, action_base="current", seed=cfg.seed + 1)
     torch.manual_seed(cfg.seed + 1)
@@ -364,6 +383,8 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
         gen = torch.Generator().manual_seed(cfg.seed + 2)
         start, t_offset, steps_offset = 0, 0.0, 0
         ckpt = newest_checkpoint(out / "checkpoints") if resume else None
+        if ckpt is None:
+            fresh_stage(out)
         if ckpt is not None:
             d = load_checkpoint(ckpt, ("student_state_dict", "env_state", "iter"))
             student.load_state_dict(d["student_state_dict"])
@@ -507,6 +528,7 @@ def primitive_payload(
         "sampler_weights": env.sampler.weights.tolist(),
         "wall_s": wall_s,
         "env_steps": env_steps,
+        "iter": cfg.student_iterations,
     }
 
 
@@ -530,10 +552,12 @@ def train_primitive(cfg: PrimitiveTrainConfig, resume: bool = False) -> dict:
     _write_config(out / "config.yaml", cfg)
     stop = _StopFlag()
     try:
+        teacher_done = resume and _finished(out / "teacher" / "teacher.pt", cfg.teacher_iterations)
         teacher = train_teacher(cfg, resume, stop)
-        if not teacher.is_file():
+        if not _finished(teacher, cfg.teacher_iterations):
             return {"stopped": True, "stage": "teacher", "out": str(out)}
-        student = train_student(cfg, teacher, resume, stop)
+        # a student distilled from an earlier teacher is stale: it restarts when the teacher trained on
+        student = train_student(cfg, teacher, resume and teacher_done, stop)
         if student is None:
             return {"stopped": True, "stage": "student", "out": str(out)}
     finally:

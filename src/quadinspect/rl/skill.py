@@ -34,7 +34,15 @@ from quadinspect.policies.primitive import FrozenPrimitive, load_primitive, load
 from quadinspect.policies.skill import CategoricalDistribution, SkillModel
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, prune_checkpoints, save_checkpoint
 from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher, build_clip_bank
-from quadinspect.rl.primitive import ROLLOUT_THREADS, UPDATE_THREADS, _log_row, _progress, _StopFlag, _writer
+from quadinspect.rl.primitive import (
+    ROLLOUT_THREADS,
+    UPDATE_THREADS,
+    _log_row,
+    _progress,
+    _StopFlag,
+    _writer,
+    fresh_stage,
+)
 from quadinspect.rl.primitive import config_to_dict as _config_to_dict
 from quadinspect.tasks.imitation import ImitationConfig, load_clips
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
@@ -168,6 +176,8 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
         gen = torch.Generator().manual_seed(cfg.seed + 7)
         start, t_offset, steps_offset = 0, 0.0, 0
         ckpt = newest_checkpoint(out / "checkpoints") if resume else None
+        if ckpt is None:
+            fresh_stage(out)
         if ckpt is not None:  # resumes the networks and optimiser; episodes restart
             d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
             student.load_state_dict(d["student_state_dict"])
@@ -418,6 +428,8 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
             alg.symmetry = pull
         start, t_offset, steps_offset = 0, 0.0, 0
         ckpt = newest_checkpoint(out / "checkpoints") if resume else None
+        if ckpt is None:
+            fresh_stage(out)
         if ckpt is not None:
             d = load_checkpoint(ckpt, ("actor_state_dict", "iter"))
             alg.load(d, None, strict=True)

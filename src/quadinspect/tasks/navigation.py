@@ -91,6 +91,8 @@ class NavigationConfig:
     world_refresh_prob: float = 0.1
     """Chance that an ending episode's env moves into a newly sampled scenario instance."""
     history: int = 3
+    scenario_seed_offset: int = 0
+    """Added to every scenario seed: evaluation uses seeds no training run draws (training: seed · 1e6 + k)."""
     seed: int = 0
     sim: SimConfig = field(default_factory=skill_sim_config)
     sensors: SensorConfig = field(default_factory=SensorConfig.all)
@@ -158,16 +160,23 @@ class NavigationEnv:
         self.device = "cpu"
         self.rng = np.random.default_rng(cfg.seed)
         self.gen = torch.Generator().manual_seed(cfg.seed)
-        self._scenario_counter = cfg.seed * 1_000_003
+        self._scenario_counter = cfg.seed * 1_000_003 + cfg.scenario_seed_offset
+        self.scenario_params: list[dict] = [{} for _ in range(cfg.num_envs)]
+        """The parameter vector c of each env's current scenario instance."""
         self._flat_world = World(bounds=(-30.0, -30.0, 30.0, 30.0))  # one object: one compile, one raster
-        worlds, geo = zip(*(self._new_instance() for _ in range(n)), strict=True)
+        worlds, geo = [], []
+        for i in range(n):
+            w, g = self._new_instance()
+            worlds.append(w)
+            geo.append(g)
+            self.scenario_params[i] = self._last_params
         self.episode_geo = _Episode(
             start=np.array([g[0] for g in geo]),
             start_yaw=np.array([g[1] for g in geo]),
             target=np.array([g[2] for g in geo]),
         )
         sim_cfg = SimConfig(**{**cfg.sim.__dict__, "num_envs": n, "seed": cfg.seed})
-        self.sim = BatchedSim(list(worlds), sim_cfg, sensors=cfg.sensors)
+        self.sim = BatchedSim(worlds, sim_cfg, sensors=cfg.sensors)
         self.dt = sim_cfg.physics.timestep * sim_cfg.substeps
         self.window = max(1, round(cfg.progress_window_s / self.dt))
         self.stand = torch.tensor(self.sim.robot.stand_pose, dtype=torch.float32)
@@ -187,14 +196,17 @@ class NavigationEnv:
 
     # --- scenario instances -----------------------------------------------------------------------------
     def _new_instance(self) -> tuple[World, tuple[np.ndarray, float, np.ndarray]]:
-        """A freshly sampled world and its (start position, start yaw, target)."""
+        """A freshly sampled world and its (start position, start yaw, target); its parameters go to
+        ``self._last_params``."""
         self._scenario_counter += 1
+        self._last_params: dict = {"seed": self._scenario_counter}
         if self.cfg.scenario == "flat":
             yaw = float(self.rng.uniform(-math.pi, math.pi))
             d = float(self.rng.uniform(*self.cfg.flat_target_range))
             b = yaw + float(self.rng.uniform(-self.cfg.flat_bearing_range, self.cfg.flat_bearing_range))
             return self._flat_world, (np.array([0.0, 0.0, 0.0]), yaw, np.array([d * math.cos(b), d * math.sin(b)]))
         sc = make_scenario(self.cfg.scenario, self._scenario_counter)
+        self._last_params = {"seed": self._scenario_counter, **sc.params}
         return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))
 
     def _start_qpos(self, ids: np.ndarray) -> np.ndarray:
@@ -220,11 +232,15 @@ class NavigationEnv:
         if self.cfg.scenario == "flat":  # same plane: a new start heading and target every episode
             for i in idn:
                 _, (st, y, t) = self._new_instance()
+                self.scenario_params[i] = self._last_params
                 self.episode_geo.start[i], self.episode_geo.start_yaw[i], self.episode_geo.target[i] = st, y, t
         elif refresh and self.cfg.world_refresh_prob > 0:
             moved = idn[self.rng.random(len(idn)) < self.cfg.world_refresh_prob]
             if len(moved):
-                new = [self._new_instance() for _ in moved]
+                new = []
+                for i in moved:
+                    new.append(self._new_instance())
+                    self.scenario_params[i] = self._last_params
                 for i, (_, (s, y, t)) in zip(moved, new, strict=True):
                     self.episode_geo.start[i], self.episode_geo.start_yaw[i], self.episode_geo.target[i] = s, y, t
                 self.sim.set_worlds(moved, [w for w, _ in new], qpos=self._start_qpos(moved))
