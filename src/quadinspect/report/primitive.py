@@ -129,7 +129,8 @@ def learning_curves_figure(progress: dict[str, Path], path: Path) -> Path | None
         score = np.array([x["episode_score"] for x in r])
         rew = np.array([x["reward_per_step"] for x in r])
         axes[0].plot(steps / 1e6, score, label=f"{stage}: episode score")
-        axes[0].plot(steps / 1e6, rew, ls="--", label=f"{stage}: reward / step")
+        note = " (teacher-driven envs count 0)" if stage == "student" else ""
+        axes[0].plot(steps / 1e6, rew, ls="--", label=f"{stage}: reward / step{note}")
         axes[1].plot(wall, score, label=f"{stage}: episode score")
         offset_steps, offset_wall = steps[-1], wall[-1] * 3600.0
     axes[0].set_xlabel("env steps (M)")
