@@ -4,19 +4,19 @@ from __future__ import annotations
 
 import torch
 
-from quadinspect.rl.motion_matching import MotionMatchingTeacher, build_clip_bank
+from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher, build_clip_bank
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.batch import SimConfig
 from quadinspect.tasks.imitation import ImitationConfig, ImitationEnv, load_clips
 
 
-def _teacher(n: int = 5) -> MotionMatchingTeacher:
+def _teacher(n: int = 5, **kw) -> MotionMatchingTeacher:
     bank = build_clip_bank(load_clips(ImitationConfig()), go2_robot(), 0.01)
-    return MotionMatchingTeacher(None, bank, n, [1, 3], 0.01)
+    return MotionMatchingTeacher(None, bank, n, [1, 3], 0.01, MotionMatchingConfig(**kw))
 
 
 def test_rules_pick_spins_turns_and_the_nearest_speed():
-    t = _teacher()
+    t = _teacher(use_turn_clips=True)
     b = t.bank
     cmd = torch.tensor(
         [
@@ -67,3 +67,23 @@ def test_synthetic_reference_equals_the_imitation_reference_on_the_clip_itself()
         assert torch.allclose(got, expected, atol=2e-4), (got - expected).abs().max()
     finally:
         env.close()
+
+
+def test_by_default_moderate_bearings_steer_the_forward_gait_and_speed_steps_up():
+    t = _teacher(2)
+    cmd = torch.tensor([[5.0, 2.0, 3.0], [5.0, 2.0, 3.0]])
+    want = t.desired_clip(cmd, speed_level=torch.tensor([0.5, 3.0]))
+    assert [t.bank.category[i] for i in want.tolist()] == ["forward", "forward"]
+    slow, fast = t.bank.speed[want]
+    assert slow < 1.0 < 2.5 < fast  # from a standstill a walk first, at speed the fastest run
+
+
+def test_steering_bends_the_reference_toward_the_turn():
+    t = _teacher(1)
+    t.clip[0] = t.bank.names.index("a1_run")
+    t.phase[0] = 100
+    h = torch.tensor([0.3])
+    straight = t.reference(h)
+    left = t.reference(h, torch.tensor([0.6]))
+    # the look-ahead position (frame +3 starts at 27) moves left and the velocity turns left
+    assert left[0, 28] > straight[0, 28] and left[0, 27 + 22] > straight[0, 27 + 22]

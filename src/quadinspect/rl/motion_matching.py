@@ -6,8 +6,8 @@ at a commanded speed. This teacher provides it, blind (no exteroception), from t
 
 1. **Choose a clip** from the command (target bearing β in the heading frame, desired speed v*):
    |β| > ``spin_bearing_rad`` → turn on the spot (the spin clip, or its mirror for clockwise);
-   |β| > ``turn_bearing_rad`` → walk while turning (turn_left / turn_right);
-   else → the forward clip (walk, run, fast_run) whose speed is nearest v*.
+   else → the forward clip (walk, run, fast_run) whose speed is nearest v*, **steered** by bending its
+   reference path at a yaw rate proportional to β (or, with ``use_turn_clips``, the turn clips).
    A choice is held for at least ``min_dwell_s`` so the gait does not chatter.
 2. **Match the phase**: on a switch, start the new clip at the frame whose joint angles (and, weighted,
    velocities) are nearest the robot's now — classic motion matching.
@@ -52,6 +52,17 @@ class MotionMatchingConfig:
     """Shortest time a chosen clip is kept."""
     velocity_weight: float = 0.003
     """Weight of joint-velocity distance (rad²/s² → rad²) in the phase match."""
+    steer_gain: float = 2.0
+    """Forward gaits are steered by bending their reference: yaw rate = gain · bearing (1/s)…"""
+    steer_max_rate: float = 0.6
+    """…clamped to this (rad/s; the turn clips the primitive learned turn at 0.5)."""
+    accel_mps2: float = 0.0
+    """> 0: forward gaits step up gradually — the clip is chosen for a speed level that rises from a walk
+    toward v* at this rate (back to a walk when turning on the spot); 0: chosen by v* at once. On flat
+    ground (20 trials each) 1.0 gave 15% success against 30% without the ramp."""
+    use_turn_clips: bool = False
+    """Use the turn_left/right clips between the turn and spin bearings instead of steering the
+    forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
 
 
 @dataclass
@@ -153,24 +164,29 @@ class MotionMatchingTeacher:
         self.phase = torch.zeros(num_envs, dtype=torch.long)
         self.dwell = torch.zeros(num_envs, dtype=torch.long)
         self.fresh = torch.ones(num_envs, dtype=torch.bool)
+        self.level = torch.full((num_envs,), 0.5)
+        """Speed level of each env's forward gait (m/s), ramping toward v*."""
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
         self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
 
     def reset(self, ids: torch.Tensor) -> None:
         self.fresh[ids] = True
+        self.level[ids] = 0.5
 
-    def desired_clip(self, command: torch.Tensor) -> torch.Tensor:
-        """[N] clip index the rules ask for (the first clip of each turning kind, the nearest-speed forward one)."""
+    def desired_clip(self, command: torch.Tensor, speed_level: torch.Tensor | None = None) -> torch.Tensor:
+        """[N] clip index the rules ask for (the first clip of each turning kind, the nearest-speed forward
+        one; with a ``speed_level`` the forward gait is chosen for min(v*, level))."""
         bearing = torch.atan2(command[:, 1], command[:, 0])
-        v = command[:, 2]
+        v = command[:, 2] if speed_level is None else torch.minimum(command[:, 2], speed_level)
         fwd = self._forward[(self.bank.speed[self._forward][None, :] - v[:, None]).abs().argmin(-1)]
         c = self.cfg
         out = fwd.clone()
         turn = bearing.abs() > c.turn_bearing_rad
         spin = bearing.abs() > c.spin_bearing_rad
         left = bearing > 0
-        out = torch.where(turn & left, self._fixed["turn_left"][0], out)
-        out = torch.where(turn & ~left, self._fixed["turn_right"][0], out)
+        if c.use_turn_clips:
+            out = torch.where(turn & left, self._fixed["turn_left"][0], out)
+            out = torch.where(turn & ~left, self._fixed["turn_right"][0], out)
         out = torch.where(spin & left, self._fixed["spin_ccw"][0], out)
         out = torch.where(spin & ~left, self._fixed["spin_cw"][0], out)
         return out
@@ -186,8 +202,9 @@ class MotionMatchingTeacher:
             self.clip[i], self.phase[i] = c, int(d.argmin())
         self.dwell[ids] = 0
 
-    def reference(self, root_height: torch.Tensor) -> torch.Tensor:
-        """[N, 27·k] synthetic reference in the imitation task's layout, anchored at the robot."""
+    def reference(self, root_height: torch.Tensor, yaw_rate: torch.Tensor | None = None) -> torch.Tensor:
+        """[N, 27·k] synthetic reference in the imitation task's layout, anchored at the robot; with
+        ``yaw_rate`` [N] (rad/s) the clip's path is bent: frame k ahead turned by yaw_rate · k · dt."""
         b = self.bank
         now = b.start[self.clip] + self.phase
         hq_c = Q.yaw_quat(b.yaw[now])
@@ -196,13 +213,22 @@ class MotionMatchingTeacher:
             row = b.start[self.clip] + torch.minimum(self.phase + k, b.length[self.clip] - 1)
             rel = Q.quat_rotate_inv(hq_c, b.pos[row] - b.pos[now])
             rel[:, 2] = b.pos[row, 2] - root_height
-            parts += [
-                rel,
-                Q.rot6d(Q.quat_mul(Q.quat_conj(hq_c), b.quat[row])),
-                b.joint_pos[row],
-                Q.quat_rotate_inv(hq_c, b.lin_vel[row]),
-                b.ang_vel_body[row],
-            ]
+            orient = Q.quat_mul(Q.quat_conj(hq_c), b.quat[row])
+            vel = Q.quat_rotate_inv(hq_c, b.lin_vel[row])
+            ang = b.ang_vel_body[row]
+            if yaw_rate is not None:
+                turn = Q.yaw_quat(yaw_rate * k * self.dt)
+                half = Q.yaw_quat(0.5 * yaw_rate * k * self.dt)  # a circular arc's chord is turned by half
+                z = rel[:, 2:3].clone()
+                rel = Q.quat_rotate(half, rel)
+                rel[:, 2:3] = z
+                orient = Q.quat_mul(turn, orient)
+                vel = Q.quat_rotate(turn, vel)
+                # the extra yaw rate about world z, seen in the (nearly level) reference body frame
+                up = torch.zeros_like(ang)
+                up[:, 2] = 1.0
+                ang = ang + yaw_rate[:, None] * Q.quat_rotate_inv(Q.quat_mul(turn, b.quat[row]), up)
+            parts += [rel, Q.rot6d(orient), b.joint_pos[row], vel, ang]
         return torch.cat(parts, dim=-1)
 
     @torch.no_grad()
@@ -224,7 +250,7 @@ class MotionMatchingTeacher:
         self, command: torch.Tensor, root_height: torch.Tensor, joint_pos: torch.Tensor, joint_vel: torch.Tensor
     ) -> torch.Tensor:
         """Choose clips, match phases, and return this step's synthetic reference; phases advance by one."""
-        want = self.desired_clip(command)
+        want = self.desired_clip(command, self.level if self.cfg.accel_mps2 > 0 else None)
         min_dwell = max(1, round(self.cfg.min_dwell_s / self.dt))
         switch = self.fresh | ((want != self.clip) & (self.dwell >= min_dwell))
         end = self.phase + int(self.offsets.max()) + 2 >= self.bank.length[self.clip]
@@ -233,7 +259,12 @@ class MotionMatchingTeacher:
         if len(ids):
             self._match(ids, want[ids], joint_pos, joint_vel)
         self.fresh[:] = False
-        ref = self.reference(root_height)
+        spinning = torch.tensor([self.bank.category[i].startswith("spin") for i in self.clip.tolist()])
+        self.level = torch.where(spinning, torch.full_like(self.level, 0.5), self.level + self.cfg.accel_mps2 * self.dt)
+        bearing = torch.atan2(command[:, 1], command[:, 0])
+        steer = torch.clamp(self.cfg.steer_gain * bearing, -self.cfg.steer_max_rate, self.cfg.steer_max_rate)
+        forward = torch.tensor([self.bank.category[i] == "forward" for i in self.clip.tolist()])
+        ref = self.reference(root_height, torch.where(forward, steer, torch.zeros_like(steer)))
         self.phase += 1
         self.dwell += 1
         return ref
