@@ -182,3 +182,36 @@ def test_a_dead_worker_is_a_clear_error_not_a_hang():
         for _ in range(3):
             sim.step(np.tile(sim.robot.stand_pose, (4, 1)))
     sim.close()
+
+
+def test_trunk_contact_torques_and_a_divergence_flag_that_waits_to_be_read():
+    import math
+
+    with BatchedSim(World(), SimConfig(num_envs=2, num_workers=0)) as sim:
+        q = np.stack([sim.stand_qpos(World()), sim.stand_qpos(World())])
+        q[1, 2] = 0.15
+        q[1, 3:7] = [0.0, 1.0, 0.0, 0.0]  # upside down, trunk on the floor
+        sim.reset(qpos=q)
+        targets = np.tile(sim.robot.stand_pose, (2, 1))
+        for _ in range(20):
+            sim.step(targets)
+        assert sim.trunk_contact[0] == 0.0 and sim.trunk_contact[1] == 1.0
+        # PD law on the last physics step: τ = clip(Kp (q* − q) − Kd q̇) (state one substep back, so loose)
+        tau = sim.joint_torque[0]
+        assert np.all(np.abs(tau) <= 45.43 + 1e-6) and np.abs(tau).max() > 1.0
+        bad = targets.copy()
+        bad[0, 0] = math.nan
+        sim.step(bad)
+        sim.step(targets)  # a clean step: `diverged` forgets, take_diverged() does not
+        assert not sim.diverged.any()
+        assert sim.take_diverged().tolist() == [True, False]
+        assert not sim.take_diverged().any()
+
+
+def test_reset_without_a_state_stands_the_robot_at_the_world_origin():
+    with BatchedSim(World(), SimConfig(num_envs=1, num_workers=0)) as sim:
+        q = sim.stand_qpos(World(), (2.0, 1.0), yaw=1.0)
+        sim.reset(qpos=q[None])
+        assert np.allclose(sim.root_pos[0, :2], [2.0, 1.0])
+        sim.reset()
+        assert np.allclose(sim.root_pos[0, :2], [0.0, 0.0]) and np.allclose(sim.root_quat[0], [1, 0, 0, 0])

@@ -140,6 +140,7 @@ class _EnvGroup:
             (a["qpos"][i], d.qpos),
             (a["qvel"][i], d.qvel),
             (a["foot_sensors"][i], feet),
+            (a["actuator_force"][i], d.actuator_force),
         )
 
     def set_worlds(self, worlds: dict[int, World]) -> None:
@@ -320,6 +321,7 @@ class BatchedSim:
             "qpos": ((n, self.nq), np.float64),
             "qvel": ((n, self.nv), np.float64),
             "foot_sensors": ((n, FOOT_SENSOR_DIM), np.float64),
+            "actuator_force": ((n, probe.nu), np.float64),
             "diverged": ((n,), np.bool_),
             "reset_mask": ((n,), np.bool_),
             "reset_qpos": ((n, self.nq), np.float64),
@@ -344,7 +346,8 @@ class BatchedSim:
             layout["ground_z"] = ((n,), np.float64)
         self._shm = _Shared(layout)
         a = self._shm.arrays
-        self._foot_pos = a["foot_sensors"][:, 4:].reshape(n, 4, 3)
+        self._foot_pos = a["foot_sensors"][:, 5:].reshape(n, 4, 3)
+        self._diverged_since_read = np.zeros(n, dtype=bool)
         self.ctrl_addr = self.jmap.actuator
         self.divergence_count = 0
         self.step_count = 0
@@ -430,7 +433,26 @@ class BatchedSim:
     @property
     def foot_contact(self) -> np.ndarray:
         """[N, 4] whether each foot touches anything (1.0/0.0), one physics step (2 ms) old."""
-        return self._shm.arrays["foot_sensors"][:, :4]
+        # MuJoCo's 'found' counts the contacts (a foot on two geoms reports 2): flags are min(count, 1)
+        return np.minimum(self._shm.arrays["foot_sensors"][:, 1:5], 1.0)
+
+    @property
+    def trunk_contact(self) -> np.ndarray:
+        """[N] whether the trunk touches anything (1.0/0.0), one physics step (2 ms) old: a fall, or a
+        bar crept under too high."""
+        return np.minimum(self._shm.arrays["foot_sensors"][:, 0], 1.0)
+
+    @property
+    def joint_torque(self) -> np.ndarray:
+        """[N, 12] torque each actuator applied in the last physics step (N m), canonical joint order."""
+        return self._shm.arrays["actuator_force"][:, self.ctrl_addr]
+
+    def take_diverged(self) -> np.ndarray:
+        """[N] envs that diverged in any step since the last call (the flag survives until read here;
+        :attr:`diverged` is the last step's alone)."""
+        out = self._diverged_since_read.copy()
+        self._diverged_since_read[:] = False
+        return out
 
     @property
     def diverged(self) -> np.ndarray:
@@ -481,7 +503,8 @@ class BatchedSim:
     ) -> None:
         """Put ``env_ids`` (default all) into a state and refresh their read-outs and sensors.
 
-        ``qpos``/``qvel`` are ``[len(env_ids), nq/nv]`` (default: the previous reset state, at rest);
+        ``qpos``/``qvel`` are ``[len(env_ids), nq/nv]`` (default: standing at the env world's origin, at rest;
+        linear velocity in the world frame, angular in the body frame, as MuJoCo's free joint);
         friction defaults to a fresh sample from ``SimConfig.foot_friction_range``. PD targets are
         set to the reset joint angles so the robot holds its pose.
         """
@@ -494,6 +517,8 @@ class BatchedSim:
             if not np.isfinite(qpos).all():
                 raise ValueError("reset qpos contains NaN or Inf")
             a["reset_qpos"][ids] = qpos
+        else:
+            a["reset_qpos"][ids] = np.stack([self.stand_qpos(self.env_worlds[int(i)]) for i in ids])
         a["reset_qvel"][ids] = 0.0 if qvel is None else np.asarray(qvel).reshape(len(ids), self.nv)
         if foot_friction is None:
             lo, hi = self.cfg.foot_friction_range
@@ -514,6 +539,7 @@ class BatchedSim:
         sense = self.sensor_cfg is not None
         depth = sense and self.sensor_cfg.depth is not None and self.step_count % self._depth_period == 0
         self.divergence_count += self._call(_OP_STEP, sense, depth)
+        self._diverged_since_read |= a["diverged"]
         self.step_count += 1
         return self.diverged
 

@@ -89,13 +89,14 @@ def build_spec(
 
 
 def add_foot_sensors(spec: mujoco.MjSpec, robot: RobotSpec) -> None:
-    """Append, per foot, a contact sensor ('found': 1 if the foot body touches anything) and a frame
-    position sensor; :data:`FOOT_SENSOR_DIM` values at the end of ``sensordata``: 4 contacts, then 4 × xyz.
+    """Append a trunk contact sensor, then per foot a contact sensor ('found': 1 if the body touches
+    anything) and a frame position sensor; :data:`FOOT_SENSOR_DIM` values at the end of ``sensordata``:
+    trunk contact, 4 foot contacts, then 4 × xyz.
 
     MuJoCo evaluates sensors at the start of each physics step, so after ``mj_step`` they describe the
     state one physics step (2 ms) before ``qpos`` — read in one slice instead of a Python contact loop.
     """
-    for name in robot.foot_bodies:
+    for name in (robot.root_body, *robot.foot_bodies):
         s = spec.add_sensor()
         s.name = f"{name}_contact"
         s.type = mujoco.mjtSensor.mjSENS_CONTACT
@@ -110,8 +111,8 @@ def add_foot_sensors(spec: mujoco.MjSpec, robot: RobotSpec) -> None:
         s.objname = name
 
 
-FOOT_SENSOR_DIM = 16
-"""Values appended by :func:`add_foot_sensors` (4 contact flags + 4 positions)."""
+FOOT_SENSOR_DIM = 17
+"""Values appended by :func:`add_foot_sensors` (trunk contact flag + 4 foot contact flags + 4 positions)."""
 
 
 def build_model(

@@ -440,7 +440,7 @@ class ImitationEnv:
         t0 = time.perf_counter()
         self.sim.step(self.targets.double().numpy())
         self.physics_s += time.perf_counter() - t0
-        diverged = torch.from_numpy(self.sim.diverged.copy())
+        diverged = torch.from_numpy(self.sim.take_diverged())
         self._read_state()
         self.frame += 1
         self.episode_length_buf += 1

@@ -312,7 +312,7 @@ class NavigationEnv:
         cfg = self.cfg
         self.targets = targets.detach().float().clone()
         self.sim.step(self.targets.double().numpy())
-        diverged = torch.from_numpy(self.sim.diverged.copy())
+        diverged = torch.from_numpy(self.sim.take_diverged())
         self._read_state()
         self.episode_length_buf += 1
         to_target = self.target_xy - self.root_pos[:, :2]
