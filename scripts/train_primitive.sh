@@ -16,12 +16,14 @@ DEST=src/quadinspect/pretrained/primitive
 FIVE_GAITS=()
 for r in a1 laikago spirit40; do for g in backward jump run spin walk; do FIVE_GAITS+=("${r}_${g}"); done; done
 
-if [ ! -f "$A/teacher/checkpoints/model_250.pt" ]; then
+# A run of B in progress (e.g. restored from checkpoints/primitive/, see the README) needs no stage A.
+if [ -z "$(ls "$B"/teacher/checkpoints/model_*.pt 2>/dev/null)" ] && [ ! -f "$A/teacher/checkpoints/model_250.pt" ]; then
   # 900 planned iterations, stopped at 250 (the schedule of beta and sampler does not depend on the total)
   "$QI" train primitive --out "$A" --resume --teacher-iterations 250 --student-iterations 1 \
     --task.clips "${FIVE_GAITS[@]}" || true
 fi
-"$QI" train primitive --out "$B" --resume --teacher-iterations 800 --student-iterations 400 \
+TEACHER_ITERATIONS=${TEACHER_ITERATIONS:-800}
+"$QI" train primitive --out "$B" --resume --teacher-iterations "$TEACHER_ITERATIONS" --student-iterations 400 \
   --teacher-init "$A/teacher/checkpoints/model_250.pt"
 "$QI" eval primitive --checkpoint "$B/student/student.pt" --out "$B/eval"
 
