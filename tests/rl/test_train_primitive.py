@@ -12,7 +12,8 @@ from quadinspect.cli import main
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive, load_vqvae
 from quadinspect.rl.evaluate import EvalConfig, evaluate, vqvae_policy
-from quadinspect.rl.primitive import PrimitiveTrainConfig, _StopFlag, train_primitive, train_teacher
+from quadinspect.rl.primitive import PrimitiveTrainConfig, train_primitive, train_teacher
+from quadinspect.rl.runlog import StopFlag
 from quadinspect.sim.batch import SimConfig
 from quadinspect.tasks.imitation import ImitationConfig
 
@@ -72,7 +73,7 @@ def test_frozen_primitive_decodes_without_gradient_and_guards_its_codebook(tiny_
 def test_resume_equals_an_uninterrupted_run(tmp_path: Path):
     torch.set_num_threads(1)
     straight = _cfg(tmp_path / "a", teacher=4, save_every=2)
-    flag = _StopFlag()
+    flag = StopFlag()
     try:
         train_teacher(straight, resume=False, stop=flag)
         interrupted = _cfg(tmp_path / "b", teacher=4, save_every=2)

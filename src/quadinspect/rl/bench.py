@@ -22,7 +22,8 @@ from pathlib import Path
 import torch
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.rl.primitive import ROLLOUT_THREADS, UPDATE_THREADS, PPOConfig, make_teacher
+from quadinspect.rl.primitive import PPOConfig, make_teacher
+from quadinspect.rl.runlog import ROLLOUT_THREADS, UPDATE_THREADS
 from quadinspect.tasks.imitation import ImitationConfig, ImitationEnv
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,12 +33,21 @@ import torch.nn.functional as F
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.vqvae import VQVAEConfig, VQVAEPolicy, code_usage
-from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, prune_checkpoints, save_checkpoint
+from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
+from quadinspect.rl.runlog import (
+    ROLLOUT_THREADS,
+    UPDATE_THREADS,
+    StopFlag,
+    checkpoint_due,
+    config_to_dict,
+    fresh_stage,
+    log_iteration,
+    progress_bar,
+    save_periodic,
+    tensorboard_writer,
+    write_config,
+)
 from quadinspect.tasks.imitation import ImitationConfig, ImitationEnv, load_clips
-
-ROLLOUT_THREADS, UPDATE_THREADS = 1, 2
-"""Torch threads while the simulator workers step (1: a second thread spins on the workers' core)
-and during the network update (2) — measured in ``../shared/facts.md``."""
 
 
 @dataclass(kw_only=True)
@@ -102,11 +110,6 @@ class PrimitiveTrainConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     dagger: DAggerConfig = field(default_factory=DAggerConfig)
     vqvae: VQVAEConfig = field(default_factory=VQVAEConfig)
-
-
-def config_to_dict(cfg: Any) -> dict:
-    """A dataclass config as plain JSON-able data (tuples → lists)."""
-    return json.loads(json.dumps(dataclasses.asdict(cfg)))
 
 
 # --- the teacher ---------------------------------------------------------------------------------------
@@ -182,41 +185,7 @@ class EpisodeStats:
         }
 
 
-class _StopFlag:
-    """SIGINT/SIGTERM → stop at the next checkpoint; a second signal stops at once (after saving)."""
-
-    def __init__(self) -> None:
-        self.requested = 0
-        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
-
-    def _handle(self, signum, frame) -> None:
-        self.requested += 1
-        if self.requested >= 3:
-            raise KeyboardInterrupt
-
-    def restore(self) -> None:
-        for s, h in self._old.items():
-            signal.signal(s, h)
-
-
-def _writer(path: Path):
-    from torch.utils.tensorboard import SummaryWriter
-
-    return SummaryWriter(str(path))
-
-
-def _progress(total: int, initial: int, desc: str):
-    from tqdm import tqdm
-
-    return tqdm(total=total, initial=initial, desc=desc, unit="it", dynamic_ncols=True, mininterval=5.0)
-
-
-def _log_row(path: Path, row: dict) -> None:
-    with path.open("a") as f:
-        f.write(json.dumps(row) + "\n")
-
-
-def train_teacher(cfg: PrimitiveTrainConfig, resume: bool, stop: _StopFlag) -> Path:
+def train_teacher(cfg: PrimitiveTrainConfig, resume: bool, stop: StopFlag) -> Path:
     """PPO of the reference-residual teacher; returns its final checkpoint path."""
     out = Path(cfg.out) / "teacher"
     final = out / "teacher.pt"
@@ -243,12 +212,12 @@ def train_teacher(cfg: PrimitiveTrainConfig, resume: bool, stop: _StopFlag) -> P
             env.load_state_dict(d["env_state"])
             torch.set_rng_state(d["rng"])
             start, t_offset, steps_offset = d["iter"], d["wall_s"], d["env_steps"]
-        writer = _writer(out / "tb")
+        writer = tensorboard_writer(out / "tb")
         obs = env.get_observations()
         stats = EpisodeStats()
         n_steps = cfg.ppo.num_steps_per_env
         t0 = time.time() - t_offset
-        bar = _progress(cfg.teacher_iterations, start, "teacher")
+        bar = progress_bar(cfg.teacher_iterations, start, "teacher")
         timing = {"collect": 0.0, "update": 0.0}
         it = start
         while it < cfg.teacher_iterations:
@@ -280,29 +249,30 @@ def train_teacher(cfg: PrimitiveTrainConfig, resume: bool, stop: _StopFlag) -> P
                 "collect_s": timing["collect"],
                 "update_s": timing["update"],
             }
-            for k, v in row.items():
-                if k != "iter":
-                    writer.add_scalar(f"teacher/{k}", v, env_steps)
-            _log_row(out / "progress.jsonl", row)
+            log_iteration(out, writer, "teacher", row)
             bar.set_postfix(score=f"{summ['episode_score']:.3f}", term=f"{summ['early_termination_rate']:.2f}")
-            if it % cfg.save_every == 0 or it == cfg.teacher_iterations:
+
+            if checkpoint_due(it, cfg.teacher_iterations, cfg.save_every):
                 snapshot = env.state_dict()
-                env.load_state_dict(snapshot)  # same restore path as a resumed run
+                env.load_state_dict(snapshot)  # the same restore path as a resumed run: exact resume
+                save_periodic(
+                    out,
+                    it,
+                    cfg.keep,
+                    {
+                        **alg.save(),
+                        "iter": it,
+                        "env_state": snapshot,
+                        "rng": torch.get_rng_state(),
+                        "wall_s": row["wall_s"],
+                        "env_steps": env_steps,
+                        "config": config_to_dict(cfg),
+                        "obs_layout": env.layout,
+                        "sampler_weights": env.sampler.weights.tolist(),
+                        "clip_names": env.ref.names,
+                    },
+                )
                 obs = env.get_observations()
-                payload = {
-                    **alg.save(),
-                    "iter": it,
-                    "env_state": snapshot,
-                    "rng": torch.get_rng_state(),
-                    "wall_s": row["wall_s"],
-                    "env_steps": env_steps,
-                    "config": config_to_dict(cfg),
-                    "obs_layout": env.layout,
-                    "sampler_weights": env.sampler.weights.tolist(),
-                    "clip_names": env.ref.names,
-                }
-                save_checkpoint(out / "checkpoints" / f"model_{it}.pt", payload)
-                prune_checkpoints(out / "checkpoints", cfg.keep)
                 if stop.requested:
                     break
         bar.close()
@@ -322,15 +292,6 @@ def train_teacher(cfg: PrimitiveTrainConfig, resume: bool, stop: _StopFlag) -> P
         return final
     finally:
         env.close()
-
-
-def fresh_stage(out: Path) -> None:
-    """Start a stage from scratch: drop its periodic checkpoints, progress log and final file, so a later
-    ``--resume`` can never pick up a checkpoint of an earlier, different run."""
-    for p in (out / "checkpoints").glob("model_*.pt") if (out / "checkpoints").is_dir() else []:
-        p.unlink()
-    for name in ("progress.jsonl", "teacher.pt", "student.pt", "prior.pt", "skill.pt"):
-        (out / name).unlink(missing_ok=True)
 
 
 def _finished(final: Path, iterations: int) -> bool:
@@ -357,7 +318,7 @@ def make_student(cfg: PrimitiveTrainConfig, env: ImitationEnv) -> VQVAEPolicy:
     return VQVAEPolicy(cfg.vqvae, obs["proprio"].shape[1], obs["reference"].shape[1], env.num_actions)
 
 
-def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, stop: _StopFlag) -> Path | None:
+def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, stop: StopFlag) -> Path | None:
     """DAgger of the teacher into the VQ-VAE student; returns the final checkpoint (None if stopped)."""
     out = Path(cfg.out) / "student"
     final = out / "student.pt"
@@ -394,13 +355,13 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
             gen.set_state(d["gen"])
             buf, filled, head = _buffer_fix(d["buffer"], dc.buffer_size, P + R + 12), d["filled"], d["head"]
             start, t_offset, steps_offset = d["iter"], d["wall_s"], d["env_steps"]
-        writer = _writer(out / "tb")
+        writer = tensorboard_writer(out / "tb")
         obs = env.get_observations()
         n = env.num_envs
         teacher_driven = torch.zeros(n, dtype=torch.bool)
         stats = EpisodeStats()
         t0 = time.time() - t_offset
-        bar = _progress(cfg.student_iterations, start, "student")
+        bar = progress_bar(cfg.student_iterations, start, "student")
         it = start
         while it < cfg.student_iterations:
             beta = max(0.0, 1.0 - it / max(dc.beta_iterations, 1))
@@ -465,19 +426,18 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
                 "perplexity": perplexity,
                 "reseeded": reseeded,
             }
-            for k, v in row.items():
-                if k != "iter":
-                    writer.add_scalar(f"student/{k}", v, env_steps)
-            _log_row(out / "progress.jsonl", row)
+            log_iteration(out, writer, "student", row)
             bar.set_postfix(
                 act=f"{losses['action']:.3f}", codes=used, beta=f"{beta:.2f}", score=f"{summ['episode_score']:.3f}"
             )
-            if it % cfg.save_every == 0 or it == cfg.student_iterations:
+
+            if checkpoint_due(it, cfg.student_iterations, cfg.save_every):
                 snapshot = env.state_dict()
                 env.load_state_dict(snapshot)
-                obs = env.get_observations()
-                save_checkpoint(
-                    out / "checkpoints" / f"model_{it}.pt",
+                save_periodic(
+                    out,
+                    it,
+                    cfg.keep,
                     {
                         "student_state_dict": student.state_dict(),
                         "optimizer_state_dict": opt.state_dict(),
@@ -496,7 +456,7 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
                         "clip_names": env.ref.names,
                     },
                 )
-                prune_checkpoints(out / "checkpoints", cfg.keep)
+                obs = env.get_observations()
                 if stop.requested:
                     break
         bar.close()
@@ -549,8 +509,8 @@ def train_primitive(cfg: PrimitiveTrainConfig, resume: bool = False) -> dict:
     load_clips(cfg.task)  # fail early, naming the clip, before any process is forked
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    _write_config(out / "config.yaml", cfg)
-    stop = _StopFlag()
+    write_config(out / "config.yaml", cfg)
+    stop = StopFlag()
     try:
         teacher_done = resume and _finished(out / "teacher" / "teacher.pt", cfg.teacher_iterations)
         teacher = train_teacher(cfg, resume, stop)
@@ -565,11 +525,3 @@ def train_primitive(cfg: PrimitiveTrainConfig, resume: bool = False) -> dict:
     summary = {"stopped": False, "teacher": str(teacher), "primitive": str(student), "out": str(out)}
     (out / "train.json").write_text(json.dumps(summary, indent=1) + "\n")
     return summary
-
-
-def _write_config(path: Path, cfg: PrimitiveTrainConfig) -> None:
-    import yaml
-
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
-    tmp.replace(path)

@@ -32,18 +32,21 @@ from tensordict import TensorDict
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import FrozenPrimitive, load_primitive, load_vqvae
 from quadinspect.policies.skill import CategoricalDistribution, SkillModel
-from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, prune_checkpoints, save_checkpoint
+from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher, build_clip_bank
-from quadinspect.rl.primitive import (
+from quadinspect.rl.runlog import (
     ROLLOUT_THREADS,
     UPDATE_THREADS,
-    _log_row,
-    _progress,
-    _StopFlag,
-    _writer,
+    StopFlag,
+    checkpoint_due,
+    config_to_dict,
     fresh_stage,
+    log_iteration,
+    progress_bar,
+    save_periodic,
+    tensorboard_writer,
+    write_config,
 )
-from quadinspect.rl.primitive import config_to_dict as _config_to_dict
 from quadinspect.tasks.imitation import ImitationConfig, load_clips
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
@@ -167,7 +170,7 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
     torch.manual_seed(cfg.seed)
     primitive = load_primitive(cfg.primitive or None)
     env = CodebookEnv(NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed)), primitive)
-    stop = _StopFlag()
+    stop = StopFlag()
     try:
         teacher = _teacher_for(env.env, cfg.primitive or None)
         obs = env.get_observations()
@@ -183,10 +186,10 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
             student.load_state_dict(d["student_state_dict"])
             opt.load_state_dict(d["optimizer_state_dict"])
             start, t_offset, steps_offset = d["iter"], d["wall_s"], d["env_steps"]
-        writer = _writer(out / "tb")
+        writer = tensorboard_writer(out / "tb")
         n = env.num_envs
         t0 = time.time() - t_offset
-        bar = _progress(pc.iterations, start, "skill prior")
+        bar = progress_bar(pc.iterations, start, "skill prior")
         it = start
         teacher_driven = torch.zeros(n, dtype=torch.bool)
         while it < pc.iterations:
@@ -245,25 +248,24 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
                 "student_fall_rate": stats["fell"] / max(stats["done"], 1),
                 "student_speed_error_mps": stats["v_err"] / max(stats["done"], 1),
             }
-            for k, v in row.items():
-                if k != "iter":
-                    writer.add_scalar(f"prior/{k}", v, env_steps)
-            _log_row(out / "progress.jsonl", row)
+            log_iteration(out, writer, "prior", row)
             bar.set_postfix(loss=f"{loss_sum:.3f}", agree=f"{stats['agree']:.2f}", beta=f"{beta:.2f}")
-            if it % cfg.save_every == 0 or it == pc.iterations:
-                save_checkpoint(
-                    out / "checkpoints" / f"model_{it}.pt",
+
+            if checkpoint_due(it, pc.iterations, cfg.save_every):
+                save_periodic(
+                    out,
+                    it,
+                    cfg.keep,
                     {
                         "student_state_dict": student.state_dict(),
                         "optimizer_state_dict": opt.state_dict(),
                         "iter": it,
                         "wall_s": row["wall_s"],
                         "env_steps": env_steps,
-                        "config": _config_to_dict(cfg),
+                        "config": config_to_dict(cfg),
                         "obs_layout": env.env.layout,
                     },
                 )
-                prune_checkpoints(out / "checkpoints", cfg.keep)
                 if stop.requested:
                     break
         bar.close()
@@ -275,7 +277,7 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
             {
                 "kind": "quadinspect.skill_prior",
                 "student_state_dict": student.state_dict(),
-                "config": _config_to_dict(cfg),
+                "config": config_to_dict(cfg),
                 "obs_layout": env.env.layout,
                 "iter": it,
             },
@@ -420,7 +422,7 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
         NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed + 11)), load_primitive(cfg.primitive or None)
     )
     env = TeacherLabels(base, _teacher_for(base.env, cfg.primitive or None)) if pc.prior_coef > 0 else base
-    stop = _StopFlag()
+    stop = StopFlag()
     try:
         alg = make_skill_ppo(env, pc)
         pull = PriorPull(pc.prior_coef)
@@ -436,11 +438,11 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
             start, t_offset, steps_offset = d["iter"], d["wall_s"], d["env_steps"]
         elif prior is not None:
             alg.get_policy().load_state_dict(load_checkpoint(prior, ("student_state_dict",))["student_state_dict"])
-        writer = _writer(out / "tb")
+        writer = tensorboard_writer(out / "tb")
         obs = env.get_observations()
         n = env.num_envs
         t0 = time.time() - t_offset
-        bar = _progress(pc.iterations, start, f"skill {cfg.task.scenario}")
+        bar = progress_bar(pc.iterations, start, f"skill {cfg.task.scenario}")
         it = start
         while it < pc.iterations:
             pull.mirror_loss_coeff = pc.prior_coef * max(0.0, 1.0 - it / max(pc.prior_decay_iterations, 1))
@@ -479,24 +481,23 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
                 "code_entropy": losses["entropy"],
                 "prior_ce": losses.get("symmetry", 0.0),
             }
-            for k, v in row.items():
-                if k != "iter":
-                    writer.add_scalar(f"skill/{k}", v, env_steps)
-            _log_row(out / "progress.jsonl", row)
+            log_iteration(out, writer, "skill", row)
             bar.set_postfix(succ=f"{row['success_rate']:.2f}", fell=f"{row['fall_rate']:.2f}")
-            if it % cfg.save_every == 0 or it == pc.iterations:
-                save_checkpoint(
-                    out / "checkpoints" / f"model_{it}.pt",
+
+            if checkpoint_due(it, pc.iterations, cfg.save_every):
+                save_periodic(
+                    out,
+                    it,
+                    cfg.keep,
                     {
                         **alg.save(),
                         "iter": it,
                         "wall_s": row["wall_s"],
                         "env_steps": env_steps,
-                        "config": _config_to_dict(cfg),
+                        "config": config_to_dict(cfg),
                         "obs_layout": base.env.layout,
                     },
                 )
-                prune_checkpoints(out / "checkpoints", cfg.keep)
                 if stop.requested:
                     break
         bar.close()
@@ -508,7 +509,7 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
             {
                 "kind": "quadinspect.skill",
                 "actor_state_dict": alg.get_policy().state_dict(),
-                "config": _config_to_dict(cfg),
+                "config": config_to_dict(cfg),
                 "obs_layout": base.env.layout,
                 "scenario": cfg.task.scenario,
                 "primitive": cfg.primitive or "shipped",
@@ -525,9 +526,7 @@ def train_skill(cfg: SkillTrainConfig, resume: bool = False) -> dict:
     """Run the stages ``cfg.stage`` asks for; returns their checkpoint paths."""
     out = Path(cfg.out or f"runs/skill/{cfg.task.scenario}")
     out.mkdir(parents=True, exist_ok=True)
-    from quadinspect.rl.primitive import _write_config
-
-    _write_config(out / "config.yaml", cfg)
+    write_config(out / "config.yaml", cfg)
     prior = out / "prior" / "prior.pt"
     result: dict = {"out": str(out)}
     if cfg.stage in ("prior", "all"):

@@ -1,0 +1,92 @@
+"""What every training loop of the package shares: threads, progress, logs, periodic checkpoints, stop.
+
+Each stage writes into its own directory: ``progress.jsonl`` (one JSON row per iteration), ``tb/``
+(TensorBoard, x axis = env steps), ``checkpoints/model_<iter>.pt`` (atomic, the newest ``keep``
+kept) and its final file. SIGINT/SIGTERM stop a run at its next checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import signal
+from pathlib import Path
+from typing import Any
+
+from quadinspect.rl.checkpoint import prune_checkpoints, save_checkpoint
+
+ROLLOUT_THREADS, UPDATE_THREADS = 1, 2
+"""Torch threads while the simulator workers step (1: a second thread spins on the workers' core)
+and during the network update (2) — measured in ``../shared/facts.md``."""
+
+
+def config_to_dict(cfg: Any) -> dict:
+    """A dataclass config as plain JSON-able data (tuples → lists)."""
+    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+
+
+def write_config(path: Path, cfg: Any) -> None:
+    """The resolved config as YAML, written atomically."""
+    import yaml
+
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
+    tmp.replace(path)
+
+
+class StopFlag:
+    """SIGINT/SIGTERM → stop at the next checkpoint; a third signal interrupts at once."""
+
+    def __init__(self) -> None:
+        self.requested = 0
+        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def _handle(self, signum, frame) -> None:
+        self.requested += 1
+        if self.requested >= 3:
+            raise KeyboardInterrupt
+
+    def restore(self) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
+def tensorboard_writer(path: Path):
+    from torch.utils.tensorboard import SummaryWriter
+
+    return SummaryWriter(str(path))
+
+
+def progress_bar(total: int, initial: int, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=desc, unit="it", dynamic_ncols=True, mininterval=5.0)
+
+
+def log_iteration(out: Path, writer, tag: str, row: dict) -> None:
+    """Append ``row`` to ``progress.jsonl`` and every numeric field to TensorBoard at ``row['env_steps']``."""
+    with (out / "progress.jsonl").open("a") as f:
+        f.write(json.dumps(row) + "\n")
+    for k, v in row.items():
+        if k != "iter" and isinstance(v, (int, float)):
+            writer.add_scalar(f"{tag}/{k}", v, row["env_steps"])
+
+
+def checkpoint_due(it: int, total: int, save_every: int) -> bool:
+    """Whether iteration ``it`` (1-based, after it ran) saves a periodic checkpoint."""
+    return it % save_every == 0 or it == total
+
+
+def save_periodic(out: Path, it: int, keep: int, payload: dict) -> None:
+    """Write ``checkpoints/model_<it>.pt`` atomically and keep the newest ``keep``."""
+    save_checkpoint(out / "checkpoints" / f"model_{it}.pt", payload)
+    prune_checkpoints(out / "checkpoints", keep)
+
+
+def fresh_stage(out: Path) -> None:
+    """Start a stage from scratch: drop its periodic checkpoints, progress log and final file, so a later
+    ``--resume`` can never pick up a checkpoint of an earlier, different run."""
+    for p in (out / "checkpoints").glob("model_*.pt") if (out / "checkpoints").is_dir() else []:
+        p.unlink()
+    for name in ("progress.jsonl", "teacher.pt", "student.pt", "prior.pt", "skill.pt"):
+        (out / name).unlink(missing_ok=True)
