@@ -215,3 +215,18 @@ def test_reset_without_a_state_stands_the_robot_at_the_world_origin():
         assert np.allclose(sim.root_pos[0, :2], [2.0, 1.0])
         sim.reset()
         assert np.allclose(sim.root_pos[0, :2], [0.0, 0.0]) and np.allclose(sim.root_quat[0], [1, 0, 0, 0])
+
+
+def test_workers_ignore_interrupts_so_the_parent_can_stop_cleanly():
+    import os
+    import signal
+
+    with BatchedSim(World(), SimConfig(num_envs=2, num_workers=2)) as sim:
+        sim.reset()
+        for p in sim._procs:
+            os.kill(p.pid, signal.SIGTERM)
+            os.kill(p.pid, signal.SIGINT)
+        targets = np.tile(sim.robot.stand_pose, (2, 1))
+        for _ in range(3):
+            sim.step(targets)  # would raise "simulation worker died" if a signal had killed it
+        assert all(p.is_alive() for p in sim._procs)

@@ -241,9 +241,27 @@ class MotionMatchingTeacher:
         joint_vel: torch.Tensor,
     ) -> torch.Tensor:
         """[N] code indices for this step; advances the teacher's clip phases."""
+        return self.act_soft(proprio, command, root_height, joint_pos, joint_vel)[0]
+
+    @torch.no_grad()
+    def act_soft(
+        self,
+        proprio: torch.Tensor,
+        command: torch.Tensor,
+        root_height: torch.Tensor,
+        joint_pos: torch.Tensor,
+        joint_vel: torch.Tensor,
+        temperature: float = 1.0,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(code indices [N], soft labels [N, K]): q_k ∝ exp(−‖z_e − e_k‖² / τ) with τ = ``temperature`` ×
+        the batch's mean nearest-code distance — neighbouring codes that decode to nearly the same action
+        share the label instead of one of them being "right"."""
         ref = self.advance(command, root_height, joint_pos, joint_vel)
-        _, idx = self.net.quantize(self.net.encode(proprio, ref))
-        return idx
+        z_e = self.net.encode(proprio, ref)
+        _, idx = self.net.quantize(z_e)
+        d = torch.cdist(z_e, self.net.codebook).square()
+        tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
+        return idx, torch.softmax(-d / tau, dim=-1)
 
     @torch.no_grad()
     def advance(

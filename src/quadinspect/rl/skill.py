@@ -104,6 +104,10 @@ class SkillPriorConfig:
     num_mini_batches: int = 4
     beta_iterations: int = 100
     """β (share of envs the teacher drives) falls linearly from 1 to 0 over these iterations."""
+    label_temperature: float = 1.0
+    """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × mean nearest-code distance; 0 = the teacher's
+    code as a hard label (learned slowly: agreement 0.12 and every student episode a fall after 30
+    iterations on flat ground)."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
 
 
@@ -202,13 +206,18 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
             with torch.inference_mode():
                 teacher_driven = torch.rand(n, generator=gen) < beta
                 for _ in range(pc.num_steps_per_env):
-                    label = teacher.act(
-                        obs["proprio"], obs["command"], obs["proprio"][:, 0], env.env.joint_pos, env.env.joint_vel
+                    label, soft = teacher.act_soft(
+                        obs["proprio"],
+                        obs["command"],
+                        obs["proprio"][:, 0],
+                        env.env.joint_pos,
+                        env.env.joint_vel,
+                        max(pc.label_temperature, 1e-6),
                     )
                     s_code = student(obs, stochastic_output=False).reshape(-1).long()
                     stats["agree"] += float((s_code == label).float().mean()) / pc.num_steps_per_env
                     seq_obs.append(obs.clone())
-                    seq_label.append(label)
+                    seq_label.append(soft if pc.label_temperature > 0 else label)
                     code = torch.where(teacher_driven, label, s_code)
                     obs, _, done, ex = env.step(code[:, None].float())
                     seq_done.append(done.clone())
@@ -305,7 +314,7 @@ def _sequence_loss(
         feats = student._features(ob)
         out, h = student.rnn.rnn(feats.unsqueeze(0), h)
         logits = student.head(out.squeeze(0))
-        loss = loss + F.cross_entropy(logits, label[envs])
+        loss = loss + F.cross_entropy(logits, label[envs])  # hard indices or soft label distributions
         keep = (~seq_done[t][envs]).float()[None, :, None]
         h = tuple(x * keep for x in h)
     return loss / len(seq_obs)

@@ -18,6 +18,7 @@ import math
 import mmap
 import multiprocessing as mp
 import os
+import signal
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -259,6 +260,10 @@ def _worker_main(sim: BatchedSim, ids: np.ndarray, w: int, conn, cmd_r: int, don
     and the worker's own wake-up hides behind the parent's share of the envs.
     """
     os.environ["OMP_NUM_THREADS"] = "1"
+    # Ctrl-C reaches the whole process group and `kill`/`pkill` may hit workers too: the parent decides
+    # when to stop (a training run stops at its next checkpoint) and a worker ends when its pipe closes.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     a = sim._shm.arrays
     sync, cmd, result = a["sync"], a["cmd"], a["result"]
     try:
