@@ -59,7 +59,7 @@ def eval_primitive_command(
     net, meta = load_vqvae(checkpoint)
     task = ImitationConfig(**_task_fields(meta["task"]))
     doc, raw = evaluate(vqvae_policy(net), task, cfg, tuple(str(c) for c in clip), net.cfg.num_codes)
-    doc["checkpoint"] = str(checkpoint or shipped_primitive_path())
+    doc["checkpoint"] = str(checkpoint) if checkpoint else "shipped: quadinspect/pretrained/primitive/primitive.pt"
     doc["config"] = dataclasses.asdict(cfg)
     write_json(out / "eval.json", doc)
     tmp = out / ".eval_raw.tmp.npz"
