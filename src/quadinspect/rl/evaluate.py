@@ -57,7 +57,8 @@ class EvalConfig:
 
 @dataclass
 class _Acc:
-    n: np.ndarray
+    """Per-env sums of per-step metrics over the steps that count (masked)."""
+
     sums: dict[str, np.ndarray] = field(default_factory=dict)
 
     def add(self, key: str, value: torch.Tensor, mask: torch.Tensor) -> None:
@@ -125,7 +126,7 @@ def _run(env: ImitationEnv, policy: Policy, cfg: EvalConfig, clips: list, e: int
         env._obs = env._observe()
     active = torch.ones(n, dtype=torch.bool)
     steps = np.zeros(n)
-    acc = _Acc(n=np.zeros(n))
+    acc = _Acc()
     fell = torch.zeros(n, dtype=torch.bool)
     ended_ok = torch.zeros(n, dtype=torch.bool)
     tracked = torch.zeros(n)
