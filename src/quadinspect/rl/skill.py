@@ -104,10 +104,12 @@ class SkillPriorConfig:
     num_mini_batches: int = 4
     beta_iterations: int = 100
     """β (share of envs the teacher drives) falls linearly from 1 to 0 over these iterations."""
-    label_temperature: float = 1.0
+    label_temperature: float = 0.1
     """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × mean nearest-code distance; 0 = the teacher's
-    code as a hard label (learned slowly: agreement 0.12 and every student episode a fall after 30
-    iterations on flat ground)."""
+    code as a hard label. Measured on flat ground (256 envs): hard labels reached agreement 0.12 after 30
+    iterations; factor 1.0 made the labels nearly uniform (≈ 5.4 nats) and reached 0.16 after 75; 0.1
+    reached 0.29 after 250 — but that prior still does not walk to the target (0 of 30 held-out trials,
+    argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
 
 
