@@ -8,12 +8,19 @@ and small commands start fast.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import errno
 import functools
 import importlib
+import inspect
 import io
+import os
 import re
 import sys
+import typing
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import tyro
 
@@ -70,22 +77,66 @@ def _parse(fn: Callable[..., object], args: list[str], prog: str) -> Callable[[]
     """Parse ``args`` for ``fn`` with tyro; return a thunk that runs it, or an exit code.
 
     Parsing happens apart from running so that tyro's boxed error report can be folded into one
-    line (``error: …``) without also capturing what the command itself writes to stderr.
+    line (``error: …``) without also capturing what the command itself writes to stderr. The parsed
+    values then pass the checks every command shares (:func:`quadinspect.validate.check_arguments`)
+    and a sequence flag given without values is refused (tyro would take it as an empty list).
     """
+    bound: dict[str, Any] = {}
 
     @functools.wraps(fn)
     def bind(*a, **kw):
+        bound.update(inspect.signature(fn).bind(*a, **kw).arguments)
         return lambda: fn(*a, **kw)
 
     err = io.StringIO()
     try:
         with contextlib.redirect_stderr(err):
-            return tyro.cli(bind, args=args, prog=prog)
+            run = tyro.cli(bind, args=args, prog=prog)
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else 1
         if code != 0:
             print(f"error: {_one_line(err.getvalue())} (see '{prog} --help')", file=sys.stderr)
         return code
+    _check_parsed(fn, bound, args)
+    return run
+
+
+def _flag_prefixes(fn: Callable[..., object]) -> dict[str, str]:
+    """Parameter name → the flag prefix tyro gives it ('' for ``tyro.conf.arg(name="")`` configs)."""
+    try:
+        hints = typing.get_type_hints(fn, include_extras=True)
+    except Exception:  # an unresolvable annotation: fall back to the parameter names
+        hints = {}
+    out = {}
+    for name in inspect.signature(fn).parameters:
+        meta = getattr(hints.get(name), "__metadata__", ())
+        out[name] = "" if any(getattr(m, "name", None) == "" for m in meta) else name
+    return out
+
+
+def _flag_values(prefix: str, value: Any, into: dict[str, Any]) -> None:
+    if prefix:
+        into["--" + prefix.replace("_", "-")] = value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            _flag_values(f"{prefix}.{f.name}" if prefix else f.name, getattr(value, f.name), into)
+
+
+def _check_parsed(fn: Callable[..., object], bound: dict[str, Any], args: list[str]) -> None:
+    from quadinspect.validate import check_arguments
+
+    prefixes = _flag_prefixes(fn)
+    flags: dict[str, Any] = {}
+    for name, value in bound.items():
+        _flag_values(prefixes.get(name, name), value, flags)
+    for i, tok in enumerate(args):
+        if not tok.startswith("--") or "=" in tok:
+            continue
+        nxt = args[i + 1] if i + 1 < len(args) else None
+        value = flags.get(tok)
+        if (nxt is None or nxt.startswith("--")) and isinstance(value, list | tuple) and not value:
+            raise QuadinspectError(f"{tok} needs at least one value (leave the flag out for the default)")
+    check_arguments([(prefixes.get(name, name), name, value) for name, value in bound.items()])
 
 
 def _one_line(report: str) -> str:
@@ -103,6 +154,8 @@ def _one_line(report: str) -> str:
         elif line and not line.startswith("╰"):
             body.append(line)
     text = " ".join(body) or "invalid arguments"
+    if title and text.lower().startswith(title.lower()):
+        title = ""  # tyro repeats the title as the first body line for some errors
     return re.sub(r"\s+", " ", f"{title}: {text}" if title else text)
 
 
@@ -117,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
 
         print(f"quadinspect {__version__}")
         return 0
+    rest: list[str] = []
     try:
         name, rest = _resolve(argv)
         module, func = COMMANDS[name].split(":")
@@ -126,17 +180,55 @@ def main(argv: list[str] | None = None) -> int:
             return run
         return int(run() or 0)
     except QuadinspectError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
-        print(f"error: {e.strerror or e}: {e.filename}", file=sys.stderr)
+        print(f"error: {_single(str(e))}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into `head` etc.: stop quietly
-        sys.stderr.close()
+        with contextlib.suppress(OSError):
+            sys.stderr.close()
         return 0
+    except OSError as e:  # a path the user named: missing, a directory, not writable, disk full …
+        print(f"error: {_os_error(e, rest)}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("error: out of memory (the arguments ask for more than this machine holds; use smaller sizes)",
+              file=sys.stderr)  # fmt: skip
+        return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print("interrupted (outputs left as they were before the command)", file=sys.stderr)
         return 130
+    except Exception as e:  # a bug, not the user's input: still one line, the traceback on request
+        if os.environ.get("QUADINSPECT_TRACEBACK"):
+            raise
+        print(
+            f"error: internal error {type(e).__name__}: {_single(str(e))} "
+            "(a bug in quadinspect; set QUADINSPECT_TRACEBACK=1 for the traceback)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _single(text: str) -> str:
+    return re.sub(r"\s+", " ", text).strip()
+
+
+def _os_error(e: OSError, args: list[str]) -> str:
+    """One line for an OSError, naming the flag whose value is (or contains) the failing path."""
+    reason = e.strerror or (errno.errorcode.get(e.errno or 0) if e.errno else None) or type(e).__name__
+    path = e.filename
+    if path is None:
+        return f"{reason}: {_single(str(e))}"
+    path = str(path)
+    label = path
+    for i, tok in enumerate(args):
+        if i == 0 or not args[i - 1].startswith("--"):
+            continue
+        try:
+            if tok == path or Path(tok) in Path(path).parents or Path(path) in Path(tok).parents:
+                label = f"{args[i - 1]} {tok}" if tok == path else f"{args[i - 1]} {tok} ({path})"
+                break
+        except (TypeError, ValueError):
+            continue
+    return f"{label}: {reason}"
 
 
 if __name__ == "__main__":

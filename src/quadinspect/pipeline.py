@@ -13,6 +13,7 @@ import json
 import time
 from pathlib import Path
 
+from quadinspect.fileio import ensure_dir, write_json
 from quadinspect.planning.commands import plan_command
 from quadinspect.terrain.commands import site_build_command
 
@@ -34,7 +35,10 @@ def pipeline_command(
         controller: Controller of the mission (see 'quadinspect inspect --help').
         mission_time: Simulated seconds of the mission (0 = the whole route; ≈ 1/7 of it in wall time here).
     """
-    out.mkdir(parents=True, exist_ok=True)
+    from quadinspect.validate import non_negative
+
+    non_negative(mission_time, "--mission-time", "s")
+    ensure_dir(out, "--out")
     stages = []
     t0 = time.perf_counter()
     site_dir, route_dir = out / "site", out / "route"
@@ -76,6 +80,6 @@ def pipeline_command(
         }
         mission = json.loads((out / "mission" / "mission.json").read_text())
         summary["mission"] = {"controller": controller, **mission["metrics"]}
-    (out / "pipeline.json").write_text(json.dumps(summary, indent=2))
+    write_json(out / "pipeline.json", summary, indent=2)
     print(f"pipeline {'done' if rc == 0 else 'FAILED'} in {time.perf_counter() - t0:.1f} s → {out / 'pipeline.json'}")
     return rc

@@ -123,7 +123,8 @@ def test_tencent_round_trip_with_hind_leg_names(tmp_path):
     n = 7
     quat = rng.normal(size=(n, 4))
     quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-    frames = np.concatenate([rng.normal(size=(n, 3)), quat, rng.normal(size=(n, 12))], axis=1)
+    root = np.array([0.0, 0.0, 0.3]) + 0.01 * rng.normal(size=(n, 3))  # a physical root path (≤ 30 m/s)
+    frames = np.concatenate([root, quat, rng.normal(size=(n, 12))], axis=1)
     doc = {"FrameDuration": 1 / 120, "LegOrder": ["FR", "FL", "HR", "HL"], "Frames": frames.tolist()}
     clip = load_tencent(_write(tmp_path / "dog_fast_run_ret.txt", doc), go2)
     assert clip.gait == "run" and clip.fps == pytest.approx(120.0)
@@ -142,12 +143,12 @@ def test_joints_are_mapped_by_name_not_position():
         fps=50.0,
         root_pos=np.zeros((2, 3)),
         root_quat=np.tile([1.0, 0, 0, 0], (2, 1)),
-        joint_pos=np.tile(np.arange(12.0)[::-1], (2, 1)),
+        joint_pos=np.tile(0.1 * np.arange(12.0)[::-1], (2, 1)),  # distinct angles within ±2π
         joint_names=go2.joint_names[::-1],
         robot="go2",
         gait="walk",
     )
-    np.testing.assert_allclose(canonical_joint_pos(clip, go2)[0], np.arange(12.0))
+    np.testing.assert_allclose(canonical_joint_pos(clip, go2)[0], 0.1 * np.arange(12.0))
     clip.joint_names = tuple(n.replace("FL", "XX") for n in clip.joint_names)
     with pytest.raises(QuadinspectError, match="joint names"):
         canonical_joint_pos(clip, go2)

@@ -13,7 +13,6 @@ steady gait, not the start from a stand.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -23,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import ensure_dir, write_json
 from quadinspect.motion.clip import Clip, GaitName
 from quadinspect.motion.controller import (
     GAITS,
@@ -378,11 +378,10 @@ def capture_command(
         raise QuadinspectError(f"--label must be letters, digits and underscores, got {label!r}")
     cmd, timing = resolve_gait(gait, params, controller_config(spec))
     result = run_capture(spec, gait, CaptureConfig(duration_s=duration, seed=seed), cmd, timing=timing, label=label)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_dir(out, "--out")
     stem = f"{spec.name}_{label}"
     result.clip.save(out / f"{stem}.npz")
     report = dict(result.report, clip=str(out / f"{stem}.npz"))
-    (out / f"{stem}.json").write_text(json.dumps(report, indent=2) + "\n")
+    write_json(out / f"{stem}.json", report, indent=2)
     print(_summary(report))
     return 1 if report["fell"] else 0

@@ -36,6 +36,20 @@ GAITS: tuple[str, ...] = get_args(GaitName)
 ``motion.controller`` gives each its command and timing)."""
 KEYPOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{kind}" for kind in ("foot", "hip") for leg in ("FL", "FR", "RL", "RR"))
 
+# The physical envelope a clip must stay inside (checked on construction, so on every load and import).
+FPS_RANGE: tuple[float, float] = (2.0, 2000.0)
+"""Frame rate (Hz) bounds: a frame lasts 0.5 ms to 0.5 s (files store it as fps or FrameDuration)."""
+ROOT_XY_MAX_M = 1000.0
+"""Largest horizontal distance (m) of the root from the world origin."""
+ROOT_Z_RANGE_M: tuple[float, float] = (-1.0, 10.0)
+"""Root height bounds (m, world z): below -1 m or above 10 m is not a quadruped on the ground."""
+ROOT_SPEED_MAX_MPS = 30.0
+"""Largest root speed between consecutive frames (m/s): faster is a teleport or a unit mix-up."""
+JOINT_ABS_MAX_RAD = 2 * np.pi
+"""Largest joint angle magnitude (rad); beyond a full turn the angles are not radians."""
+KEYPOINT_ABS_MAX_M = ROOT_XY_MAX_M + 10.0
+"""Largest keypoint coordinate magnitude (m)."""
+
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of wxyz quaternions, broadcasting over leading axes."""
@@ -95,7 +109,15 @@ class Clip:
 
     def __post_init__(self) -> None:
         self.root_pos = np.asarray(self.root_pos, dtype=np.float64)
-        self.root_quat = canonicalize_quat(np.asarray(self.root_quat, dtype=np.float64))
+        quat = np.asarray(self.root_quat, dtype=np.float64)
+        if quat.ndim == 2 and quat.shape[1] == 4 and np.all(np.isfinite(quat)):
+            norm = np.linalg.norm(quat, axis=-1)
+            if np.any(norm < 1e-6):
+                raise QuadinspectError(
+                    f"clip: root_quat frame {int(np.argmax(norm < 1e-6))} is a zero quaternion (not a rotation)"
+                )
+            quat = canonicalize_quat(quat)
+        self.root_quat = quat
         self.joint_pos = np.asarray(self.joint_pos, dtype=np.float64)
         self.joint_names = tuple(str(n) for n in self.joint_names)
         if self.keypoints is not None:
@@ -139,8 +161,9 @@ class Clip:
 
     def save(self, path: str | Path) -> Path:
         """Write the clip atomically to ``path`` (.npz)."""
+        from quadinspect.fileio import save_npz
+
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays: dict[str, np.ndarray] = dict(
             fps=np.array(self.fps),
             root_pos=self.root_pos,
@@ -155,18 +178,18 @@ class Clip:
             arrays["keypoints"] = self.keypoints
         for k, v in self.extra.items():
             arrays[f"extra_{k}"] = np.asarray(v)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(tmp, **arrays)
-        tmp.replace(path)
-        return path
+        return save_npz(path, compressed=True, **arrays)
 
 
 def validate(clip: Clip, where: str = "clip") -> None:
     """Raise QuadinspectError naming ``where`` if shapes or values are inconsistent."""
     t = len(clip.root_pos)
     problems = []
-    if not (np.isfinite(clip.fps) and clip.fps > 0):
-        problems.append(f"fps must be > 0, got {clip.fps}")
+    if not (np.isfinite(clip.fps) and FPS_RANGE[0] <= clip.fps <= FPS_RANGE[1]):
+        problems.append(
+            f"fps must be in [{FPS_RANGE[0]:g}, {FPS_RANGE[1]:g}] (frame duration {1 / FPS_RANGE[1]:g} s to "
+            f"{1 / FPS_RANGE[0]:g} s), got {clip.fps}"
+        )
     if t < 2:
         problems.append(f"needs at least 2 frames, has {t}")
     if clip.root_pos.shape != (t, 3):
@@ -180,11 +203,56 @@ def validate(clip: Clip, where: str = "clip") -> None:
     if clip.keypoints is not None and clip.keypoints.shape != (t, 8, 3):
         problems.append(f"keypoints shape {clip.keypoints.shape}, expected ({t}, 8, 3)")
     if not problems:
-        for name in ("root_pos", "root_quat", "joint_pos"):
-            if not np.all(np.isfinite(getattr(clip, name))):
-                problems.append(f"{name} contains NaN or Inf")
+        problems += _physical_problems(clip)
     if problems:
         raise QuadinspectError(f"{where}: " + "; ".join(problems))
+
+
+def _physical_problems(clip: Clip) -> list[str]:
+    """Non-finite values and values outside the physical envelope, each naming its field."""
+    arrays = {"root_pos": clip.root_pos, "root_quat": clip.root_quat, "joint_pos": clip.joint_pos}
+    if clip.keypoints is not None:
+        arrays["keypoints"] = clip.keypoints
+    for k, v in clip.extra.items():
+        if np.issubdtype(np.asarray(v).dtype, np.floating):
+            arrays[f"extra_{k}"] = np.asarray(v)
+    out = []
+    for name, a in arrays.items():
+        bad = ~np.isfinite(a)
+        if bad.any():
+            out.append(
+                f"{name} contains {int(bad.sum())} NaN/Inf value(s) (first in frame {int(np.argwhere(bad)[0][0])})"
+            )
+    if out:
+        return out
+
+    def first(mask: np.ndarray) -> int:
+        return int(np.argwhere(mask)[0][0])
+
+    xy = np.linalg.norm(clip.root_pos[:, :2], axis=-1)
+    if np.any(xy > ROOT_XY_MAX_M):
+        out.append(f"root_pos is {xy.max():.4g} m from the origin at frame {first(xy > ROOT_XY_MAX_M)} "
+                   f"(limit {ROOT_XY_MAX_M:g} m)")  # fmt: skip
+    z = clip.root_pos[:, 2]
+    lo, hi = ROOT_Z_RANGE_M
+    if np.any((z < lo) | (z > hi)):
+        out.append(f"root_pos height {z[first((z < lo) | (z > hi))]:.4g} m at frame {first((z < lo) | (z > hi))} is "
+                   f"outside [{lo:g}, {hi:g}] m")  # fmt: skip
+    if len(z) > 1:
+        speed = np.linalg.norm(np.diff(clip.root_pos, axis=0), axis=-1) * clip.fps
+        if np.any(speed > ROOT_SPEED_MAX_MPS):
+            t = first(speed > ROOT_SPEED_MAX_MPS)
+            out.append(f"root_pos jumps at {speed[t]:.4g} m/s between frames {t} and {t + 1} "
+                       f"(limit {ROOT_SPEED_MAX_MPS:g} m/s: wrong units or fps?)")  # fmt: skip
+    big = np.abs(clip.joint_pos) > JOINT_ABS_MAX_RAD
+    if big.any():
+        t, j = (int(i) for i in np.argwhere(big)[0])
+        out.append(f"joint_pos {clip.joint_pos[t, j]:.4g} rad at frame {t} (joint {j}) beyond ±2π: not radians?")
+    if clip.keypoints is not None:
+        far = np.abs(clip.keypoints).reshape(len(clip.keypoints), -1).max(axis=1) > KEYPOINT_ABS_MAX_M
+        if far.any():
+            out.append(f"keypoints beyond ±{KEYPOINT_ABS_MAX_M:g} m from the origin at frame {first(far)}")
+    return out
 
 
 def load_clip(path: str | Path) -> Clip:
@@ -193,17 +261,24 @@ def load_clip(path: str | Path) -> Clip:
     if not path.is_file():
         raise QuadinspectError(f"{path}: no such clip file")
     try:
-        with np.load(path, allow_pickle=False) as z:
+        loaded = np.load(path, allow_pickle=False)
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
+        raise QuadinspectError(f"{path}: not a readable .npz clip ({e})") from None
+    if not isinstance(loaded, np.lib.npyio.NpzFile):
+        kind = "an .npy array" if isinstance(loaded, np.ndarray) else type(loaded).__name__
+        raise QuadinspectError(f"{path}: holds {kind}, not an .npz clip (fields fps, root_pos, root_quat, …)")
+    try:
+        with loaded as z:
             data = {k: z[k] for k in z.files}
     except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
-        raise QuadinspectError(f"{path}: not a readable .npz clip ({e})") from e
+        raise QuadinspectError(f"{path}: not a readable .npz clip ({e})") from None
     required = ("fps", "root_pos", "root_quat", "joint_pos", "joint_names", "robot", "gait")
     missing = [k for k in required if k not in data]
     if missing:
         raise QuadinspectError(f"{path}: clip is missing fields {missing}")
     try:
         return Clip(
-            fps=float(data["fps"]),
+            fps=_scalar(data["fps"], path, "fps"),
             root_pos=data["root_pos"],
             root_quat=data["root_quat"],
             joint_pos=data["joint_pos"],
@@ -215,4 +290,13 @@ def load_clip(path: str | Path) -> Clip:
             extra={k[6:]: v for k, v in data.items() if k.startswith("extra_")},
         )
     except QuadinspectError as e:
-        raise QuadinspectError(f"{path}: {e}") from e
+        raise QuadinspectError(f"{path}: {str(e).removeprefix('clip: ')}") from None
+    except (TypeError, ValueError) as e:
+        raise QuadinspectError(f"{path}: malformed clip field ({e})") from None
+
+
+def _scalar(a: np.ndarray, path: Path, name: str) -> float:
+    try:
+        return float(np.asarray(a).reshape(()))
+    except (TypeError, ValueError):
+        raise QuadinspectError(f"{path}: {name} must be one number, got shape {np.shape(a)}") from None

@@ -12,6 +12,7 @@ import numpy as np
 import tyro
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import ensure_dir, file_sha256, save_figure, staged_dir, write_json
 from quadinspect.motion.clip import KEYPOINT_NAMES, Clip, load_clip
 from quadinspect.motion.importers import load_motion_imitation, load_tencent
 from quadinspect.motion.kinematics import RobotKinematics, clip_keypoints, motion_summary, with_keypoints
@@ -30,9 +31,7 @@ def _robot(name: str, model: Path | None) -> RobotSpec:
 
 
 def _write_json(path: Path, doc: Any) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(doc, indent=1) + "\n")
-    return path
+    return write_json(path, doc)
 
 
 def import_command(
@@ -58,6 +57,7 @@ def import_command(
         y_up_root: motion_imitation only: the root orientation is in Laikago's y-up URDF frame (as in
             motion_imitation's own data); --no-y-up-root for files already in the z-up model frame.
     """
+    ensure_dir(out, "--out")
     spec = _robot(robot or DEFAULT_IMPORT_ROBOT[format], model)
     if format == "motion_imitation":
         clip = load_motion_imitation(file, spec, gait=gait, y_up_root=y_up_root)
@@ -111,6 +111,10 @@ def merge_report(path: Path, command: str, config: dict[str, Any], rows: list[di
             old = json.loads(path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise QuadinspectError(f"{path}: not valid JSON ({e})") from e
+        if not isinstance(old, dict) or not isinstance(old.get("clips", []), list):
+            raise QuadinspectError(f"{path}: expected an object with a 'clips' list")
+        if not all(isinstance(r, dict) and "name" in r for r in old.get("clips", [])):
+            raise QuadinspectError(f"{path}: every entry of 'clips' needs a 'name'")
     merged: dict[str, dict[str, Any]] = {}
     for row in old.get("clips", []):
         row = dict(row)
@@ -162,8 +166,15 @@ def retarget_command(
     """
     from tqdm import tqdm
 
+    from quadinspect.motion.retarget import check_config
+
     if not clips:
         raise QuadinspectError("no clips given to retarget")
+    check_config(ik)
+    names = [Path(p).stem for p in clips]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise QuadinspectError(f"clips {dup} are given more than once (by name); each names one library entry")
     loaded = [load_clip(p) for p in clips]  # fail on a bad file before any work
     target_spec = _robot(target, None)
     out = Path(out)
@@ -173,7 +184,7 @@ def retarget_command(
         + (["--target", target] if target != "go2" else [])
         + _changed_flags(ik)
     )
-    rows, entries = [], []
+    rows, results = [], []
     total = sum(c.num_frames for c in loaded)
     with tqdm(total=total, unit="frame", desc="retarget", leave=False, disable=None) as bar:  # None: off without a tty
         for path, clip in zip(clips, loaded, strict=True):
@@ -183,11 +194,18 @@ def retarget_command(
             except QuadinspectError as e:
                 raise QuadinspectError(f"{path}: {e}") from e
             name = Path(path).stem
-            dest = result.save(out / f"{name}.npz")
-            rows.append({"name": name, "file": dest.name, "from": str(path), **report})
-            entries.append(manifest_entry(name, dest.name, result, report, command))
-    _write_json(out / REPORT_NAME, merge_report(out / REPORT_NAME, command, dataclasses.asdict(ik), rows))
-    update_manifest(out, entries)
+            rows.append({"name": name, "file": f"{name}.npz", "from": str(path), **report})
+            results.append((name, result, report))
+    # The library (clips + report + manifest) changes as one: built in a fresh folder, swapped in at the end.
+    with staged_dir(out, "--out") as stage:
+        report_doc = merge_report(stage / REPORT_NAME, command, dataclasses.asdict(ik), rows)
+        write_json(stage / REPORT_NAME, report_doc)
+        entries = []
+        for name, result, report in results:
+            dest = result.save(stage / f"{name}.npz")
+            entry = manifest_entry(name, dest.name, result, report, command)
+            entries.append({**entry, "sha256": file_sha256(dest)})
+        update_manifest(stage, entries)
     print(_report_table(rows))
     print(f"wrote {len(rows)} clip(s), {out / REPORT_NAME} and {out / 'manifest.json'}")
     return 0
@@ -212,8 +230,10 @@ def _plot_joints(clip: Clip, path: Path) -> None:
         ax.set_ylabel("angle (rad)")
     fig.suptitle(f"{clip.robot} {clip.gait}: joint angles ({clip.source})", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def _plot_keypoint_error(clip: Clip, err_m: np.ndarray, path: Path) -> None:
@@ -233,8 +253,10 @@ def _plot_keypoint_error(clip: Clip, err_m: np.ndarray, path: Path) -> None:
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(f"{clip.robot} {clip.gait}: retargeting keypoint error per frame", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def show_command(clip: tyro.conf.Positional[Path], out: Path, model: Path | None = None) -> int:
@@ -251,8 +273,7 @@ def show_command(clip: tyro.conf.Positional[Path], out: Path, model: Path | None
     from quadinspect.motion.gait_stats import gait_statistics, plot_gait_comparison
 
     c = load_clip(clip)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_dir(out, "--out")
     stem = Path(clip).stem
     spec = _robot(c.robot, model)
     kp = c.keypoints if c.keypoints is not None else clip_keypoints(c, spec, RobotKinematics(spec))

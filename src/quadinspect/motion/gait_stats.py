@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import save_figure
 from quadinspect.robots.spec import LEGS
 
 PARAMETERS: tuple[str, ...] = ("step_height_m", "step_length_m", "stride_frequency_hz", "duty_factor")
@@ -197,7 +198,8 @@ def plot_gait_comparison(stats_a: dict, stats_b: dict, labels: tuple[str, str], 
     axes[0].legend(fontsize=8, loc="upper left")
     fig.suptitle(f"Gait parameter distributions, all legs: {labels[0]} vs {labels[1]}")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
     return path

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import write_json
 from quadinspect.motion.clip import Clip, quat_conj, quat_mul
 from quadinspect.robots.spec import LEGS, RobotSpec
 
@@ -206,11 +207,9 @@ def export_motion_imitation(clip: Clip, path: str | Path, *, y_up_root: bool = T
     joints[:, perm] = clip.joint_pos
     frames = np.concatenate([clip.root_pos, wxyz_to_xyzw(quat), joints], axis=1)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     doc = {"LoopMode": loop_mode, "FrameDuration": clip.dt, "EnableCycleOffsetPosition": True,
            "EnableCycleOffsetRotation": True, "Frames": frames.tolist()}  # fmt: skip
-    path.write_text(json.dumps(doc))
-    return path
+    return write_json(path, doc, indent=None)
 
 
 def export_tencent(clip: Clip, path: str | Path, *, leg_order: tuple[str, ...] = ("FR", "FL", "HR", "HL")) -> Path:
@@ -219,7 +218,5 @@ def export_tencent(clip: Clip, path: str | Path, *, leg_order: tuple[str, ...] =
     joints = np.empty_like(clip.joint_pos)
     joints[:, perm] = clip.joint_pos
     frames = np.concatenate([clip.root_pos, wxyz_to_xyzw(clip.root_quat), joints], axis=1)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"FrameDuration": clip.dt, "LegOrder": list(leg_order), "Frames": frames.tolist()}))
-    return path
+    doc = {"FrameDuration": clip.dt, "LegOrder": list(leg_order), "Frames": frames.tolist()}
+    return write_json(path, doc, indent=None)

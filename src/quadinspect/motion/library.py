@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import check_sha256, write_json
 from quadinspect.motion.clip import Clip, load_clip
 
 MANIFEST_NAME = "manifest.json"
@@ -80,12 +81,8 @@ def update_manifest(directory: str | Path, entries: list[dict[str, Any]]) -> Pat
     directory = Path(directory)
     merged = {e["name"]: e for e in load_manifest(directory)}
     merged.update({e["name"]: e for e in entries})
-    path = directory / MANIFEST_NAME
-    tmp = path.with_name(path.name + ".tmp")
     doc = {"version": MANIFEST_VERSION, "clips": [merged[k] for k in sorted(merged)]}
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    tmp.replace(path)
-    return path
+    return write_json(directory / MANIFEST_NAME, doc)
 
 
 def load_library_clip(name: str, directory: str | Path | None = None) -> Clip:
@@ -95,7 +92,9 @@ def load_library_clip(name: str, directory: str | Path | None = None) -> Clip:
     if name not in entries:
         known = ", ".join(sorted(entries)) or "none"
         raise QuadinspectError(f"no clip {name!r} in the motion library at {directory} (has: {known})")
-    return load_clip(directory / entries[name]["file"])
+    path = directory / entries[name]["file"]
+    check_sha256(path, entries[name].get("sha256"), directory / MANIFEST_NAME)
+    return load_clip(path)
 
 
 def library_clips(

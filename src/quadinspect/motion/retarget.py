@@ -71,6 +71,32 @@ class RetargetConfig:
     """QP solver (qpsolvers name)."""
 
 
+def check_config(cfg: RetargetConfig, prefix: str = "--ik.") -> None:
+    """QuadinspectError naming the field (as the ``--ik.*`` flag) of an IK setting that makes no sense."""
+    from quadinspect.validate import count, in_range, non_negative, positive
+
+    def flag(name: str) -> str:
+        return prefix + name.replace("_", "-")
+
+    for name in ("foot_cost", "hip_cost", "root_orientation_cost", "posture_cost", "damping", "tolerance_m",
+                 "smoothing_sigma_s", "contact_height_m"):  # fmt: skip
+        non_negative(getattr(cfg, name), flag(name))
+    if cfg.foot_cost + cfg.hip_cost <= 0:
+        raise QuadinspectError(f"{flag('foot_cost')} and {flag('hip_cost')} are both 0: nothing to fit")
+    count(cfg.max_iterations, flag("max_iterations"), 1, 100_000)
+    if cfg.scale is not None:
+        positive(cfg.scale, flag("scale"))
+        in_range(cfg.scale, flag("scale"), 0.05, 20.0)
+    in_range(cfg.smoothing_sigma_s, flag("smoothing_sigma_s"), 0.0, 1.0, "s")
+    import qpsolvers
+
+    if cfg.solver not in qpsolvers.available_solvers:
+        raise QuadinspectError(
+            f"{flag('solver')} {cfg.solver!r} is not an installed QP solver (available: "
+            f"{', '.join(sorted(qpsolvers.available_solvers))})"
+        )
+
+
 # ---------------------------------------------------------------- geometry of the targets
 
 
@@ -198,6 +224,7 @@ def retarget(
     """
     target = target or go2_robot()
     cfg = cfg or RetargetConfig()
+    check_config(cfg)
     if clip.robot != source.name:
         raise QuadinspectError(f"clip is performed by {clip.robot!r} but the source robot given is {source.name!r}")
     src_kin = RobotKinematics(source)

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import dumps_json, staged_dir, write_text
 from quadinspect.planning.coverage import boustrophedon, path_length
 from quadinspect.planning.geometry import coverage_fraction
 from quadinspect.planning.grid import Bounds, Grid, site_grid
@@ -129,18 +130,16 @@ def plan_command(site: Path, out: Path, cell: float = 5.0, margin: float = 0.25,
     record["figure"] = FIGURE_FILE
 
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise QuadinspectError(f"--out {out}: cannot create directory ({e.strerror})") from None
     route_json = out / ROUTE_FILE
     # One key per line, values compact: readable in a terminal and still plain JSON.
-    lines = [f" {json.dumps(k)}: {json.dumps(v, ensure_ascii=False)}" for k, v in record.items()]
-    route_json.write_text("{\n" + ",\n".join(lines) + "\n}\n")
+    lines = [f" {json.dumps(k)}: {dumps_json(v, route_json, indent=None)}" for k, v in record.items()]
     # Lazy: the figure pulls in matplotlib, and planning's own modules stay a numpy/shapely leaf.
     from quadinspect.report.route import plot_route
 
-    plot_route(route_json, out / FIGURE_FILE)
+    # route.json and route.png change together: a fresh folder swapped in (the old route stays on failure).
+    with staged_dir(out, "--out") as stage:
+        write_text(stage / ROUTE_FILE, "{\n" + ",\n".join(lines) + "\n}\n")
+        plot_route(stage / ROUTE_FILE, stage / FIGURE_FILE)
 
     h, w = grid.shape
     x0, y0 = record["waypoints"][0]

@@ -35,6 +35,11 @@ import shapely
 
 from quadinspect.errors import QuadinspectError
 
+MAX_CELLS = 250_000
+"""Largest grid the planner builds (500 × 500 cells, a few seconds and a ~20 MB route.json); a finer
+cell or a larger site is refused with the smallest cell that fits, instead of running for minutes or
+running out of memory."""
+
 Bounds = tuple[float, float, float, float]
 """Axis-aligned rectangle ``(xmin, ymin, xmax, ymax)`` in metres (world frame)."""
 
@@ -126,6 +131,19 @@ def _check_bounds(bounds_m: Iterable[float]) -> Bounds:
     return b  # type: ignore[return-value]
 
 
+def _check_size(b: Bounds, cell: float, margin: float) -> None:
+    ux, uy = (b[2] - b[0]) - 2 * margin, (b[3] - b[1]) - 2 * margin
+    if ux <= 0 or uy <= 0:
+        return  # _cells_along names the margin problem
+    n = math.ceil(ux / cell - 1e-9) * math.ceil(uy / cell - 1e-9)
+    if n > MAX_CELLS:
+        smallest = 1.01 * math.sqrt(ux * uy / MAX_CELLS)
+        raise QuadinspectError(
+            f"--cell {cell:g} m over a {b[2] - b[0]:g} m × {b[3] - b[1]:g} m site makes {n:.3g} cells, over the "
+            f"planner's cap of {MAX_CELLS:,}; use --cell ≥ {smallest:.3g} m"
+        )
+
+
 def site_grid(
     bounds_m: Iterable[float],
     cell_m: float = 5.0,
@@ -151,6 +169,7 @@ def site_grid(
     if not (math.isfinite(margin) and margin >= 0):
         raise QuadinspectError(f"--margin must be a non-negative number of metres, got {margin_m!r}")
     b = _check_bounds(bounds_m)
+    _check_size(b, cell, margin)
     xc = _cells_along(b[0], b[2], cell, margin, "x")
     yc = _cells_along(b[1], b[3], cell, margin, "y")
     shape = (len(yc), len(xc))

@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
 from quadinspect.errors import QuadinspectError  # noqa: E402
+from quadinspect.fileio import save_figure  # noqa: E402
 from quadinspect.mission.io import read_json  # noqa: E402
 from quadinspect.mission.metrics import split_segments, swept_area  # noqa: E402
 
@@ -45,10 +46,10 @@ def load_mission(run: Path) -> tuple[dict, dict[str, np.ndarray]]:
 
 
 def _save(fig, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def _events(rec: dict, kind: str) -> list[dict]:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import atomic_path
 from quadinspect.report.mission import load_mission
 
 VIDEO_FILE = "mission.mp4"
@@ -94,9 +95,9 @@ def render_video(run: Path, cfg: VideoConfig | None = None, out: Path | None = N
     idx = frame_indices(traj["t"], resets, cfg)
     fps = max(1, int(round(rec.get("config", {}).get("log_hz", 20.0))))
     out = Path(out) if out is not None else run / VIDEO_FILE
-    tmp = out.with_name(f".{out.name}.tmp.mp4")
     renderer = mujoco.Renderer(model, cfg.height, cfg.width)
-    try:
+
+    def write(tmp: Path) -> None:
         with imageio.get_writer(tmp, fps=fps, codec="libx264", quality=6, macro_block_size=8) as w:
             for i in idx:
                 data.qpos[jm.root_qpos : jm.root_qpos + 3] = traj["pos"][i]
@@ -109,8 +110,9 @@ def render_video(run: Path, cfg: VideoConfig | None = None, out: Path | None = N
                     cam.azimuth = float(np.degrees(np.arctan2(v[1], v[0])))
                 renderer.update_scene(data, cam, scene_option=opt)
                 w.append_data(renderer.render())
-        tmp.replace(out)
+
+    try:
+        atomic_path(out, write)
     finally:
         renderer.close()
-        tmp.unlink(missing_ok=True)
     return out

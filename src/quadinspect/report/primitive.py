@@ -22,6 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from quadinspect.fileio import save_figure  # noqa: E402
 from quadinspect.motion.gait_stats import gait_statistics, plot_gait_comparison  # noqa: E402
 
 GAIT_COLORS = {
@@ -34,10 +35,10 @@ GAIT_COLORS = {
 
 
 def _save(fig, path: Path) -> Path:
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
     return path
 
 

@@ -21,6 +21,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
 from quadinspect.errors import QuadinspectError  # noqa: E402
+from quadinspect.fileio import save_figure  # noqa: E402
 
 MAX_PIXELS = 1200
 """Height maps larger than this along an axis are subsampled for drawing (the figure is ~1000 px)."""
@@ -171,7 +172,7 @@ def plot_route(route_json: Path, out_png: Path, *, site_json: Path | None = None
     )
     ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.08), ncol=4, fontsize=8, frameon=False)
     fig.tight_layout()
-    out_png = Path(out_png)
-    fig.savefig(out_png)
-    plt.close(fig)
-    return out_png
+    try:
+        return save_figure(fig, out_png)
+    finally:
+        plt.close(fig)

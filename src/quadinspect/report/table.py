@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from quadinspect.errors import QuadinspectError  # noqa: E402
+from quadinspect.fileio import save_figure  # noqa: E402
 from quadinspect.mission.io import read_json, write_json, write_text  # noqa: E402
 
 PAPER_TABLE_IV: tuple[dict, ...] = (
@@ -144,8 +145,7 @@ def _bar_chart(rows: list[dict], ref: list[dict], path: Path) -> None:
         ax.set_title(label, fontsize=9)
     fig.suptitle("missions (blue) vs paper Table IV (grey)", fontsize=9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)

@@ -14,7 +14,6 @@ Measured in one run on the same world (the imitation task's plane) and the same 
 from __future__ import annotations
 
 import dataclasses
-import json as jsonlib
 import os
 import time
 from pathlib import Path
@@ -132,9 +131,8 @@ def bench_train_command(
         "threads": {"rollout": ROLLOUT_THREADS, "update": UPDATE_THREADS},
     }
     if json is not None:
-        json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = json.with_name(json.name + ".tmp")
-        tmp.write_text(jsonlib.dumps(out, indent=2, allow_nan=False))
-        tmp.replace(json)
+        from quadinspect.fileio import write_json
+
+        write_json(json, out, indent=2)
         print(f"wrote {json}")
     return 0

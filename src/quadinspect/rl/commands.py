@@ -7,9 +7,9 @@ import json
 from pathlib import Path
 from typing import Annotated, Literal
 
-import numpy as np
 import tyro
 
+from quadinspect.fileio import ensure_dir, save_npz, staged_dir
 from quadinspect.rl.eval_skill import SkillEvalConfig
 from quadinspect.rl.evaluate import EvalConfig
 from quadinspect.rl.primitive import PrimitiveTrainConfig
@@ -57,28 +57,29 @@ def eval_primitive_command(
 
     _check_out_dir(out)
     net, meta = load_vqvae(checkpoint)
+    ckpt = Path(checkpoint) if checkpoint else shipped_primitive_path()
+    found = _progress_files(ckpt, progress)
     task = ImitationConfig(**_task_fields(meta["task"]))
     doc, raw = evaluate(vqvae_policy(net), task, cfg, tuple(str(c) for c in clip), net.cfg.num_codes)
     doc["checkpoint"] = str(checkpoint) if checkpoint else "shipped: quadinspect/pretrained/primitive/primitive.pt"
     doc["config"] = dataclasses.asdict(cfg)
-    write_json(out / "eval.json", doc)
-    tmp = out / ".eval_raw.tmp.npz"
-    np.savez_compressed(tmp, **raw)
-    tmp.replace(out / "eval_raw.npz")
-    ckpt = Path(checkpoint) if checkpoint else shipped_primitive_path()
-    found = _progress_files(ckpt, progress)
-    figs = primitive_figures(out, found, tsne=cfg.tsne)
+    # eval.json, eval_raw.npz and the figures drawn from them change together (fresh folder, swapped in).
+    with staged_dir(out, "--out") as stage:
+        write_json(stage / "eval.json", doc)
+        save_npz(stage / "eval_raw.npz", compressed=True, **raw)
+        figs = primitive_figures(stage, found, tsne=cfg.tsne)
     _print_eval(doc)
     print(f"wrote {out / 'eval.json'} and {len(figs)} figures")
     return 0
 
 
 def _check_out_dir(out: Path) -> None:
+    """Fail before the (long) evaluation when OUT cannot become a directory."""
     from quadinspect.errors import QuadinspectError
 
     if out.exists() and not out.is_dir():
         raise QuadinspectError(f"--out {out}: exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
+    ensure_dir(out.parent, "--out")
 
 
 def _task_fields(d: dict) -> dict:
@@ -176,11 +177,10 @@ def eval_skill_command(
         NavigationConfig(scenario=scenario), cfg, checkpoint, str(primitive) if primitive else None, policy
     )
     doc["checkpoint"] = str(checkpoint) if checkpoint else None
-    write_json(out / "eval.json", doc)
-    tmp = out / ".eval_raw.tmp.npz"
-    np.savez_compressed(tmp, **raw)
-    tmp.replace(out / "eval_raw.npz")
-    figs = skill_figures(out)
+    with staged_dir(out, "--out") as stage:
+        write_json(stage / "eval.json", doc)
+        save_npz(stage / "eval_raw.npz", compressed=True, **raw)
+        figs = skill_figures(stage)
     print(
         f"{scenario} ({policy}): success {doc['success_rate']:.3f} over {doc['trials']} trials, avg speed"
         f" {doc['avg_speed_mps']:.2f} m/s (command {doc['speed_cmd_mps']:.2f}), falls {doc['falls']},"

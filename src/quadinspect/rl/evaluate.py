@@ -17,7 +17,6 @@ small initial joint perturbation (seeded, not a training seed). Per clip (means 
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -267,9 +266,7 @@ def _summary(clips: dict) -> dict:
 
 
 def write_json(path: Path, doc: dict) -> Path:
-    """Atomic JSON write (NaN rejected)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
-    tmp.replace(path)
-    return path
+    """Atomic JSON write (NaN rejected, naming the field): :func:`quadinspect.fileio.write_json`."""
+    from quadinspect.fileio import write_json as _write_json
+
+    return _write_json(path, doc)

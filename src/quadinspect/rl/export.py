@@ -22,7 +22,6 @@ import contextlib
 import io
 import json
 import logging
-import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +32,7 @@ import torch
 import tyro
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import atomic_path, save_npy, staged_dir, write_json
 from quadinspect.policies.primitive import load_vqvae, shipped_primitive_path
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.robots.go2 import PDConfig, go2_robot, load_go2_spec
@@ -186,15 +186,14 @@ def _export_onnx(
     import onnx
 
     batch = torch.export.Dim("batch", min=1)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     module = module.eval()
+    log = logging.getLogger("torch.onnx")
+    level = log.level
     try:
         # the exporter prints progress and warns about things that do not apply here (torchvision ops,
         # deprecations inside torch); errors still raise
         with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            log = logging.getLogger("torch.onnx")
-            level = log.level
             log.setLevel(logging.ERROR)
             program = torch.onnx.export(
                 module,
@@ -214,20 +213,9 @@ def _export_onnx(
             entry = model.metadata_props.add()
             entry.key, entry.value = k, json.dumps(v)
         model.producer_name = "quadinspect"
-        onnx.save(model, str(tmp))
-        os.replace(tmp, path)
+        atomic_path(path, lambda tmp: onnx.save(model, str(tmp)))
     finally:
-        tmp.unlink(missing_ok=True)
-
-
-def _write_bytes(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+        log.setLevel(level)
 
 
 def check_parity(net: VQVAEPolicy, out: Path, batch: int, seed: int = 0) -> dict[str, float]:
@@ -268,36 +256,37 @@ def export_primitive(checkpoint: Path | None, out: Path, cfg: ExportConfig | Non
         if key not in meta:
             raise QuadinspectError(f"{ckpt}: primitive checkpoint lacks {key!r}")
     doc = export_metadata(net, meta, ckpt)
-    out.mkdir(parents=True, exist_ok=True)
-    net = net.float().eval()
-    p, r, d = net.proprio_dim, net.reference_dim, net.cfg.code_dim
-    _export_onnx(
-        _FullPolicy(net),
-        (torch.zeros(2, p), torch.zeros(2, r)),
-        out / POLICY_FILE,
-        ["proprio", "reference"],
-        ["actions", "code"],
-        cfg.opset,
-        doc,
-    )
-    _export_onnx(
-        _Decoder(net),
-        (torch.zeros(2, d), torch.zeros(2, p)),
-        out / DECODER_FILE,
-        ["code_vector", "proprio"],
-        ["actions"],
-        cfg.opset,
-        doc,
-    )
-    codebook = net.codebook.detach().float().numpy()
-    _write_bytes(out / CODEBOOK_FILE, lambda f: np.save(f, codebook))
-    if cfg.check_batch > 0:
-        check = check_parity(net, out, cfg.check_batch, cfg.seed)
-        worst = max(check["policy_max_abs_diff"], check["decoder_max_abs_diff"])
-        if worst > cfg.atol:
-            raise QuadinspectError(f"{out}: onnxruntime differs from torch by {worst:.2e} (> atol {cfg.atol:g})")
-        doc = {**doc, "check": check}
-    _write_bytes(out / METADATA_FILE, lambda f: f.write((json.dumps(doc, indent=1) + "\n").encode()))
+    # The four files are one deployment: built in a fresh folder and swapped in when the parity check passed.
+    with staged_dir(out, "--out") as stage:
+        net = net.float().eval()
+        p, r, d = net.proprio_dim, net.reference_dim, net.cfg.code_dim
+        _export_onnx(
+            _FullPolicy(net),
+            (torch.zeros(2, p), torch.zeros(2, r)),
+            stage / POLICY_FILE,
+            ["proprio", "reference"],
+            ["actions", "code"],
+            cfg.opset,
+            doc,
+        )
+        _export_onnx(
+            _Decoder(net),
+            (torch.zeros(2, d), torch.zeros(2, p)),
+            stage / DECODER_FILE,
+            ["code_vector", "proprio"],
+            ["actions"],
+            cfg.opset,
+            doc,
+        )
+        codebook = net.codebook.detach().float().numpy()
+        save_npy(stage / CODEBOOK_FILE, codebook)
+        if cfg.check_batch > 0:
+            check = check_parity(net, stage, cfg.check_batch, cfg.seed)
+            worst = max(check["policy_max_abs_diff"], check["decoder_max_abs_diff"])
+            if worst > cfg.atol:
+                raise QuadinspectError(f"{out}: onnxruntime differs from torch by {worst:.2e} (> atol {cfg.atol:g})")
+            doc = {**doc, "check": check}
+        write_json(stage / METADATA_FILE, doc)
     return doc
 
 

@@ -14,7 +14,6 @@ the clip) the task resets to the clip's first frame and the video goes on; ``res
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ import numpy as np
 import tyro
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import dumps_json
 
 if TYPE_CHECKING:
     from quadinspect.tasks.imitation import ImitationConfig
@@ -227,12 +227,9 @@ def _task_config(meta: dict, clip: str, friction: float) -> ImitationConfig:
 
 
 def _write_atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    from quadinspect.fileio import atomic_path
+
+    atomic_path(path, write)
 
 
 def play_primitive(clip: str, out: Path, checkpoint: Path | None = None, cfg: PlayConfig | None = None) -> dict:
@@ -277,7 +274,7 @@ def play_primitive(clip: str, out: Path, checkpoint: Path | None = None, cfg: Pl
         if env is not None:
             env.close()
     summary["checkpoint"] = str(ckpt)
-    _write_atomic(out / f"{clip}_play.json", lambda p: p.write_text(json.dumps(summary, indent=1) + "\n"))
+    _write_atomic(out / f"{clip}_play.json", lambda p: p.write_text(dumps_json(summary, p) + "\n"))
     return summary
 
 

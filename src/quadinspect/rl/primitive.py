@@ -22,7 +22,6 @@ run equals an uninterrupted one of the same seed.
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +31,7 @@ import torch
 import torch.nn.functional as F
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import ensure_dir, write_json
 from quadinspect.policies.vqvae import VQVAEConfig, VQVAEPolicy, code_usage
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.runlog import (
@@ -507,8 +507,7 @@ def train_primitive(cfg: PrimitiveTrainConfig, resume: bool = False) -> dict:
     if cfg.save_every < 1:
         raise QuadinspectError(f"save_every must be >= 1, got {cfg.save_every}")
     load_clips(cfg.task)  # fail early, naming the clip, before any process is forked
-    out = Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_dir(cfg.out, "--out")
     write_config(out / "config.yaml", cfg)
     stop = StopFlag()
     try:
@@ -523,5 +522,5 @@ def train_primitive(cfg: PrimitiveTrainConfig, resume: bool = False) -> dict:
     finally:
         stop.restore()
     summary = {"stopped": False, "teacher": str(teacher), "primitive": str(student), "out": str(out)}
-    (out / "train.json").write_text(json.dumps(summary, indent=1) + "\n")
+    write_json(out / "train.json", summary)
     return summary

@@ -29,9 +29,9 @@ def write_config(path: Path, cfg: Any) -> None:
     """The resolved config as YAML, written atomically."""
     import yaml
 
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
-    tmp.replace(path)
+    from quadinspect.fileio import write_text
+
+    write_text(path, yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
 
 
 class StopFlag:

@@ -9,7 +9,6 @@ alternately, best of ``repeats``, so a busy machine penalises both alike.
 
 from __future__ import annotations
 
-import json as jsonlib
 import math
 import os
 import time
@@ -157,7 +156,8 @@ def bench_sim_command(
         "collision": collision,
     }
     if json is not None:
-        json.parent.mkdir(parents=True, exist_ok=True)
-        json.write_text(jsonlib.dumps(out, indent=2))
+        from quadinspect.fileio import write_json
+
+        write_json(json, out, indent=2)
         print(f"wrote {json}")
     return 0

@@ -12,6 +12,11 @@ from typing import Literal
 
 import numpy as np
 
+from quadinspect.errors import QuadinspectError
+
+MAX_FRICTION = 10.0
+"""Largest sliding friction a World accepts (rubber on concrete is about 1)."""
+
 ObstacleKind = Literal["box", "capsule", "cylinder"]
 
 
@@ -90,6 +95,20 @@ class World:
     """Sliding friction of the ground and obstacles."""
     bounds: tuple[float, float, float, float] = (-50.0, -50.0, 50.0, 50.0)
     """Walkable area (xmin, ymin, xmax, ymax) in metres; the plane/heightfield covers at least this."""
+
+    def __post_init__(self) -> None:
+        from quadinspect.validate import in_range
+
+        # MuJoCo takes any number and simulates nonsense (NaN friction: NaN contact forces, a silent
+        # divergence); a physical sliding friction is positive and finite.
+        mu = in_range(self.friction, "friction", 0.0, MAX_FRICTION)
+        if mu <= 0:
+            raise QuadinspectError(f"friction must be > 0 (a frictionless ground cannot be walked on), got {mu}")
+        b = np.asarray(self.bounds, dtype=np.float64)
+        if b.shape != (4,) or not np.all(np.isfinite(b)) or not (b[2] > b[0] and b[3] > b[1]):
+            raise QuadinspectError(
+                f"world bounds must be finite (xmin, ymin, xmax, ymax) with max > min, got {self.bounds}"
+            )
 
     def ground_height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Terrain height (without obstacles) at world points."""

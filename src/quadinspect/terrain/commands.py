@@ -2,17 +2,29 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numpy as np
 import tyro
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import ensure_dir, staged_dir, write_json
+from quadinspect.sim.world import MAX_FRICTION
 from quadinspect.terrain.scenario import make_scenario, passability
 from quadinspect.terrain.site import SiteConfig, build_site, component_counts, save_site, site_from_heightmaps
+from quadinspect.validate import positive
+from quadinspect.validate import seed as seed_check
 
 SCENARIO_FILE = "scenario.json"
+
+
+def min_procedural_size(resolution: float) -> float:
+    """Smallest procedural site side (m) at ``resolution``: every cross-section strip spans ≥ 1 cell."""
+    from quadinspect.terrain import site as site_module
+
+    narrowest = min(x1 - x0 for _, _, x0, x1 in site_module._STRIPS)  # at the 120 m design size
+    return float(np.ceil(site_module.DESIGN_SIZE * resolution / narrowest / resolution) * resolution)
 
 
 def site_build_command(
@@ -42,6 +54,13 @@ def site_build_command(
         elevation_range: MIN MAX (m): heights of PNG values 0 and 65535, or the range to rescale a .npy to.
         friction: sliding friction of the ground and obstacles (paper: 0.7).
     """
+    ensure_dir(Path(out).parent, None)
+    if Path(out).exists() and not Path(out).is_dir():
+        raise QuadinspectError(f"--out {out}: exists and is not a directory")
+    positive(resolution, "--resolution", "m")
+    mu = positive(friction, "--friction")
+    if mu > MAX_FRICTION:
+        raise QuadinspectError(f"--friction must be ≤ {MAX_FRICTION:g}, got {friction}")
     if heightmap:
         site = site_from_heightmaps(
             list(heightmap), resolution=resolution, elevation_range=elevation_range, friction=friction
@@ -51,11 +70,24 @@ def site_build_command(
             raise QuadinspectError("--elevation-range applies to --heightmap files only")
         if not size > 0:
             raise QuadinspectError(f"--size must be > 0 m, got {size}")
+        smallest = min_procedural_size(resolution)
+        if size < smallest:
+            raise QuadinspectError(
+                f"--size {size:g} m is too small for the procedural highway at --resolution {resolution:g} m: its "
+                f"narrowest strip must span a grid cell, so the size must be ≥ {smallest:g} m (or use a finer "
+                "--resolution)"
+            )
         site = build_site(SiteConfig(size_m=size, resolution_m=resolution, seed=seed, friction=friction))
+    heights = site.heightfield.heights
+    if not np.all(np.isfinite(heights.astype(np.float32))):
+        raise QuadinspectError("site build: heights beyond float32 range (±3.4e38 m) in the height map(s)")
     from quadinspect.terrain.figures import site_figure
 
-    meta = save_site(site, out)
-    site_figure(site, Path(out) / "site.png")
+    # The three files describe one site: built in a fresh folder and swapped in together, so an
+    # interrupted or failed build leaves the previous site intact (never new heights beside old JSON).
+    with staged_dir(out, "--out") as stage:
+        site_figure(site, stage / "site.png")
+        meta = save_site(site, stage)
     sx, sy = site.size_xy
     counts = ", ".join(f"{k} {v}" for k, v in component_counts(site.components).items())
     print(
@@ -81,6 +113,9 @@ def scenario_show_command(
         out: output directory (created if missing).
         seed: seed of the parameter sample and the geometry.
     """
+    seed_check(seed, "--seed")
+    if Path(out).exists() and not Path(out).is_dir():
+        raise QuadinspectError(f"--out {out}: exists and is not a directory")
     sc = make_scenario(kind, seed)
     check = passability(sc)
     hf = sc.world.heightfield
@@ -103,11 +138,11 @@ def scenario_show_command(
         "figure": "scenario.png",
     }  # fmt: skip
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / SCENARIO_FILE).write_text(json.dumps(record, indent=1, allow_nan=False))
     from quadinspect.terrain.figures import scenario_figure
 
-    scenario_figure(sc, out / "scenario.png")
+    with staged_dir(out, "--out") as stage:
+        scenario_figure(sc, stage / "scenario.png")
+        write_json(stage / SCENARIO_FILE, record)
     n_fail = sum(not c.ok for c in check.checks)
     print(f"{kind} seed {seed}: start {tuple(round(v, 2) for v in sc.start_pos)} -> target {sc.target[0]:.2f}, "
           f"{sc.target[1]:.2f} ({sc.distance:.2f} m), {'plane' if hf is None else f'heightfield {hf.resolution} m'}, "

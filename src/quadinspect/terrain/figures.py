@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 
+from quadinspect.fileio import save_figure  # noqa: E402
 from quadinspect.sim.world import Obstacle, World  # noqa: E402
 from quadinspect.terrain.base import GO2, Scenario  # noqa: E402
 from quadinspect.terrain.site import Site  # noqa: E402
@@ -130,10 +131,10 @@ def scenario_figure(sc: Scenario, path: Path) -> Path:
     side.set_xlabel("x (m) along y = 0")
     side.set_ylabel("z (m)")
     side.legend(loc="upper right", fontsize=7, ncol=3)
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    try:
+        return save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def site_figure(site: Site, path: Path) -> Path:
@@ -146,8 +147,10 @@ def site_figure(site: Site, path: Path) -> Path:
     im = ax.imshow(img[0], origin="lower", extent=img[1], cmap="terrain", interpolation="bilinear")
     fig.colorbar(im, ax=ax, label="elevation (m)", shrink=0.85)
     h = w.heightfield.heights
-    levels = np.linspace(float(h.min()), float(h.max()), 12)
-    ax.contour(img[0], levels=levels, extent=img[1], colors="k", linewidths=0.25, alpha=0.5)
+    lo, hi = float(h.min()), float(h.max())
+    if hi - lo > 1e-6 * max(1.0, abs(lo), abs(hi)):  # a flat map has no contours (matplotlib refuses the levels)
+        levels = np.linspace(lo, hi, 12)
+        ax.contour(img[0], levels=levels, extent=img[1], colors="k", linewidths=0.25, alpha=0.5)
     scale = max(b[2] - b[0], b[3] - b[1]) / 120.0
     _draw_obstacles(ax, w, size=scale)
     label_y = b[3] - 0.02 * (b[3] - b[1])
@@ -179,7 +182,7 @@ def site_figure(site: Site, path: Path) -> Path:
     ax.set_ylabel("y (m)")
     sx, sy = site.size_xy
     ax.set_title(f"Terrain height map: {sx:.0f} m × {sy:.0f} m, elevation {h.min():.2f} m to {h.max():.2f} m")
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    try:
+        return save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
