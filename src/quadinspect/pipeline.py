@@ -35,9 +35,17 @@ def pipeline_command(
         controller: Controller of the mission (see 'quadinspect inspect --help').
         mission_time: Simulated seconds of the mission (0 = the whole route; ≈ 1/7 of it in wall time here).
     """
+    from quadinspect.errors import QuadinspectError
+    from quadinspect.mission.controllers import CONTROLLERS
+    from quadinspect.terrain.commands import min_procedural_size
     from quadinspect.validate import non_negative
 
     non_negative(mission_time, "--mission-time", "s")
+    if controller not in CONTROLLERS:  # fail before the stages run, not after the site and route
+        known = ", ".join(CONTROLLERS)
+        raise QuadinspectError(f"--controller: unknown controller {controller!r}; choose one of {known}")
+    if not size >= min_procedural_size(0.1):
+        raise QuadinspectError(f"--size must be ≥ {min_procedural_size(0.1):g} m for the procedural site, got {size:g}")
     ensure_dir(out, "--out")
     stages = []
     t0 = time.perf_counter()

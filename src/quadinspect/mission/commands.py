@@ -25,9 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import staged_dir
 from quadinspect.mission.controllers import CONTROLLERS, make_controller
 from quadinspect.mission.io import read_json, save_npz, write_json
 from quadinspect.mission.runner import MissionConfig, run_mission
+from quadinspect.validate import count, non_negative, positive
 
 MISSION_FILE = "mission.json"
 TRAJECTORY_FILE = "trajectory.npz"
@@ -79,11 +81,25 @@ def inspect_command(
             f"--controller: unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}"
         )
     out = Path(out)
+    positive(speed, "--speed", "m/s")
+    non_negative(video, "--video", "s")
+    if max_time is not None:
+        positive(max_time, "--max-time", "s")
+    if max_waypoints is not None:
+        count(max_waypoints, "--max-waypoints", 1)
+    if out.exists() and not out.is_dir():
+        raise QuadinspectError(f"--out {out}: exists and is not a directory")
     if site is None:
+        from quadinspect.terrain.commands import min_procedural_size
         from quadinspect.terrain.site import SiteConfig, build_site, save_site
 
+        smallest = min_procedural_size(SiteConfig().resolution_m)
+        if not size >= smallest:
+            raise QuadinspectError(f"--size must be ≥ {smallest:g} m for the procedural highway site, got {size:g}")
+        built = build_site(SiteConfig(size_m=size, seed=seed))
         site = out / "site"
-        save_site(build_site(SiteConfig(size_m=size, seed=seed)), site)
+        with staged_dir(site, None) as stage:
+            save_site(built, stage)
     site_dir = site.parent if site.suffix == ".json" else site
     if route is None:
         from quadinspect.planning.commands import plan_command

@@ -128,11 +128,19 @@ def _to_clip(
     source: str,
     root_correction_wxyz: np.ndarray | None,
     extra: dict[str, np.ndarray],
+    where: str = "clip",
 ) -> Clip:
     quat = xyzw_to_wxyz(frames[:, 3:7])
     quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
     if root_correction_wxyz is not None:
         quat = quat_mul(quat, quat_conj(root_correction_wxyz))
+    try:
+        return _clip(frames, dt, perm, robot, gait, source, quat, extra)
+    except QuadinspectError as e:  # the envelope check of the clip: name the file it came from
+        raise QuadinspectError(f"{where}: {str(e).removeprefix('clip: ')}") from None
+
+
+def _clip(frames, dt, perm, robot, gait, source, quat, extra) -> Clip:
     return Clip(
         fps=1.0 / dt,
         root_pos=frames[:, 0:3],
@@ -170,6 +178,7 @@ def load_motion_imitation(
         f"motion_imitation:{path.name}",
         q0,
         {"loop_mode": np.array(loop), "y_up_root": np.array(y_up_root)},
+        where=str(path),
     )
 
 
@@ -190,6 +199,7 @@ def load_tencent(path: str | Path, robot: RobotSpec, *, gait: str | None = None)
         f"tencent:{path.name}",
         None,
         {"leg_order": np.array([str(x) for x in order])},
+        where=str(path),
     )
 
 

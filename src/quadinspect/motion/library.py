@@ -92,8 +92,14 @@ def load_library_clip(name: str, directory: str | Path | None = None) -> Clip:
     if name not in entries:
         known = ", ".join(sorted(entries)) or "none"
         raise QuadinspectError(f"no clip {name!r} in the motion library at {directory} (has: {known})")
-    path = directory / entries[name]["file"]
-    check_sha256(path, entries[name].get("sha256"), directory / MANIFEST_NAME)
+    return load_entry(directory, entries[name])
+
+
+def load_entry(directory: str | Path, entry: dict[str, Any]) -> Clip:
+    """The clip a manifest entry names, checked against the entry's sha256 (when it records one):
+    a clip changed or half-written behind the manifest is an error naming it, never silently used."""
+    path = Path(directory) / entry["file"]
+    check_sha256(path, entry.get("sha256"), Path(directory) / MANIFEST_NAME)
     return load_clip(path)
 
 

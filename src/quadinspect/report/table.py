@@ -7,6 +7,7 @@ reference (marked ``paper``) unless ``--no-paper``.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -16,7 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from quadinspect.errors import QuadinspectError  # noqa: E402
-from quadinspect.fileio import save_figure  # noqa: E402
+from quadinspect.fileio import save_figure, staged_dir  # noqa: E402
 from quadinspect.mission.io import read_json, write_json, write_text  # noqa: E402
 
 PAPER_TABLE_IV: tuple[dict, ...] = (
@@ -73,7 +74,15 @@ def _row(run: Path) -> dict:
     rec = read_json(path, "mission file")
     if "metrics" not in rec:
         raise QuadinspectError(f"{path}: not a mission file (no 'metrics'); run 'quadinspect inspect' first")
+    if not isinstance(rec["metrics"], dict):
+        raise QuadinspectError(f"{path}: 'metrics' must be a JSON object, got {type(rec['metrics']).__name__}")
+    for key, _, _ in COLUMNS:
+        v = rec["metrics"].get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)):
+            raise QuadinspectError(f"{path}: metrics.{key} must be a finite number, got {v!r}")
     c = rec.get("counts", {})
+    if not isinstance(c, dict):
+        raise QuadinspectError(f"{path}: 'counts' must be a JSON object, got {type(c).__name__}")
     name = rec.get("controller") or rec.get("robot") or path.parent.name
     return {
         "name": name,
@@ -116,9 +125,10 @@ def report_command(runs: list[Path], out: Path = Path("runs/report"), paper: boo
     ref = [dict(r, source="paper Table IV") for r in PAPER_TABLE_IV] if paper else []
     out = Path(out)
     md = "# Inspection missions (Table IV)\n\n" + table_markdown(rows + ref)
-    write_text(out / "table.md", md)
-    write_json(out / "table.json", {"columns": [c[0] for c in COLUMNS], "runs": rows, "paper": ref})
-    _bar_chart(rows, ref, out / "table.png")
+    with staged_dir(out, "--out") as stage:  # the three files change together
+        write_text(stage / "table.md", md)
+        write_json(stage / "table.json", {"columns": [c[0] for c in COLUMNS], "runs": rows, "paper": ref})
+        _bar_chart(rows, ref, stage / "table.png")
     print(md)
     print(f"Wrote {out / 'table.md'}, {out / 'table.json'}, {out / 'table.png'}.")
     return 0

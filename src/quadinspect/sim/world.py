@@ -20,6 +20,11 @@ MAX_FRICTION = 10.0
 ObstacleKind = Literal["box", "capsule", "cylinder"]
 
 
+class HeightfieldError(QuadinspectError, ValueError):
+    """An impossible height grid (a user's map, usually): a QuadinspectError the CLI prints as one
+    line, and a ValueError for the callers that catch those to name the file."""
+
+
 @dataclass(kw_only=True)
 class Heightfield:
     """A regular grid of ground heights.
@@ -38,11 +43,14 @@ class Heightfield:
     def __post_init__(self) -> None:
         h = np.asarray(self.heights, dtype=np.float64)
         if h.ndim != 2 or min(h.shape) < 2:
-            raise ValueError(f"heightfield must be a 2D array of at least 2x2, got shape {h.shape}")
+            raise HeightfieldError(f"heightfield must be a 2D array of at least 2x2, got shape {h.shape}")
         if not np.all(np.isfinite(h)):
-            raise ValueError("heightfield contains NaN or Inf")
-        if not self.resolution > 0:
-            raise ValueError(f"heightfield resolution must be > 0, got {self.resolution}")
+            raise HeightfieldError(
+                f"heightfield contains {int(np.sum(~np.isfinite(h)))} NaN/Inf value(s) (heights beyond float32 "
+                "range, ±3.4e38 m, become Inf)"
+            )
+        if not (np.isfinite(self.resolution) and self.resolution > 0):
+            raise HeightfieldError(f"heightfield resolution must be a finite number > 0, got {self.resolution}")
         self.heights = h
 
     @property

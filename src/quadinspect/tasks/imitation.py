@@ -37,7 +37,7 @@ from tensordict import TensorDict
 from quadinspect.errors import QuadinspectError
 from quadinspect.motion.clip import Clip, load_clip
 from quadinspect.motion.kinematics import RobotKinematics
-from quadinspect.motion.library import library_dir, load_manifest
+from quadinspect.motion.library import library_dir, load_entry, load_manifest
 from quadinspect.motion.reference import ClipSampler as _ClipReference
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.batch import BatchedSim, SimConfig, primitive_sim_config
@@ -204,7 +204,7 @@ def load_clips(cfg: ImitationConfig) -> list[tuple[str, Clip]]:
         unknown = [n for n in names if n not in entries]
         if unknown:
             raise QuadinspectError(f"clips {unknown} are not in the library at {directory} (has: {sorted(entries)})")
-        out += [(n, load_clip(directory / entries[n]["file"])) for n in names]
+        out += [(n, load_entry(directory, entries[n])) for n in names]
     for f in cfg.clip_files:
         out.append((Path(f).stem, load_clip(f)))
     if not out:
