@@ -136,7 +136,9 @@ def _check_parsed(fn: Callable[..., object], bound: dict[str, Any], args: list[s
         value = flags.get(tok)
         if (nxt is None or nxt.startswith("--")) and isinstance(value, list | tuple) and not value:
             raise QuadinspectError(f"{tok} needs at least one value (leave the flag out for the default)")
-    check_arguments([(prefixes.get(name, name), name, value) for name, value in bound.items()])
+    params = inspect.signature(fn).parameters
+    defaults = {n: (None if p.default is inspect.Parameter.empty else p.default) for n, p in params.items()}
+    check_arguments([(prefixes.get(name, name), name, value, defaults.get(name)) for name, value in bound.items()])
 
 
 def _one_line(report: str) -> str:

@@ -97,36 +97,83 @@ def _flag(path: str) -> str:
     return "--" + path.replace("_", "-")
 
 
-def check_arguments(values: list[tuple[str, str, Any]]) -> None:
+COUNT_NAMES = frozenset(
+    {"steps", "repeats", "iterations", "episodes_per_clip", "trials", "parallel", "opset", "max_waypoints",
+     "max_iterations", "fps", "width", "height", "teacher_iterations", "student_iterations", "save_every",
+     "num_envs", "substeps", "ls_iterations", "num_steps_per_env", "num_learning_epochs", "num_mini_batches",
+     "buffer_size", "batch_size", "updates_per_iteration", "code_dim", "num_codes", "epochs", "num_rays"}
+)  # fmt: skip
+"""Integer settings that count something and must be ≥ 1 wherever they appear (a flag or a config field)."""
+INT_CAPS: dict[str, int] = {
+    "num_envs": 65_536,
+    "width": 8192,
+    "height": 8192,
+    "fps": 1000,
+    "num_codes": 65_536,
+    "code_dim": 4096,
+    "batch_size": 10_000_000,
+    "buffer_size": 100_000_000,
+    "substeps": 1000,
+}
+"""Upper bounds of the counts whose size is memory (or time per step): beyond them a run would exhaust
+this machine's memory instead of failing with a message."""
+
+
+def check_arguments(values: list[tuple[str, str, Any, Any]]) -> None:
     """Checks every parsed command-line value must pass, whatever the command.
 
-    ``values`` holds ``(flag path, parameter name, value)`` per parameter (flag path '' for a config
-    whose fields are top-level flags); nested dataclasses are walked as tyro builds them. Floats must
-    be finite and within float32 range, integers within int64, anything named ``seed`` a valid seed,
-    and a path named ``out`` must not be an existing file. The flag in the message is the one the
-    user typed (``--ik.scale``, ``--seed``).
+    ``values`` holds ``(flag path, parameter name, value, default)`` per parameter (flag path '' for a
+    config whose fields are top-level flags); nested dataclasses are walked as tyro builds them.
+    Floats must be finite and within float32 range; integers within int64, a count (:data:`COUNT_NAMES`)
+    ≥ 1 and within :data:`INT_CAPS`, any other integer ≥ 0 unless its default is negative (then ≥ the
+    default: ``-1`` meaning "auto"); anything named ``seed`` a valid seed; a path named ``out`` not an
+    existing file. The flag in the message is the one the user typed (``--ik.scale``, ``--seed``).
     """
-    for path, name, value in values:
-        _check_value(path, name, value)
+    for path, name, value, default in values:
+        _check_value(path, name, value, default)
 
 
-def _check_value(path: str, name: str, value: Any) -> None:
+def _field_default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    return None
+
+
+def _check_int(flag: str, name: str, value: int, default: Any) -> None:
+    if name == "seed" or name.endswith("_seed"):
+        seed(value, flag)
+        return
+    if abs(value) > INT_MAX:
+        raise QuadinspectError(f"{flag} = {value} is too large (beyond 64-bit integers)")
+    if name in COUNT_NAMES:
+        count(value, flag, 1, INT_CAPS.get(name, INT_MAX))
+        return
+    lowest = min(0, default) if isinstance(default, int) and not isinstance(default, bool) else 0
+    if value < lowest:
+        raise QuadinspectError(f"{flag} must be ≥ {lowest}, got {value}")
+
+
+def _check_value(path: str, name: str, value: Any, default: Any = None) -> None:
     flag = _flag(path)
     if isinstance(value, bool) or value is None:
         return
     if isinstance(value, float):
         finite(value, flag)
     elif isinstance(value, int):
-        if name == "seed" or name.endswith("_seed"):
-            seed(value, flag)
-        elif abs(value) > INT_MAX:
-            raise QuadinspectError(f"{flag} = {value} is too large (beyond 64-bit integers)")
+        _check_int(flag, name, value, default)
     elif isinstance(value, Path):
         if name in ("out", "out_dir") and value.exists() and not value.is_dir():
             raise QuadinspectError(f"{flag} {value}: exists and is not a directory")
     elif isinstance(value, list | tuple):
         for i, v in enumerate(value):
-            _check_value(path, name, v) if not isinstance(v, list | tuple) else _check_value(f"{path}[{i}]", name, v)
+            if isinstance(v, list | tuple):
+                _check_value(f"{path}[{i}]", name, v)
+            elif isinstance(v, float):
+                finite(v, flag)
+            elif isinstance(v, int) and not isinstance(v, bool):
+                _check_int(flag, name, v, None)
+            else:
+                _check_value(path, name, v)
     elif dataclasses.is_dataclass(value) and not isinstance(value, type):
         for f in dataclasses.fields(value):
-            _check_value(f"{path}.{f.name}" if path else f.name, f.name, getattr(value, f.name))
+            _check_value(f"{path}.{f.name}" if path else f.name, f.name, getattr(value, f.name), _field_default(f))

@@ -18,6 +18,7 @@ import pytest
 from faults_harness import assert_clean_error, cli
 
 from quadinspect.cli import COMMANDS
+from quadinspect.validate import COUNT_NAMES, INT_CAPS
 
 # Arguments that make each command parse (the bad value under test is added to them).
 REQUIRED: dict[str, list[str]] = {
@@ -164,6 +165,39 @@ def test_bad_seeds_are_refused(name, flag, tp, value, tmp_path, capsys):
 def test_integers_beyond_64_bits_are_refused(name, flag, tp, tmp_path, capsys):
     rc, out, err = cli(_argv(name, tmp_path, [flag, str(2**70)]), capsys)
     assert_clean_error(rc, err, flag)
+
+
+ALL_INT_CASES = _cases("int")
+COUNT_CASES = [c for c in ALL_INT_CASES if c[1].rsplit(".", 1)[-1].removeprefix("--").replace("-", "_") in COUNT_NAMES]
+CAPPED_CASES = [c for c in COUNT_CASES if c[1].rsplit(".", 1)[-1].removeprefix("--").replace("-", "_") in INT_CAPS]
+
+
+@pytest.mark.parametrize(("name", "flag", "tp"), _sample(ALL_INT_CASES, 4), ids=lambda c: str(c))
+def test_negative_integers_are_refused(name, flag, tp, tmp_path, capsys):
+    rc, out, err = cli(_argv(name, tmp_path, [flag, "-7"]), capsys)
+    line = assert_clean_error(rc, err, flag)
+    assert "must be" in line or "subcommand" in line  # (an optional sensor's fields need its subcommand first)
+
+
+@pytest.mark.parametrize(("name", "flag", "tp"), _sample(COUNT_CASES, 4), ids=lambda c: str(c))
+def test_zero_counts_are_refused(name, flag, tp, tmp_path, capsys):
+    rc, out, err = cli(_argv(name, tmp_path, [flag, "0"]), capsys)
+    line = assert_clean_error(rc, err, flag)
+    assert "≥ 1" in line or "in [1," in line or "subcommand" in line
+
+
+@pytest.mark.parametrize(("name", "flag", "tp"), _sample(CAPPED_CASES, 3), ids=lambda c: str(c))
+def test_counts_beyond_what_memory_holds_are_refused(name, flag, tp, tmp_path, capsys):
+    rc, out, err = cli(_argv(name, tmp_path, [flag, str(10**12)]), capsys)
+    line = assert_clean_error(rc, err, flag)
+    assert "in [1," in line or "subcommand" in line
+
+
+def test_list_entries_are_checked_too(tmp_path, capsys):
+    rc, out, err = cli(["bench", "sim", "--num-envs", "64", "0", "--json", tmp_path / "b.json"], capsys)
+    assert_clean_error(rc, err, "--num-envs", "in [1,")
+    rc, out, err = cli(["bench", "sim", "--num-envs", "64", str(10**9), "--json", tmp_path / "b.json"], capsys)
+    assert_clean_error(rc, err, "--num-envs")
 
 
 @pytest.mark.parametrize(("name", "flag", "tp"), SEQ_CASES, ids=[f"{n}:{f}" for n, f, _ in SEQ_CASES])

@@ -236,3 +236,10 @@ def test_retarget_into_a_library_keeps_the_other_entries(lib, tmp_path, capsys):
     assert all("sha256" in e for e in load_manifest(lib))
     for n in names:
         load_library_clip(n, lib)
+
+
+@pytest.mark.parametrize("command", ["show", "retarget"])
+def test_a_missing_model_file_is_refused_even_when_unused(command, tmp_path, capsys):
+    rc, out, err = cli(["motions", command, _clip(tmp_path), "--model", tmp_path / "nowhere.urdf",
+                        "--out", tmp_path / "o"], capsys)  # fmt: skip
+    assert_clean_error(rc, err, "--model", "nowhere.urdf")

@@ -108,7 +108,7 @@ def test_train_skill_with_a_missing_primitive(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     ("args", "needle"),
-    [(["--teacher-iterations", "0"], "iterations"), (["--save-every", "0"], "save_every"),
+    [(["--teacher-iterations", "0"], "iterations"), (["--save-every", "0"], "--save-every"),
      (["--task.clips", "no_such_clip"], "no_such_clip")],
 )  # fmt: skip
 def test_train_primitive_refuses_bad_settings_before_work(args, needle, tmp_path, capsys):
@@ -151,3 +151,11 @@ def test_a_training_killed_while_checkpointing_leaves_the_previous_checkpoint(tm
     (ckpts / "model_2.pt").write_bytes((ckpts / "model_2.pt").read_bytes()[:100])
     rc, o, err = cli(["train", "primitive", "--out", run, "--resume", *TINY_PRIMITIVE], capsys)
     assert_clean_error(rc, err, "model_2.pt")
+
+
+@pytest.mark.parametrize("opset", ["17", "99", "0"])
+def test_export_refuses_an_opset_it_cannot_write(opset, tmp_path, capsys):
+    """Unsupported opsets used to export silently at the exporter's own opset, with a traceback printed."""
+    rc, o, err = cli(["export", "primitive", "--opset", opset, "--out", tmp_path / "x"], capsys)
+    assert_clean_error(rc, err, "--opset")
+    assert not (tmp_path / "x").exists()

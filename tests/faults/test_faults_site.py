@@ -253,3 +253,11 @@ def test_plan_killed_mid_write_keeps_the_previous_route(site, tmp_path, capsys):
     res = run_killed(["plan", "--site", site, "--out", route, "--cell", "2"], at="fsync", nth=2)
     assert res.returncode == -signal.SIGKILL
     assert snapshot(route) == before
+
+
+@pytest.mark.parametrize("name", ["heightmap.npy", "site.png"])
+def test_plan_and_inspect_given_a_site_file_that_is_not_site_json(site, name, tmp_path, capsys):
+    for argv in (["plan", "--site", site / name, "--out", tmp_path / "R"],
+                 ["inspect", "--site", site / name, "--out", tmp_path / "I"]):  # fmt: skip
+        rc, out, err = cli(argv, capsys)
+        assert_clean_error(rc, err, "--site", name, "site directory")

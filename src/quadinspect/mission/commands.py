@@ -100,6 +100,8 @@ def inspect_command(
         site = out / "site"
         with staged_dir(site, None) as stage:
             save_site(built, stage)
+    if site.is_file() and site.suffix != ".json":
+        raise QuadinspectError(f"--site {site}: expected a site directory or its site.json, got a file")
     site_dir = site.parent if site.suffix == ".json" else site
     if route is None:
         from quadinspect.planning.commands import plan_command

@@ -32,6 +32,8 @@ FIGURE_FILE = "route.png"
 def _site_json_path(site: Path) -> Path:
     """``site`` may be the site directory (the usual case) or its site.json itself."""
     site = Path(site)
+    if site.is_file() and site.suffix != ".json":
+        raise QuadinspectError(f"--site {site}: expected a site directory or its site.json, got a file")
     return site if site.suffix == ".json" else site / SITE_FILE
 
 

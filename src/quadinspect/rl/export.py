@@ -49,12 +49,16 @@ POLICY_FILE, DECODER_FILE, CODEBOOK_FILE, METADATA_FILE = (
 FORMAT = "quadinspect.primitive.onnx/1"
 
 
+MIN_OPSET = 18
+"""Oldest ONNX opset torch's (torch.export-based) exporter writes."""
+
+
 @dataclass(kw_only=True)
 class ExportConfig:
     """``quadinspect export primitive`` settings."""
 
     opset: int = 18
-    """ONNX opset version."""
+    """ONNX opset version (≥ 18, the oldest torch's exporter writes)."""
     check_batch: int = 64
     """Random inputs on which onnxruntime is compared with torch after export (0 = skip the check)."""
     atol: float = 1e-4
@@ -207,6 +211,9 @@ def _export_onnx(
             )
             log.setLevel(level)
         model = program.model_proto
+        got = next((o.version for o in model.opset_import if o.domain in ("", "ai.onnx")), None)
+        if got != opset:  # the exporter falls back to its own opset when it cannot convert: say so
+            raise QuadinspectError(f"--opset {opset}: the exporter could only write opset {got} for {path.name}")
         onnx.checker.check_model(model)
         del model.metadata_props[:]
         for k, v in metadata.items():
@@ -247,7 +254,12 @@ def check_parity(net: VQVAEPolicy, out: Path, batch: int, seed: int = 0) -> dict
 def export_primitive(checkpoint: Path | None, out: Path, cfg: ExportConfig | None = None) -> dict[str, Any]:
     """Write the two ONNX files, the codebook and metadata.json into ``out``; returns the metadata
     (with the parity check's numbers under ``check`` when it ran)."""
+    import onnx
+
     cfg = cfg or ExportConfig()
+    newest = onnx.defs.onnx_opset_version()
+    if not MIN_OPSET <= cfg.opset <= newest:
+        raise QuadinspectError(f"--opset must be in [{MIN_OPSET}, {newest}] (torch's exporter, onnx), got {cfg.opset}")
     ckpt = Path(checkpoint) if checkpoint is not None else shipped_primitive_path()
     if out.exists() and not out.is_dir():
         raise QuadinspectError(f"--out {out}: exists and is not a directory")

@@ -265,6 +265,8 @@ def get_robot(name: str, model_path: str | Path | None = None) -> RobotSpec:
     ``model_path`` is the URDF for robots that are not shipped (``max``); it is ignored otherwise.
     """
     key = name.strip().lower()
+    if model_path is not None and not Path(model_path).is_file():
+        raise QuadinspectError(f"--model {model_path}: model file not found")
     if key == "max":
         if model_path is None:
             raise QuadinspectError("robot 'max' is user-supplied: pass the path to its max.urdf (--model)")
