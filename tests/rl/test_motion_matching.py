@@ -6,7 +6,7 @@ import torch
 
 from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher, build_clip_bank
 from quadinspect.robots.go2 import go2_robot
-from quadinspect.sim.batch import SimConfig
+from quadinspect.sim.config import SimConfig
 from quadinspect.tasks.imitation import ImitationConfig, ImitationEnv, load_clips
 
 

@@ -12,7 +12,7 @@ from quadinspect.policies.primitive import FrozenPrimitive
 from quadinspect.policies.vqvae import VQVAEConfig, VQVAEPolicy
 from quadinspect.rl.skill import CodebookEnv
 from quadinspect.robots.go2 import go2_robot
-from quadinspect.sim.batch import SimConfig
+from quadinspect.sim.config import SimConfig
 from quadinspect.tasks.navigation import (
     NavigationConfig,
     NavigationEnv,

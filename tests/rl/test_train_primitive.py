@@ -14,7 +14,7 @@ from quadinspect.policies.primitive import load_primitive, load_vqvae
 from quadinspect.rl.evaluate import EvalConfig, evaluate, vqvae_policy
 from quadinspect.rl.primitive import PrimitiveTrainConfig, train_primitive, train_teacher
 from quadinspect.rl.runlog import StopFlag
-from quadinspect.sim.batch import SimConfig
+from quadinspect.sim.config import SimConfig
 from quadinspect.tasks.imitation import ImitationConfig
 
 CLIPS = ("a1_walk", "a1_jump")

@@ -11,7 +11,7 @@ import torch.nn.functional as F
 
 from quadinspect.rl.primitive import PrimitiveTrainConfig, train_primitive
 from quadinspect.rl.skill import PriorPull, SkillTrainConfig, train_skill
-from quadinspect.sim.batch import SimConfig
+from quadinspect.sim.config import SimConfig
 from quadinspect.tasks.imitation import ImitationConfig
 from quadinspect.tasks.navigation import NavigationConfig
 

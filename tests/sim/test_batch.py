@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from quadinspect.sim.batch import BatchedSim, SimConfig
+from quadinspect.sim.batch import BatchedSim
+from quadinspect.sim.config import SimConfig
 from quadinspect.sim.world import Heightfield, Obstacle, World
 
 
@@ -148,7 +149,7 @@ def test_set_worlds_moves_envs_into_new_scenarios(workers):
 
 
 def test_stage_configs_carry_the_paper_frictions():
-    from quadinspect.sim.batch import primitive_sim_config, site_sim_config, skill_sim_config
+    from quadinspect.sim.config import primitive_sim_config, site_sim_config, skill_sim_config
 
     assert primitive_sim_config().foot_friction_range == (0.4, 1.0)
     assert skill_sim_config().foot_friction_range == (0.2, 0.7)
@@ -176,8 +177,8 @@ def test_trotting_feet_barely_penetrate_the_ground():
 def test_a_dead_worker_is_a_clear_error_not_a_hang():
     sim = BatchedSim(World(), SimConfig(num_envs=4, num_workers=2))
     sim.reset()
-    sim._procs[0].kill()
-    sim._procs[0].join()
+    sim._pool.processes[0].kill()
+    sim._pool.processes[0].join()
     with pytest.raises(RuntimeError, match="died"):
         for _ in range(3):
             sim.step(np.tile(sim.robot.stand_pose, (4, 1)))
@@ -223,10 +224,10 @@ def test_workers_ignore_interrupts_so_the_parent_can_stop_cleanly():
 
     with BatchedSim(World(), SimConfig(num_envs=2, num_workers=2)) as sim:
         sim.reset()
-        for p in sim._procs:
+        for p in sim._pool.processes:
             os.kill(p.pid, signal.SIGTERM)
             os.kill(p.pid, signal.SIGINT)
         targets = np.tile(sim.robot.stand_pose, (2, 1))
         for _ in range(3):
             sim.step(targets)  # would raise "simulation worker died" if a signal had killed it
-        assert all(p.is_alive() for p in sim._procs)
+        assert all(p.is_alive() for p in sim._pool.processes)

@@ -6,7 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from quadinspect.sim.batch import BatchedSim, SimConfig
+from quadinspect.sim.batch import BatchedSim
+from quadinspect.sim.config import SimConfig
 from quadinspect.sim.scene import build_model
 from quadinspect.sim.sensors import DepthConfig, HeightMapConfig, RayRingConfig, SensorConfig, SensorSuite
 from quadinspect.sim.world import Heightfield, Obstacle, World

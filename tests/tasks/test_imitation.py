@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.sim.batch import SimConfig
+from quadinspect.sim.config import SimConfig
 from quadinspect.tasks import quat as Q
 from quadinspect.tasks.imitation import (
     REFERENCE_FRAME_DIM,

@@ -84,7 +84,7 @@ def _check_out_dir(out: Path) -> None:
 
 def _task_fields(d: dict) -> dict:
     """ImitationConfig fields from a checkpoint's task dict (lists back to tuples, nested configs rebuilt)."""
-    from quadinspect.sim.batch import primitive_sim_config
+    from quadinspect.sim.config import primitive_sim_config
     from quadinspect.tasks.imitation import ImitationConfig, RewardWeights
 
     names = {f.name for f in dataclasses.fields(ImitationConfig)}

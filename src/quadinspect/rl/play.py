@@ -208,7 +208,7 @@ class OffscreenRenderer:
 # --- the run --------------------------------------------------------------------------------------------
 def _task_config(meta: dict, clip: str, friction: float) -> ImitationConfig:
     """One env, ``clip`` from frame 0, fixed friction; observation settings from the checkpoint."""
-    from quadinspect.sim.batch import SimConfig
+    from quadinspect.sim.config import SimConfig
     from quadinspect.tasks.imitation import ImitationConfig
 
     task = meta["task"]

@@ -78,6 +78,42 @@ class JointMap:
     root_qvel: int
     """Address of the free joint in ``data.qvel`` (6 values)."""
 
+    # Slices into qpos/qvel rows (views, not copies), derived from the addresses above.
+    @property
+    def root_pos_index(self) -> slice:
+        """Root position (xyz, world frame) in ``qpos``."""
+        return slice(self.root_qpos, self.root_qpos + 3)
+
+    @property
+    def root_quat_index(self) -> slice:
+        """Root orientation (wxyz) in ``qpos``."""
+        return slice(self.root_qpos + 3, self.root_qpos + 7)
+
+    @property
+    def root_lin_vel_index(self) -> slice:
+        """Root linear velocity (world frame) in ``qvel``."""
+        return slice(self.root_qvel, self.root_qvel + 3)
+
+    @property
+    def root_ang_vel_index(self) -> slice:
+        """Root angular velocity (body frame) in ``qvel``."""
+        return slice(self.root_qvel + 3, self.root_qvel + 6)
+
+    @property
+    def joint_qpos_index(self) -> slice | np.ndarray:
+        """The canonical joints in ``qpos``: a slice where they are contiguous (Go2), else the addresses."""
+        return _as_slice(self.qpos)
+
+    @property
+    def joint_qvel_index(self) -> slice | np.ndarray:
+        """The canonical joints in ``qvel``: a slice where they are contiguous (Go2), else the addresses."""
+        return _as_slice(self.qvel)
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    start = int(idx[0])
+    return slice(start, start + len(idx)) if np.array_equal(idx, np.arange(start, start + len(idx))) else idx
+
 
 def joint_map(model: mujoco.MjModel, spec: RobotSpec, prefix: str = "") -> JointMap:
     """Build the canonical-order index maps for ``spec`` inside ``model`` (names looked up, optionally

@@ -22,7 +22,8 @@ from mujoco import rollout
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.robots.go2 import go2_robot
-from quadinspect.sim.batch import BatchedSim, SimConfig
+from quadinspect.sim.batch import BatchedSim
+from quadinspect.sim.config import SimConfig
 from quadinspect.sim.sensors import SensorConfig
 from quadinspect.sim.world import Heightfield, Obstacle, World
 

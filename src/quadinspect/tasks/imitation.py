@@ -40,7 +40,8 @@ from quadinspect.motion.kinematics import RobotKinematics
 from quadinspect.motion.library import library_dir, load_entry, load_manifest
 from quadinspect.motion.reference import ClipSampler as _ClipReference
 from quadinspect.robots.go2 import go2_robot
-from quadinspect.sim.batch import BatchedSim, SimConfig, primitive_sim_config
+from quadinspect.sim.batch import BatchedSim
+from quadinspect.sim.config import SimConfig, primitive_sim_config
 from quadinspect.sim.world import World
 from quadinspect.tasks import quat as Q
 from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout, read_robot_state
