@@ -11,8 +11,7 @@ import pytest
 
 from quadinspect.motion import capture as cap
 from quadinspect.motion.capture import CaptureConfig, capture_command, run_capture
-from quadinspect.motion.clip import load_clip
-from quadinspect.motion.controller import GAITS
+from quadinspect.motion.clip import GAITS, load_clip
 from quadinspect.robots.experts import EXPERT_ROBOTS, get_robot
 from quadinspect.robots.spec import LEGS, SEGMENTS
 

@@ -9,18 +9,16 @@ import numpy as np
 import pytest
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.mission.goto import GoToConfig, go_to
 from quadinspect.motion.capture import CaptureConfig, run_capture
-from quadinspect.motion.controller import (
-    GAITS,
-    GaitCommand,
-    GoToConfig,
-    LocomotionController,
-    controller_config,
-    default_command,
-    go_to,
-)
+from quadinspect.motion.clip import GAITS
+from quadinspect.motion.controller import LocomotionController, release_ctrl_limits
+from quadinspect.motion.controller_config import GaitCommand, controller_config, default_command
+from quadinspect.motion.leg_ik import solve_leg_ik
+from quadinspect.motion.wrench import distribute_wrench
 from quadinspect.robots.experts import EXPERT_ROBOTS, get_robot
 from quadinspect.robots.spec import joint_map
+from quadinspect.rotations import yaw_of_quat
 from quadinspect.sim.scene import build_model
 from quadinspect.sim.world import World
 
@@ -32,6 +30,7 @@ def _standing(name: str):
     jm = joint_map(model, robot)
     data.qpos[jm.root_qpos : jm.root_qpos + 7] = [0, 0, robot.stand_height, 1, 0, 0, 0]
     data.qpos[jm.qpos] = robot.stand_pose
+    release_ctrl_limits(model, jm)
     return robot, model, data, jm
 
 
@@ -60,7 +59,7 @@ def test_leg_ik_reaches_targets_for_every_joint_convention(name: str) -> None:
         target[:, 2] = nominal[:, 2] + rng.uniform(0.0, 0.06, size=4)  # shorter legs: reachable
         for _ in range(4):  # warm-started calls, as in the control loop
             ctrl._solve_ik(target)
-        np.testing.assert_allclose(ctrl._pb, target, atol=1e-3)
+        np.testing.assert_allclose(ctrl._fk.pos, target, atol=1e-3)
         assert (ctrl._q_des >= ctrl._qlo).all() and (ctrl._q_des <= ctrl._qhi).all()
 
 
@@ -112,8 +111,7 @@ def test_go_to_drives_the_controller_to_a_waypoint() -> None:
     for i in range(int(8.0 / model.opt.timestep)):
         if i % 50 == 0:  # new command at 10 Hz, as a mission runner would send
             p = data.qpos[jm.root_qpos : jm.root_qpos + 2]
-            w, x, y, z = data.qpos[jm.root_qpos + 3 : jm.root_qpos + 7]
-            yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            yaw = yaw_of_quat(data.qpos[jm.root_quat_index])
             cmd, reached = go_to(p, yaw, target)
             if reached:
                 break
@@ -133,3 +131,52 @@ def test_laikago_runs_straight_at_the_commanded_speed() -> None:
     assert r["fell"] is False
     assert r["ratio"] > 0.97, r
     assert abs(r["mean_vy_mps"]) < 0.05, r
+
+
+def test_constructor_leaves_the_model_alone_and_refuses_clipping_actuators() -> None:
+    robot = get_robot("go2")
+    model = build_model(World(), robot=robot)
+    data = mujoco.MjData(model)
+    jm = joint_map(model, robot)
+    before = model.actuator_ctrllimited.copy()
+    assert before[jm.actuator].all()  # Go2's actuators carry a control range
+    with pytest.raises(QuadinspectError, match="release_ctrl_limits"):
+        LocomotionController(model, data, robot, jmap=jm)
+    np.testing.assert_array_equal(model.actuator_ctrllimited, before)
+    release_ctrl_limits(model, jm)
+    LocomotionController(model, data, robot, jmap=jm)
+    assert not model.actuator_ctrllimited[jm.actuator].any()
+
+
+def test_wrench_distribution_realises_force_and_moment_within_friction_cones() -> None:
+    feet = np.array([[0.2, 0.1, 0.0], [0.2, -0.1, 0.0], [-0.2, 0.1, 0.0], [-0.2, -0.1, 0.0]])
+    com = np.array([0.0, 0.0, 0.3])
+    force, torque = np.array([5.0, 0.0, 120.0]), np.array([0.0, 1.0, 0.0])
+    f = distribute_wrench(feet, com, force, torque, max_normal=1000.0, friction=0.6)
+    np.testing.assert_allclose(f.sum(axis=0), force, atol=0.1)
+    np.testing.assert_allclose(np.cross(feet - com, f).sum(axis=0), torque, atol=0.05)
+    # A pull the cones cannot carry is clipped: no foot pulls the ground, none slides.
+    f = distribute_wrench(feet, com, np.array([200.0, 0.0, 50.0]), np.zeros(3), max_normal=30.0, friction=0.5)
+    assert (f[:, 2] >= 0).all() and (f[:, 2] <= 30.0).all()
+    assert (np.hypot(f[:, 0], f[:, 1]) <= 0.5 * f[:, 2] + 1e-9).all()
+
+
+def test_leg_ik_solves_a_planar_two_link_leg() -> None:
+    # Each "leg": hip pitch q1 and knee q2 in the x-z plane, links 0.2 m; abduction does nothing.
+    def fk(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        a, b = q[:, 1], q[:, 1] + q[:, 2]
+        pos = np.stack([0.2 * np.sin(a) + 0.2 * np.sin(b), np.zeros(4), -0.2 * np.cos(a) - 0.2 * np.cos(b)], 1)
+        jac = np.zeros((4, 3, 3))
+        jac[:, 0, 1], jac[:, 0, 2] = 0.2 * np.cos(a) + 0.2 * np.cos(b), 0.2 * np.cos(b)
+        jac[:, 2, 1], jac[:, 2, 2] = 0.2 * np.sin(a) + 0.2 * np.sin(b), 0.2 * np.sin(b)
+        jac[:, 1, 0] = 1.0  # a dummy abduction axis keeps the normal equations regular
+        return pos, jac
+
+    q0 = np.tile([0.0, 0.6, -1.2], (4, 1))
+    target = fk(np.tile([0.0, 0.8, -1.4], (4, 1)))[0]
+    lo, hi = np.full((4, 3), -np.pi), np.full((4, 3), np.pi)
+    q, pos, _ = solve_leg_ik(fk, q0, target, iterations=20, damping=1e-6, lower=lo, upper=hi)
+    np.testing.assert_allclose(pos, target, atol=1e-6)
+    np.testing.assert_allclose(fk(q)[0], pos)
+    q1, _, _ = solve_leg_ik(fk, q0, target, iterations=1, damping=1e-6, lower=q0 - 0.05, upper=q0 + 0.05)
+    assert (np.abs(q1 - q0) <= 0.05 + 1e-12).all()  # steps clipped to the joint limits

@@ -15,7 +15,7 @@ from quadinspect.errors import QuadinspectError
 from quadinspect.motion.capture import SPEED_TOLERANCE, GaitName, GaitParams, resolve_gait
 from quadinspect.motion.clip import GAITS, load_clip
 from quadinspect.motion.commands import merge_report
-from quadinspect.motion.controller import controller_config
+from quadinspect.motion.controller_config import controller_config
 from quadinspect.motion.kinematics import RobotKinematics
 from quadinspect.motion.library import library_clips, library_dir, load_manifest
 from quadinspect.robots.experts import get_robot

@@ -18,7 +18,6 @@ paper's baselines. Scripted test controllers also use the handle (to teleport or
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.robots.spec import JointMap, RobotSpec
+from quadinspect.rotations import yaw_of_quat
 from quadinspect.sim.sensors import SensorConfig
 from quadinspect.sim.world import World
 
@@ -115,15 +115,9 @@ class ExpertConfig:
     """Cap on the commanded speed (m/s); None passes the mission's speed command (paper: 2 m/s)."""
 
 
-def yaw_of(quat_wxyz: np.ndarray) -> float:
-    """Heading (rad) of a wxyz quaternion."""
-    w, x, y, z = (float(v) for v in quat_wxyz)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 class ExpertController:
     """:class:`~quadinspect.motion.controller.LocomotionController` steered by
-    :func:`~quadinspect.motion.controller.go_to`, both run once per policy step (100 Hz)."""
+    :func:`~quadinspect.mission.goto.go_to`, both run once per policy step (100 Hz)."""
 
     sensors: SensorConfig | None = None
 
@@ -134,7 +128,8 @@ class ExpertController:
         self._sim: MissionSim | None = None
 
     def reset(self, sim: MissionSim) -> None:
-        from quadinspect.motion.controller import LocomotionController, controller_config
+        from quadinspect.motion.controller import LocomotionController, release_ctrl_limits
+        from quadinspect.motion.controller_config import controller_config
 
         self._sim = sim
         substeps = max(1, int(round(sim.policy_dt / sim.model.opt.timestep)))
@@ -143,13 +138,14 @@ class ExpertController:
             # One control update per policy step: walked Go2 and A1 to a waypoint as well as 250 Hz
             # did (flat, 1.5 m/s) at 2.3x the speed; the PD itself still runs every physics step.
             cfg.decimation = substeps
+            release_ctrl_limits(sim.model, sim.jmap)  # this controller's sim: its setpoints carry torque
             self._loco = LocomotionController(sim.model, sim.data, self.robot, cfg, jmap=sim.jmap)
         else:
             self._loco.reset()
         self._substeps = substeps
 
     def act(self, obs: Observation, command: Command) -> np.ndarray:
-        from quadinspect.motion.controller import GoToConfig, go_to
+        from quadinspect.mission.goto import GoToConfig, go_to
 
         assert self._loco is not None and self._sim is not None, "reset() before act()"
         c = self.cfg
@@ -162,7 +158,7 @@ class ExpertController:
             slow_radius=c.slow_radius,
             reached_radius=0.0,  # the runner decides what "reached" is; keep walking until it does
         )
-        cmd, _ = go_to(obs.root_pos[:2], yaw_of(obs.root_quat), command.target_xy, goto)
+        cmd, _ = go_to(obs.root_pos[:2], yaw_of_quat(obs.root_quat), command.target_xy, goto)
         self._loco.set_command(cmd)
         # The controller recomputes on the first of every `decimation` updates and copies after:
         # calling it once per physics step of the policy step keeps its counter aligned.

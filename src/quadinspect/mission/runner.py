@@ -38,6 +38,7 @@ from quadinspect.mission import metrics as M
 from quadinspect.mission.controllers import Command, Controller, MissionSim, Observation
 from quadinspect.mission.respawn import RespawnConfig, SafeSpotFinder
 from quadinspect.robots.spec import joint_map
+from quadinspect.rotations import yaw_of_quat
 from quadinspect.sim.scene import PhysicsConfig, build_spec
 from quadinspect.sim.sensors import SensorSuite, surface_raster
 from quadinspect.sim.world import World
@@ -313,7 +314,7 @@ def run_mission(
         obs.joint_vel = data.qvel[jm.qvel]
         timer.lap("bookkeeping_s")
         if suite is not None:
-            yaw = _yaw(data.qpos[rq + 3 : rq + 7])
+            yaw = yaw_of_quat(data.qpos[rq + 3 : rq + 7])
             if "height_map" in sensor_buf:
                 suite.height_map(pos, yaw, sensor_buf["height_map"])
             if "rays" in sensor_buf:
@@ -411,11 +412,6 @@ def run_mission(
     }
     record["timing"]["setup_s"] = round(timer.s.get("setup_s", 0.0), 3)
     return MissionResult(record=record, trajectory=trajectory)
-
-
-def _yaw(q: np.ndarray) -> float:
-    w, x, y, z = q
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def _summarise(

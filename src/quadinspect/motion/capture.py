@@ -23,13 +23,12 @@ from tqdm import tqdm
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import ensure_dir, write_json
-from quadinspect.motion.clip import Clip, GaitName
-from quadinspect.motion.controller import (
-    GAITS,
+from quadinspect.motion.clip import GAITS, Clip, GaitName
+from quadinspect.motion.controller import LocomotionController, release_ctrl_limits
+from quadinspect.motion.controller_config import (
     ControllerConfig,
     GaitCommand,
     GaitTiming,
-    LocomotionController,
     controller_config,
     default_command,
 )
@@ -65,8 +64,8 @@ class CaptureConfig:
 @dataclass(kw_only=True)
 class GaitParams:
     """Command-line overrides of a gait's command and timing (``--params.speed 3.0``); a field left
-    at None keeps the gait's default (:func:`~quadinspect.motion.controller.default_command` and
-    :func:`~quadinspect.motion.controller.controller_config`). Relative fields (body height, period,
+    at None keeps the gait's default (:func:`~quadinspect.motion.controller_config.default_command` and
+    :func:`~quadinspect.motion.controller_config.controller_config`). Relative fields (body height, period,
     swing height) are fractions of the robot's own stand height and trot period, so one set of
     parameters means the same gait on every robot."""
 
@@ -171,6 +170,7 @@ def run_capture(
     ctrl_cfg = controller_config(robot, model)
     if timing is not None:
         ctrl_cfg.timings[gait] = replace(timing)
+    release_ctrl_limits(model, jm)
     controller = LocomotionController(model, data, robot, ctrl_cfg, jmap=jm)
     controller.set_command(replace(cmd, gait=gait))
 

@@ -1,0 +1,177 @@
+"""What the model-based locomotion controller is told (:class:`GaitCommand`) and tuned with
+(:class:`ControllerConfig`): every gain and timing a formula of the robot's mass, inertia and stand
+height (:func:`controller_config`), nothing tuned per robot. The controller itself:
+:mod:`quadinspect.motion.controller`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.motion.clip import GAITS
+from quadinspect.robots.spec import JointMap, RobotSpec, joint_map
+
+G = 9.81
+TROT_OFFSETS: tuple[float, float, float, float] = (0.0, 0.5, 0.5, 0.0)
+"""Phase offsets of FL, FR, RL, RR in a trot (diagonal pairs together)."""
+FAST_RUN_PERIOD = 0.8
+"""Fast run: gait cycle as a fraction of the trot period (-)."""
+
+
+@dataclass(kw_only=True)
+class GaitCommand:
+    """What the robot is asked to do."""
+
+    gait: str = "walk"
+    """One of :data:`GAITS`; selects the schedule (trot or hop) and its timing."""
+    vx: float = 0.5
+    """Forward velocity in the yaw frame (m/s)."""
+    vy: float = 0.0
+    """Lateral velocity, left positive (m/s)."""
+    wz: float = 0.0
+    """Yaw rate, counter-clockwise positive (rad/s)."""
+    height: float = 1.0
+    """Base height above the ground as a fraction of the stand height h0 (-); trot gaits only."""
+
+
+def default_command(gait: str) -> GaitCommand:
+    """The command each gait is captured with (issues 3 and 10): walk 0.5 m/s, run 1.5 m/s, backward
+    −0.5 m/s, spin 1 rad/s in place, jump = repeated hops in place; crawl 0.4 m/s at 0.55 h0,
+    fast run 2.5 m/s, turns 0.5 m/s at ±0.5 rad/s, side steps ±0.3 m/s."""
+    table = {
+        "walk": GaitCommand(gait="walk", vx=0.5),
+        "run": GaitCommand(gait="run", vx=1.5),
+        "backward": GaitCommand(gait="backward", vx=-0.5),
+        "spin": GaitCommand(gait="spin", vx=0.0, wz=1.0),
+        "jump": GaitCommand(gait="jump", vx=0.0),
+        "crawl": GaitCommand(gait="crawl", vx=0.4, height=0.55),
+        "fast_run": GaitCommand(gait="fast_run", vx=2.5),
+        "turn_left": GaitCommand(gait="turn_left", vx=0.5, wz=0.5),
+        "turn_right": GaitCommand(gait="turn_right", vx=0.5, wz=-0.5),
+        "side_left": GaitCommand(gait="side_left", vx=0.0, vy=0.3),
+        "side_right": GaitCommand(gait="side_right", vx=0.0, vy=-0.3),
+    }
+    if gait not in table:
+        raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
+    return table[gait]
+
+
+@dataclass(kw_only=True)
+class GaitTiming:
+    """Step timing of one gait."""
+
+    period: float
+    """Gait cycle (s)."""
+    duty: float
+    """Fraction of the cycle each foot is on the ground."""
+    swing_height: float
+    """Apex of the swing foot above the ground (m)."""
+
+
+@dataclass(kw_only=True)
+class ControllerConfig:
+    """Gains and timing of :class:`LocomotionController`; :func:`controller_config` derives every
+    field from the robot (mass m, rotational inertia, stand height h0)."""
+
+    mass: float
+    """Robot mass (kg)."""
+    inertia: tuple[float, float, float]
+    """Body-frame principal rotational inertia at the stand pose (kg m²)."""
+    stand_height: float
+    """Nominal base height above the ground (m), h0."""
+    foot_radius: float
+    """Foot sphere radius (m): the foot centre is this high when touching."""
+    timings: dict[str, GaitTiming]
+    """Per gait: period (s), duty, swing height (m)."""
+    decimation: int = 2
+    """Physics steps per control update: 2 = 250 Hz (the PD itself runs at 500 Hz inside MuJoCo).
+    Measured on A1 walk, 8 s: decimation 1/2/4 took 4.7/2.6/1.8 s wall with identical speed
+    tracking (0.502 m/s); 4 (125 Hz) also ran run, spin and jump on A1 and Laikago."""
+    raibert_gain: float = 0.0
+    """Landing-point correction per unit velocity error (s): √(h0 / g), the capture-point time."""
+    height_freq: float = 8.0
+    """Natural frequency of the base-height feedback (rad/s), damping ratio 1."""
+    attitude_freq: float = 10.0
+    """Natural frequency of the roll/pitch/yaw feedback (rad/s), damping ratio 1."""
+    velocity_gain: float = 3.0
+    """Horizontal acceleration per unit velocity error (1/s) in the stance force."""
+    position_gain: float = 10.0
+    """Horizontal acceleration per metre of reference lead (1/s²) in the stance force."""
+    max_lead: float = 0.08
+    """Clamp of the reference's horizontal lead over the body (m): the integral term's windup limit."""
+    max_yaw_lead: float = 0.25
+    """Clamp of the reference's yaw lead (rad)."""
+    friction: float = 0.6
+    """Friction coefficient assumed when limiting stance forces (-)."""
+    ik_iterations: int = 2
+    """Newton steps of the leg IK per control update (warm-started from the last solution)."""
+    ik_damping: float = 1e-4
+    """Levenberg damping of the IK normal equations (m²)."""
+    hop_crouch: float = 0.88
+    """Jump: base height while landing, as a fraction of h0."""
+    hop_land_time: float = 0.25
+    """Jump: least time crouched after touchdown before the next push (s)."""
+    hop_max_tilt: float = 0.08
+    """Jump: the next push waits until the trunk tilt (sine of roll/pitch) is below this (-)."""
+    hop_push_time: float = 0.2
+    """Jump: longest push (s); the push normally ends when the base reaches ``hop_takeoff``."""
+    hop_takeoff: float = 1.0
+    """Jump: base height (fraction of h0) at which the push stops and the legs are held: pushing to
+    full extension spins the knees up (13 rad/s on Laikago) and their angular momentum, handed to
+    the body at lift-off, pitched it over."""
+    hop_takeoff_speed: float = 0.0
+    """Jump: vertical take-off speed the push is sized for (m/s): √(2 g · 0.12 h0), an apex 12 % of
+    the stand height above take-off; the thrust reaches it over the crouch-to-take-off stroke."""
+    hop_retract: float = 0.95
+    """Jump: foot depth below the base in flight as a fraction of its depth at take-off (tucked)."""
+
+
+def inertia_and_feet(model: mujoco.MjModel, robot: RobotSpec, jm: JointMap) -> tuple[np.ndarray, np.ndarray]:
+    """Rotational composite inertia about the base (diag, kg m²) and stand-pose feet in the base frame."""
+    d = mujoco.MjData(model)
+    d.qpos[jm.root_qpos : jm.root_qpos + 7] = [0, 0, 0, 1, 0, 0, 0]
+    d.qpos[jm.qpos] = robot.stand_pose
+    mujoco.mj_forward(model, d)
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, d, full)
+    r = jm.root_qvel + 3
+    inertia = np.diag(full[r : r + 3, r : r + 3]).copy()
+    feet = d.xpos[jm.foot_body] + d.xmat[jm.foot_body].reshape(4, 3, 3) @ np.asarray(robot.foot_offset)
+    return inertia, feet
+
+
+def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, prefix: str = "") -> ControllerConfig:
+    """Default configuration for ``robot``: every field a formula of its mass, inertia and h0
+    (``prefix``: name prefix of the robot inside a larger ``model``)."""
+    model = model if model is not None else robot.compile()
+    jm = joint_map(model, robot, prefix)
+    inertia, _ = inertia_and_feet(model, robot, jm)
+    h0 = robot.stand_height
+    scale = math.sqrt(h0 / 0.3)  # equal Froude number: period ∝ √(leg length)
+    trot = 0.30 * scale
+    return ControllerConfig(
+        mass=float(model.body_subtreemass[jm.root_body]),
+        inertia=(float(inertia[0]), float(inertia[1]), float(inertia[2])),
+        stand_height=h0,
+        foot_radius=robot.foot_radius,
+        timings={
+            "walk": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "run": GaitTiming(period=trot, duty=0.5, swing_height=0.25 * h0),
+            "backward": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "spin": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "jump": GaitTiming(period=0.0, duty=1.0, swing_height=0.0),  # event-driven, see hop_*
+            "crawl": GaitTiming(period=trot, duty=0.6, swing_height=0.15 * h0),
+            "fast_run": GaitTiming(period=FAST_RUN_PERIOD * trot, duty=0.45, swing_height=0.25 * h0),
+            "turn_left": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "turn_right": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "side_left": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "side_right": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+        },
+        raibert_gain=math.sqrt(h0 / G),
+        hop_takeoff_speed=math.sqrt(2.0 * G * 0.12 * h0),
+    )
