@@ -16,7 +16,9 @@ import inspect
 import io
 import os
 import re
+import signal
 import sys
+import threading
 import typing
 from collections.abc import Callable
 from pathlib import Path
@@ -172,6 +174,32 @@ def main(argv: list[str] | None = None) -> int:
 
         print(f"quadinspect {__version__}")
         return 0
+    previous = _catch_sigterm()
+    try:
+        return _run(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that the atomic writers clean up their temporary files."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise _Terminated
+
+
+def _catch_sigterm():
+    """Install the SIGTERM handler when nobody else has one (main thread only); returns the old one."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    if signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        return None
+    return signal.signal(signal.SIGTERM, _on_sigterm)
+
+
+def _run(argv: list[str]) -> int:
     rest: list[str] = []
     try:
         name, rest = _resolve(argv)
@@ -195,9 +223,10 @@ def main(argv: list[str] | None = None) -> int:
         print("error: out of memory (the arguments ask for more than this machine holds; use smaller sizes)",
               file=sys.stderr)  # fmt: skip
         return 2
-    except KeyboardInterrupt:
-        print("interrupted (outputs left as they were before the command)", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        what = "terminated" if isinstance(e, _Terminated) else "interrupted"
+        print(f"{what} (outputs left as they were before the command)", file=sys.stderr)
+        return 143 if isinstance(e, _Terminated) else 130
     except Exception as e:  # a bug, not the user's input: still one line, the traceback on request
         if os.environ.get("QUADINSPECT_TRACEBACK"):
             raise

@@ -64,12 +64,29 @@ def ensure_dir(path: str | Path, flag: str | None = None) -> Path:
     return path
 
 
+def ensure_parent(path: str | Path, flag: str | None = None) -> Path:
+    """Create the folder ``path`` goes into; the message names ``path`` (and ``flag``), not the parent."""
+    path = Path(path)
+    label = f"{flag} {path}" if flag else str(path)
+    parent = path.parent
+    for p in (parent, *parent.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise QuadinspectError(f"{label}: {p} exists and is not a directory")
+            break
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise QuadinspectError(f"{label}: cannot create {parent} ({e.strerror or e})") from None
+    return parent
+
+
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], Any]) -> Path:
     """Write ``path`` atomically: ``write(f)`` fills a binary temporary file that is then renamed."""
     path = Path(path)
     if path.is_dir():
         raise QuadinspectError(f"{path}: is a directory, cannot write a file there")
-    ensure_dir(path.parent)
+    ensure_parent(path)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as e:
@@ -96,7 +113,7 @@ def atomic_path(path: str | Path, write: Callable[[Path], Any]) -> Path:
     path = Path(path)
     if path.is_dir():
         raise QuadinspectError(f"{path}: is a directory, cannot write a file there")
-    ensure_dir(path.parent)
+    ensure_parent(path)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
         os.close(fd)
@@ -213,16 +230,25 @@ def check_sha256(path: str | Path, expected: str | None, index: str | Path) -> N
         )
 
 
+def _no_constant(name: str) -> float:
+    raise ValueError(f"non-standard JSON number {name}")
+
+
+def loads_json(text: str) -> Any:
+    """``json.loads`` that refuses ``NaN``/``Infinity`` (Python's json reads them; no standard tool writes them)."""
+    return json.loads(text, parse_constant=_no_constant)
+
+
 def read_json(path: str | Path, what: str) -> dict:
     """A JSON object from ``path``, or a QuadinspectError naming the file."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        data = loads_json(path.read_text())
     except FileNotFoundError:
         raise QuadinspectError(f"{path}: {what} not found") from None
     except IsADirectoryError:
         raise QuadinspectError(f"{path}: {what} expected, found a directory") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, ValueError) as e:  # JSONDecodeError is a ValueError
         raise QuadinspectError(f"{path}: cannot read {what} ({e.__class__.__name__}: {e})") from None
     if not isinstance(data, dict):
         raise QuadinspectError(f"{path}: {what} must be a JSON object")
@@ -292,7 +318,7 @@ def staged_dir(out: str | Path, flag: str | None = "--out", *, keep_existing: bo
     out = Path(out)
     if out.is_symlink():
         out = out.resolve()
-    ensure_dir(out.parent, None)
+    ensure_parent(out, flag)
     label = f"{flag} {out}" if flag else str(out)
     if out.exists() and not out.is_dir():
         raise QuadinspectError(f"{label}: exists and is not a directory")

@@ -47,7 +47,7 @@ def test_inspect_refuses_a_site_too_small_to_build(size, tmp_path, capsys):
 @pytest.mark.parametrize(
     ("text", "needles"),
     [("garbage", ["cannot read route"]), ("[1]", ["JSON object"]), ("{}", ["waypoints"]),
-     ('{"waypoints": []}', ["non-empty"]), ('{"waypoints": [[0, NaN]]}', ["finite"]),
+     ('{"waypoints": []}', ["non-empty"]), ('{"waypoints": [[0, NaN]]}', ["NaN"]),
      ('{"waypoints": [[0, 1, 2]]}', ["[x, y]"])],
 )  # fmt: skip
 def test_inspect_refuses_bad_routes(site, text, needles, tmp_path, capsys):
@@ -71,7 +71,11 @@ def test_inspect_on_a_site_with_nan_friction(site, tmp_path, capsys):
     meta["friction"] = float("nan")
     (bad / "site.json").write_text(json.dumps(meta))  # NaN literal: a hand-edited or foreign file
     rc, out, err = cli(["inspect", "--out", tmp_path / "I", "--site", bad], capsys)
-    assert_clean_error(rc, err, "friction")
+    assert_clean_error(rc, err, "site.json", "NaN")
+    meta["friction"] = 0.0
+    (bad / "site.json").write_text(json.dumps(meta))
+    rc, out, err = cli(["inspect", "--out", tmp_path / "I", "--site", bad], capsys)
+    assert_clean_error(rc, err, "friction", "> 0")
 
 
 METRICS = {"path_length_m": 10.0, "total_time_s": 5.0, "avg_speed_mps": 2.0, "coverage_rate": 50.0}
@@ -129,3 +133,9 @@ def test_report_interrupted_mid_write_keeps_the_previous_table(at, nth, sig, rc,
 def test_pipeline_refuses_bad_arguments(args, needles, tmp_path, capsys):
     rc, out, err = cli(["pipeline", "--out", tmp_path / "P", *args], capsys)
     assert_clean_error(rc, err, *needles)
+
+
+def test_report_refuses_nan_literals(tmp_path, capsys):
+    run = _mission(tmp_path, "run", '{"metrics": {"coverage_rate": NaN}}')
+    rc, out, err = cli(["report", "--runs", run, "--out", tmp_path / "R"], capsys)
+    assert_clean_error(rc, err, "mission.json", "NaN")

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from faults_harness import assert_clean_error, cli, leftovers, run_killed, snapshot
 
-from quadinspect.terrain.site import load_site, save_png16
+from quadinspect.terrain.heightmap_import import save_png16
+from quadinspect.terrain.site import load_site
 
 
 @pytest.fixture(scope="module")
@@ -131,7 +132,7 @@ def test_a_failed_build_leaves_the_previous_site_untouched(site, monkeypatch, ca
     before = snapshot(site)
     rc, out, err = cli(["site", "build", "--size", "20", "--seed", "1", "--friction", "nan", "--out", site], capsys)
     assert_clean_error(rc, err, "--friction")
-    import quadinspect.terrain.figures as figures
+    import quadinspect.report.terrain as figures
 
     def broken(site_, path):
         Path(path).write_bytes(b"half a png")
@@ -261,3 +262,37 @@ def test_plan_and_inspect_given_a_site_file_that_is_not_site_json(site, name, tm
                  ["inspect", "--site", site / name, "--out", tmp_path / "I"]):  # fmt: skip
         rc, out, err = cli(argv, capsys)
         assert_clean_error(rc, err, "--site", name, "site directory")
+
+
+def test_sigterm_mid_write_is_a_clean_stop(site):
+    before = snapshot(site)
+    res = run_killed(["site", "build", "--size", "20", "--seed", "1", "--out", site], at="fsync", nth=1, sig="SIGTERM")
+    assert res.returncode == 143, res.stderr
+    assert res.stderr.strip().startswith("terminated") and "Traceback" not in res.stderr
+    assert snapshot(site) == before and leftovers(site.parent) == []
+
+
+@pytest.mark.parametrize("errno_name", ["ENOSPC", "EIO", "EDQUOT"])
+def test_a_full_disk_mid_write_is_a_clean_error(site, errno_name, monkeypatch, capsys):
+    import errno
+    import os
+
+    import quadinspect.fileio as fio
+
+    code = getattr(errno, errno_name)
+
+    def full(fd):
+        raise OSError(code, os.strerror(code))
+
+    before = snapshot(site)
+    monkeypatch.setattr(fio.os, "fsync", full)
+    rc, out, err = cli(["site", "build", "--size", "20", "--seed", "1", "--out", site], capsys)
+    assert_clean_error(rc, err, os.strerror(code))
+    assert snapshot(site) == before and leftovers(site.parent) == []
+
+
+def test_out_below_a_file_names_the_flag(tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")
+    for argv in (["site", "build", "--size", "20"], ["scenario", "show", "holes"]):
+        rc, out, err = cli([*argv, "--out", tmp_path / "afile" / "sub"], capsys)
+        assert_clean_error(rc, err, "afile")

@@ -49,8 +49,10 @@ def load_site_bounds(site_json: Path) -> Bounds:
     except (OSError, UnicodeDecodeError) as e:
         raise QuadinspectError(f"{site_json}: cannot read site file ({e.__class__.__name__}: {e})") from None
     try:
-        meta = json.loads(text)
-    except json.JSONDecodeError as e:
+        meta = json.loads(text, parse_constant=_no_constant)
+    except ValueError as e:  # JSONDecodeError, or a NaN/Infinity constant
+        if not isinstance(e, json.JSONDecodeError):
+            raise QuadinspectError(f"{site_json}: {e}") from None
         raise QuadinspectError(f"{site_json}: not valid JSON ({e.msg} at line {e.lineno})") from None
     if not isinstance(meta, dict):
         raise QuadinspectError(f"{site_json}: expected a JSON object, got {type(meta).__name__}")
@@ -73,6 +75,10 @@ def load_site_bounds(site_json: Path) -> Bounds:
     if not (bounds[2] > bounds[0] and bounds[3] > bounds[1]):
         raise QuadinspectError(f"{site_json}: site has no extent, bounds {list(bounds)}")
     return bounds  # type: ignore[return-value]
+
+
+def _no_constant(name: str) -> float:
+    raise ValueError(f"non-standard JSON number {name}")
 
 
 def _is_number(v: Any) -> bool:

@@ -9,10 +9,12 @@ import numpy as np
 import tyro
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.fileio import ensure_dir, staged_dir, write_json
+from quadinspect.fileio import ensure_parent, staged_dir, write_json
 from quadinspect.sim.world import MAX_FRICTION
+from quadinspect.terrain.heightmap_import import site_from_heightmaps
+from quadinspect.terrain.highway import SiteConfig, build_site
 from quadinspect.terrain.scenario import make_scenario, passability
-from quadinspect.terrain.site import SiteConfig, build_site, component_counts, save_site, site_from_heightmaps
+from quadinspect.terrain.site import component_counts, save_site
 from quadinspect.validate import positive
 from quadinspect.validate import seed as seed_check
 
@@ -21,7 +23,7 @@ SCENARIO_FILE = "scenario.json"
 
 def min_procedural_size(resolution: float) -> float:
     """Smallest procedural site side (m) at ``resolution``: every cross-section strip spans ≥ 1 cell."""
-    from quadinspect.terrain import site as site_module
+    from quadinspect.terrain import highway_layout as site_module
 
     narrowest = min(x1 - x0 for _, _, x0, x1 in site_module._STRIPS)  # at the 120 m design size
     return float(np.ceil(site_module.DESIGN_SIZE * resolution / narrowest / resolution) * resolution)
@@ -54,7 +56,7 @@ def site_build_command(
         elevation_range: MIN MAX (m): heights of PNG values 0 and 65535, or the range to rescale a .npy to.
         friction: sliding friction of the ground and obstacles (paper: 0.7).
     """
-    ensure_dir(Path(out).parent, None)
+    ensure_parent(out, "--out")
     if Path(out).exists() and not Path(out).is_dir():
         raise QuadinspectError(f"--out {out}: exists and is not a directory")
     positive(resolution, "--resolution", "m")
@@ -81,7 +83,7 @@ def site_build_command(
     heights = site.heightfield.heights
     if not np.all(np.isfinite(heights.astype(np.float32))):
         raise QuadinspectError("site build: heights beyond float32 range (±3.4e38 m) in the height map(s)")
-    from quadinspect.terrain.figures import site_figure
+    from quadinspect.report.terrain import site_figure
 
     # The three files describe one site: built in a fresh folder and swapped in together, so an
     # interrupted or failed build leaves the previous site intact (never new heights beside old JSON).
@@ -138,7 +140,7 @@ def scenario_show_command(
         "figure": "scenario.png",
     }  # fmt: skip
     out = Path(out)
-    from quadinspect.terrain.figures import scenario_figure
+    from quadinspect.report.terrain import scenario_figure
 
     with staged_dir(out, "--out") as stage:
         scenario_figure(sc, stage / "scenario.png")
