@@ -230,7 +230,7 @@ def test_bad_route_and_config_are_clear_errors() -> None:
 def small_site():
     from quadinspect.planning.coverage import boustrophedon
     from quadinspect.planning.grid import site_grid
-    from quadinspect.terrain.site import SiteConfig, build_site
+    from quadinspect.terrain.highway import SiteConfig, build_site
 
     site = build_site(SiteConfig(size_m=30.0))
     grid = site_grid(site.world.bounds)

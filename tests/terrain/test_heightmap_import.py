@@ -3,7 +3,7 @@ import pytest
 from PIL import Image
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.terrain.site import load_heightmap, save_png16, site_from_heightmaps
+from quadinspect.terrain.heightmap_import import load_heightmap, save_png16, site_from_heightmaps
 
 
 def _terrain(ny=40, nx=60):

@@ -6,8 +6,8 @@ import pytest
 
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.robots.spec import joint_map
+from quadinspect.terrain.highway import SiteConfig, build_site
 from quadinspect.terrain.scenario import make_scenario
-from quadinspect.terrain.site import SiteConfig, build_site
 
 scene = pytest.importorskip("quadinspect.sim.scene")
 

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.terrain.site import SiteConfig, build_site, component_counts, load_site, save_site
+from quadinspect.terrain.highway import SiteConfig, build_site
+from quadinspect.terrain.site import component_counts, load_site, save_site
 
 PAPER_MIN, PAPER_MAX = -1.93, 5.33
 REQUIRED = {
@@ -51,14 +52,14 @@ def test_paved_strips_are_flat_along_the_road_and_rough_ground_is_not(small_site
     hf = small_site.heightfield
     xs = np.arange(hf.heights.shape[1]) * hf.resolution
     for c in small_site.components:
-        x0, _, x1, _ = c["extent"]
+        x0, _, x1, _ = c.extent
         cols = (xs > x0 + 0.2) & (xs < x1 - 0.2)
         if not cols.any():
             continue
         along_y = hf.heights[:, cols].std(axis=0).max()
-        if c["type"] == "carriageway":
+        if c.type == "carriageway":
             assert along_y < 1e-4  # constant along the road (crossfall only across it)
-        if c["type"] == "rough_ground":
+        if c.type == "rough_ground":
             assert along_y > 0.005
 
 
@@ -153,6 +154,6 @@ def test_full_site_spans_the_paper_elevation_range(seed):
     xs = np.arange(1201) * 0.1
     abrupt = np.zeros(1201, bool)
     for c in site.components:
-        if c["type"] in ("step", "gutter"):
-            abrupt |= (xs >= c["extent"][0] - 0.2) & (xs <= c["extent"][2] + 0.2)
+        if c.type in ("step", "gutter"):
+            abrupt |= (xs >= c.extent[0] - 0.2) & (xs <= c.extent[2] + 0.2)
     assert np.percentile(slope[:, ~abrupt], 99.9) < 30.0

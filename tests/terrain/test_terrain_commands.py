@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from quadinspect.cli import main
-from quadinspect.terrain.site import save_png16
+from quadinspect.terrain.heightmap_import import save_png16
 
 
 @pytest.mark.parametrize("kind", ["holes", "hurdles", "rough", "cubes"])

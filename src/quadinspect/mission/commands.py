@@ -91,7 +91,8 @@ def inspect_command(
         raise QuadinspectError(f"--out {out}: exists and is not a directory")
     if site is None:
         from quadinspect.terrain.commands import min_procedural_size
-        from quadinspect.terrain.site import SiteConfig, build_site, save_site
+        from quadinspect.terrain.highway import SiteConfig, build_site
+        from quadinspect.terrain.site import save_site
 
         smallest = min_procedural_size(SiteConfig().resolution_m)
         if not size >= smallest:

@@ -155,18 +155,18 @@ def site_figure(site: Site, path: Path) -> Path:
     _draw_obstacles(ax, w, size=scale)
     label_y = b[3] - 0.02 * (b[3] - b[1])
     for c in site.components:
-        x0, y0, x1, y1 = c["extent"]
-        if c["type"] == "guardrail":  # the 6 cm rails vanish at site scale: draw the line, gap at the opening
-            y_open = c.get("opening_m", [y1, y1])
+        x0, y0, x1, y1 = c.extent
+        if c.type == "guardrail":  # the 6 cm rails vanish at site scale: draw the line, gap at the opening
+            y_open = c.details.get("opening_m", [y1, y1])
             for a, b_ in ((y0, y_open[0]), (y_open[1], y1)):
-                ax.plot([c["position"][0]] * 2, [a, b_], c=_COMPONENT_COLOURS["guardrail_rail"], lw=1.6)
-        elif c["type"] == "step":
-            ax.axvline(c["position"][0], color="k", ls="--", lw=0.7)
-        elif c["type"] == "gutter":
-            ax.axvline(c["position"][0], color="#1f3b73", ls=":", lw=0.9)
-        elif c["type"] not in ("rock", "vegetation", "guardrail", "user_terrain"):
+                ax.plot([c.position[0]] * 2, [a, b_], c=_COMPONENT_COLOURS["guardrail_rail"], lw=1.6)
+        elif c.type == "step":
+            ax.axvline(c.position[0], color="k", ls="--", lw=0.7)
+        elif c.type == "gutter":
+            ax.axvline(c.position[0], color="#1f3b73", ls=":", lw=0.9)
+        elif c.type not in ("rock", "vegetation", "guardrail", "user_terrain"):
             ax.text(
-                (x0 + x1) / 2, label_y, c["name"], rotation=90, ha="center", va="top", fontsize=6.5,
+                (x0 + x1) / 2, label_y, c.name, rotation=90, ha="center", va="top", fontsize=6.5,
                 bbox={"fc": "white", "alpha": 0.6, "lw": 0, "pad": 1},
             )  # fmt: skip
     ax.plot([], [], "s", c=_COMPONENT_COLOURS["rock"], label="rocks")

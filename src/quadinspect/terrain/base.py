@@ -140,11 +140,6 @@ def integer(rng: np.random.Generator, bounds: tuple[int, int]) -> int:
     return int(rng.integers(bounds[0], bounds[1] + 1))
 
 
-def yaw_quat(yaw: float) -> tuple[float, float, float, float]:
-    """wxyz quaternion of a rotation by ``yaw`` (rad) about +z."""
-    return (float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2)))
-
-
 def corridor_bounds(distance: float, width: float) -> tuple[float, float, float, float]:
     """Walkable area (xmin, ymin, xmax, ymax) of a course from (0, 0) to (distance, 0)."""
     return (-LEAD_IN, -width / 2, distance + LEAD_IN, width / 2)

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import ndimage
 
+from quadinspect.rotations import yaw_quat
 from quadinspect.sim.world import Obstacle, World
 from quadinspect.terrain.base import (
     GO2,
@@ -25,7 +26,6 @@ from quadinspect.terrain.base import (
     finish,
     integer,
     uniform,
-    yaw_quat,
 )
 
 CUBE_RGBA = (0.55, 0.45, 0.35, 1.0)
