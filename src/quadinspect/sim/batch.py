@@ -12,6 +12,14 @@ the same run. Settings: :mod:`quadinspect.sim.config`.
 A diverging env (NaN/Inf in state or action, one of MuJoCo's instability resets, or velocities
 beyond physical limits) is put back to its last reset state and flagged in
 :attr:`BatchedSim.diverged`; the caller ends that episode. Divergences are counted, never raised.
+
+What the simulator is *given* is checked instead (:class:`SimInputError`). Refused: a reset state that
+is non-finite, has a zero quaternion or lies outside the physical envelope (:data:`ROOT_ABS_MAX_M`,
+:data:`ROOT_Z_RANGE_M`, joint angles beyond a full turn); a non-finite or non-positive foot friction; env
+ids out of range; joint targets of the wrong shape; a config without substeps; any call after
+:meth:`BatchedSim.close`. A reset state with speeds beyond the divergence limits is flagged diverged at
+once. MuJoCo would otherwise take such input silently (a NaN state: the model's default pose, with
+``diverged`` false).
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from quadinspect.errors import QuadinspectError
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.robots.spec import RobotSpec, joint_map
 from quadinspect.sim import raycast
@@ -33,7 +42,34 @@ from quadinspect.sim.shared import SimArrays
 from quadinspect.sim.workers import WorkerPool
 from quadinspect.sim.world import World
 
-__all__ = ["BatchedSim", "SimConfig", "primitive_sim_config", "site_sim_config", "skill_sim_config"]
+__all__ = ["BatchedSim", "SimConfig", "SimInputError", "primitive_sim_config", "site_sim_config", "skill_sim_config"]
+
+ROOT_ABS_MAX_M = 1.0e4
+"""Largest root |x|, |y| (m) a reset state may have."""
+ROOT_Z_RANGE_M: tuple[float, float] = (-100.0, 100.0)
+"""Root height bounds (m) of a reset state."""
+FOOT_FRICTION_MAX = 10.0
+"""Largest foot friction accepted (rubber on concrete is about 1)."""
+
+
+class SimInputError(QuadinspectError, ValueError):
+    """Input the simulator cannot take (state, friction, env ids, config): a ValueError for the API's
+    callers and a QuadinspectError the CLI prints as one line."""
+
+
+def check_sim_config(cfg: SimConfig) -> None:
+    """SimInputError naming the field of a config the simulator cannot run."""
+    if isinstance(cfg.num_envs, bool) or not isinstance(cfg.num_envs, int) or cfg.num_envs < 1:
+        raise SimInputError(f"num_envs must be >= 1, got {cfg.num_envs}")
+    if isinstance(cfg.substeps, bool) or not isinstance(cfg.substeps, int) or cfg.substeps < 1:
+        raise SimInputError(f"substeps must be an integer >= 1, got {cfg.substeps}")
+    lo, hi = (float(v) for v in cfg.foot_friction_range)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi <= FOOT_FRICTION_MAX):
+        raise SimInputError(f"foot_friction_range must be 0 < lo <= hi <= {FOOT_FRICTION_MAX:g}, got {(lo, hi)}")
+    for name in ("max_joint_vel", "max_root_vel"):
+        v = float(getattr(cfg, name))
+        if not (math.isfinite(v) and v > 0):
+            raise SimInputError(f"{name} must be a finite number > 0, got {v}")
 
 
 class BatchedSim:
@@ -50,11 +86,11 @@ class BatchedSim:
         sensors: SensorConfig | None = None,
         robot: RobotSpec | None = None,
     ):
+        self._closed = False
         self.cfg = cfg = cfg or SimConfig()
+        check_sim_config(cfg)
         self.robot = robot or go2_robot()
         n = cfg.num_envs
-        if n < 1:
-            raise ValueError(f"num_envs must be >= 1, got {n}")
         worlds = [worlds] if isinstance(worlds, World) else list(worlds)
         if len(worlds) not in (1, n):
             raise ValueError(f"give one world or one per env ({n}), got {len(worlds)}")
@@ -233,34 +269,49 @@ class BatchedSim:
         friction defaults to a fresh sample from ``SimConfig.foot_friction_range``. PD targets are
         set to the reset joint angles so the robot holds its pose.
         """
+        self._check_open("reset")
         a = self.arrays
-        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64)
+        ids = self._env_ids(env_ids)
         if ids.size == 0:
             return
         if qpos is not None:
-            qpos = np.asarray(qpos, dtype=np.float64).reshape(len(ids), self.nq)
-            if not np.isfinite(qpos).all():
-                raise ValueError("reset qpos contains NaN or Inf")
+            qpos = self._state(qpos, ids, self.nq, "qpos")
+            self._check_qpos(qpos, ids)
             a.reset_qpos[ids] = qpos
         else:
             a.reset_qpos[ids] = np.stack([self.stand_qpos(self.env_worlds[int(i)]) for i in ids])
-        a.reset_qvel[ids] = 0.0 if qvel is None else np.asarray(qvel).reshape(len(ids), self.nv)
+        if qvel is None:
+            a.reset_qvel[ids] = 0.0
+        else:
+            qvel = self._state(qvel, ids, self.nv, "qvel")
+            a.reset_qvel[ids] = qvel
         if foot_friction is None:
             lo, hi = self.cfg.foot_friction_range
             foot_friction = self.rng.uniform(lo, hi, size=len(ids))
-        a.foot_friction[ids] = foot_friction
+        a.foot_friction[ids] = self._friction(foot_friction, ids)
         a.ctrl[ids[:, None], self.ctrl_addr[None, :]] = a.reset_qpos[ids][:, self.jmap.qpos]
         a.reset_mask[:] = False
         a.reset_mask[ids] = True
         a.diverged[ids] = False
         self._pool.call(OP_RESET, self.sensor_cfg is not None)
         a.reset_mask[:] = False
+        if qvel is not None:  # speeds beyond the divergence limits: flagged now (and again at each step)
+            fast = ids[self._too_fast(a.reset_qvel[ids])]
+            a.diverged[fast] = True
+            self._diverged_since_read[fast] = True
 
     def step(self, joint_targets: np.ndarray) -> np.ndarray:
         """Advance one policy step (``substeps`` physics steps) with PD targets ``[N, 12]`` (canonical
         order, rad). Returns the ``diverged`` mask (those envs are already back in their reset state)."""
+        self._check_open("step")
         a = self.arrays
-        a.ctrl[:, self.ctrl_addr] = joint_targets
+        targets = np.asarray(joint_targets)
+        if targets.shape != (self.num_envs, len(self.ctrl_addr)):
+            raise SimInputError(
+                f"joint targets must be [num_envs, {len(self.ctrl_addr)}] = {(self.num_envs, len(self.ctrl_addr))}, "
+                f"got shape {targets.shape}"
+            )
+        a.ctrl[:, self.ctrl_addr] = targets  # NaN/Inf entries are flagged as divergences by the step
         sense = self.sensor_cfg is not None
         depth = sense and self.sensor_cfg.depth is not None and self.step_count % self._depth_period == 0
         self.divergence_count += self._pool.call(OP_STEP, sense, depth)
@@ -285,7 +336,8 @@ class BatchedSim:
         Each env gets a model compiled from its world (envs given the same World object share one
         compile). ``qpos`` defaults to standing at the world's origin.
         """
-        ids = np.asarray(env_ids, dtype=np.int64)
+        self._check_open("set_worlds")
+        ids = self._env_ids(env_ids)
         if len(ids) != len(worlds):
             raise ValueError(f"{len(ids)} env ids but {len(worlds)} worlds")
         for i, w in zip(ids, worlds, strict=True):
@@ -301,8 +353,84 @@ class BatchedSim:
             qpos = np.stack([self.stand_qpos(w) for w in worlds])
         self.reset(ids, qpos=qpos, foot_friction=foot_friction)
 
+    # --- input checks --------------------------------------------------------------------------------
+    def _check_open(self, what: str) -> None:
+        if getattr(self, "_closed", False):
+            raise RuntimeError(f"BatchedSim.{what}() after close(): the simulator's workers are stopped")
+
+    def _env_ids(self, env_ids: np.ndarray | Sequence[int] | None) -> np.ndarray:
+        """``env_ids`` as int64 indices, each in [0, num_envs) (a negative id would wrap silently)."""
+        if env_ids is None:
+            return np.arange(self.num_envs)
+        raw = np.asarray(env_ids)
+        if raw.size and not (np.issubdtype(raw.dtype, np.integer) or np.issubdtype(raw.dtype, np.bool_)):
+            if not (
+                np.issubdtype(raw.dtype, np.floating) and np.all(np.isfinite(raw)) and np.all(raw == np.round(raw))
+            ):
+                raise SimInputError(f"env ids must be integers, got {raw.dtype} {raw.ravel()[:5].tolist()}")
+        if raw.dtype == np.bool_:
+            raise SimInputError("env ids must be integer indices, not a boolean mask (use np.flatnonzero)")
+        ids = raw.astype(np.int64).ravel()
+        bad = (ids < 0) | (ids >= self.num_envs)
+        if bad.any():
+            raise SimInputError(f"env id {int(ids[bad][0])} out of range [0, {self.num_envs})")
+        return ids
+
+    def _state(self, x: np.ndarray, ids: np.ndarray, width: int, name: str) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        if x.size != len(ids) * width:
+            raise SimInputError(
+                f"reset {name} must be [{len(ids)}, {width}] for {len(ids)} env(s), got shape {x.shape}"
+            )
+        x = x.reshape(len(ids), width)
+        bad = ~np.isfinite(x)
+        if bad.any():
+            row, col = (int(v) for v in np.argwhere(bad)[0])
+            raise SimInputError(f"reset {name} of env {int(ids[row])} contains NaN or Inf (index {col})")
+        return x
+
+    def _check_qpos(self, qpos: np.ndarray, ids: np.ndarray) -> None:
+        jm = self.jmap
+        pos, quat = qpos[:, jm.root_pos_index], qpos[:, jm.root_quat_index]
+        norm = np.linalg.norm(quat, axis=1)
+        if np.any(norm < 1e-6):
+            raise SimInputError(f"reset qpos of env {int(ids[np.argmax(norm < 1e-6)])}: zero root quaternion")
+        far = np.abs(pos[:, :2]).max(axis=1) > ROOT_ABS_MAX_M
+        lo, hi = ROOT_Z_RANGE_M
+        far |= (pos[:, 2] < lo) | (pos[:, 2] > hi)
+        if far.any():
+            k = int(np.argmax(far))
+            raise SimInputError(f"reset qpos of env {int(ids[k])}: root position {pos[k].tolist()} m is outside the "
+                                f"envelope (|x|, |y| <= {ROOT_ABS_MAX_M:g} m, z in [{lo:g}, {hi:g}] m)")  # fmt: skip
+        joints = np.abs(qpos[:, jm.qpos])
+        if np.any(joints > 2 * math.pi):
+            k = int(np.argmax(joints.max(axis=1) > 2 * math.pi))
+            raise SimInputError(f"reset qpos of env {int(ids[k])}: joint angle {joints[k].max():.4g} rad beyond ±2π")
+
+    def _too_fast(self, qvel: np.ndarray) -> np.ndarray:
+        """[len] reset velocities the divergence check would flag at the next step."""
+        jm, cfg = self.jmap, self.cfg
+        lin = np.linalg.norm(qvel[:, jm.root_qvel : jm.root_qvel + 3], axis=1)
+        joint = np.abs(qvel[:, jm.qvel]).max(axis=1) if len(jm.qvel) else np.zeros(len(qvel))
+        return (lin > cfg.max_root_vel) | (joint > cfg.max_joint_vel)
+
+    def _friction(self, foot_friction: np.ndarray | float, ids: np.ndarray) -> np.ndarray:
+        try:
+            mu = np.broadcast_to(np.asarray(foot_friction, dtype=np.float64), (len(ids),))
+        except ValueError:
+            raise SimInputError(f"foot_friction must be one value or one per env ({len(ids)}), "
+                                f"got shape {np.shape(foot_friction)}") from None  # fmt: skip
+        bad = ~(np.isfinite(mu) & (mu > 0) & (mu <= FOOT_FRICTION_MAX))
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise SimInputError(
+                f"foot friction of env {int(ids[k])} must be in (0, {FOOT_FRICTION_MAX:g}], got {mu[k]}"
+            )
+        return mu
+
     def close(self) -> None:
-        """Stop the workers (also called on garbage collection)."""
+        """Stop the workers (also called on garbage collection); any later call raises."""
+        self._closed = True
         pool = getattr(self, "_pool", None)
         if pool is not None:
             pool.close()
