@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.motion.clip import Clip, load_clip, quat_mul
+from quadinspect.motion.clip import Clip, load_clip
 from quadinspect.motion.importers import (
     export_motion_imitation,
     export_tencent,
@@ -23,6 +23,7 @@ from quadinspect.motion.kinematics import canonical_joint_pos, clip_keypoints, m
 from quadinspect.robots.experts import get_robot, pybullet_data_dir
 from quadinspect.robots.spec import joint_map
 from quadinspect.robots.urdf import ActuatorConfig, load_urdf_spec
+from quadinspect.rotations import quat_mul
 
 MAX_DIR = Path(__file__).resolve().parents[3] / "shared" / "experts" / "max"
 Q0_WXYZ = np.array([0.5, 0.5, 0.5, 0.5])  # Laikago's y-up root frame in the z-up frame

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadinspect.motion.clip import quat_conj, quat_mul
 from quadinspect.motion.library import load_library_clip
 from quadinspect.motion.reference import ClipSampler, slerp
 from quadinspect.robots.go2 import go2_robot
+from quadinspect.rotations import quat_conj, quat_mul
 
 
 def test_samples_at_frame_times_are_the_frames():

@@ -1,8 +1,8 @@
 import mujoco
 import numpy as np
 
-from quadinspect.robots.go2 import ROBOT_CONAFFINITY, ROBOT_CONTYPE, PDConfig, go2_robot, load_go2_spec
-from quadinspect.robots.spec import joint_map, keypoint_positions
+from quadinspect.robots.go2 import PDConfig, go2_robot, load_go2_spec
+from quadinspect.robots.spec import ROBOT_CONAFFINITY, ROBOT_CONTYPE, joint_map, keypoint_positions
 from quadinspect.sim.scene import build_model
 from quadinspect.sim.world import World
 

@@ -16,6 +16,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.rotations import canonicalize_quat, quat_conj, quat_mul, quat_to_rotvec
 
 GaitName = Literal[
     "walk",
@@ -49,46 +50,6 @@ JOINT_ABS_MAX_RAD = 2 * np.pi
 """Largest joint angle magnitude (rad); beyond a full turn the angles are not radians."""
 KEYPOINT_ABS_MAX_M = ROOT_XY_MAX_M + 10.0
 """Largest keypoint coordinate magnitude (m)."""
-
-
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of wxyz quaternions, broadcasting over leading axes."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    """Conjugate (inverse of a unit quaternion), wxyz."""
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis × angle, rad) of wxyz unit quaternions, shortest rotation."""
-    q = np.where(q[..., :1] < 0, -q, q)
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(s, q[..., :1])
-    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)
-    return v * scale
-
-
-def canonicalize_quat(q: np.ndarray) -> np.ndarray:
-    """Normalise and make consecutive quaternions sign-continuous along axis 0."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    out = q.copy()
-    for t in range(1, len(out)):
-        if np.dot(out[t], out[t - 1]) < 0:
-            out[t] = -out[t]
-    return out
 
 
 @dataclass(kw_only=True)

@@ -26,8 +26,9 @@ import numpy as np
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import write_json
-from quadinspect.motion.clip import Clip, quat_conj, quat_mul
+from quadinspect.motion.clip import Clip
 from quadinspect.robots.spec import LEGS, RobotSpec
+from quadinspect.rotations import quat_conj, quat_mul
 
 MOTION_IMITATION_LEG_ORDER: tuple[str, ...] = ("FR", "FL", "RR", "RL")
 """Leg order of the 12 joint columns in motion_imitation files."""

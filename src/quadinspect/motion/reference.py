@@ -12,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadinspect.motion.clip import Clip, quat_conj, quat_mul
+from quadinspect.motion.clip import Clip
 from quadinspect.motion.kinematics import RobotKinematics, canonical_joint_pos
 from quadinspect.robots.spec import RobotSpec
+from quadinspect.rotations import quat_conj, quat_mul
 
 
 @dataclass(kw_only=True)

@@ -37,10 +37,11 @@ import mujoco
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.motion.clip import Clip, canonicalize_quat
+from quadinspect.motion.clip import Clip
 from quadinspect.motion.kinematics import RobotKinematics, clip_keypoints, motion_summary
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.robots.spec import LEGS, RobotSpec
+from quadinspect.rotations import canonicalize_quat
 
 
 @dataclass(kw_only=True)

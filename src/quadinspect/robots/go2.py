@@ -17,14 +17,14 @@ from pathlib import Path
 
 import mujoco
 
-from quadinspect.robots.spec import LEGS, SEGMENTS, RobotSpec
-
-ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
-"""Collision bits of robot geoms: they collide with world geoms (contype 1, conaffinity 2) only."""
-WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 2
-"""Collision bits of world geoms (terrain, obstacles): they do not collide with each other."""
-ROBOT_GEOM_GROUP = 3
-"""MuJoCo geom group of robot collision geoms (ray sensors exclude it)."""
+from quadinspect.robots.spec import (
+    LEGS,
+    ROBOT_CONAFFINITY,
+    ROBOT_CONTYPE,
+    ROBOT_GEOM_GROUP,
+    SEGMENTS,
+    RobotSpec,
+)
 
 
 @dataclass(kw_only=True)

@@ -12,6 +12,12 @@ LEGS: tuple[str, ...] = ("FL", "FR", "RL", "RR")
 """Canonical leg order of the whole package (Go2 MJCF tree order)."""
 SEGMENTS: tuple[str, ...] = ("hip", "thigh", "calf")
 """Canonical joint order inside a leg: abduction, hip flexion, knee."""
+ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
+"""Collision bits of robot geoms: they collide with world geoms (contype 1, conaffinity 2) only."""
+WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 2
+"""Collision bits of world geoms (terrain, obstacles): they do not collide with each other."""
+ROBOT_GEOM_GROUP = 3
+"""MuJoCo geom group of robot collision geoms (ray sensors exclude it)."""
 
 
 @dataclass(frozen=True, kw_only=True)

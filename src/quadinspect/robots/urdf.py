@@ -18,7 +18,7 @@ from pathlib import Path
 import mujoco
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.robots.go2 import ROBOT_CONAFFINITY, ROBOT_CONTYPE, ROBOT_GEOM_GROUP
+from quadinspect.robots.spec import ROBOT_CONAFFINITY, ROBOT_CONTYPE, ROBOT_GEOM_GROUP
 
 
 @dataclass(kw_only=True)

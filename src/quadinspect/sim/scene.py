@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from quadinspect.robots.go2 import WORLD_CONAFFINITY, WORLD_CONTYPE, go2_robot
-from quadinspect.robots.spec import RobotSpec
+from quadinspect.robots.go2 import go2_robot
+from quadinspect.robots.spec import WORLD_CONAFFINITY, WORLD_CONTYPE, RobotSpec
 from quadinspect.sim.world import World
 
 TERRAIN_GEOM_GROUP = 0

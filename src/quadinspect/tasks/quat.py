@@ -1,6 +1,6 @@
 """Quaternion and frame helpers on batched torch tensors (wxyz, MuJoCo's convention).
 
-The numpy versions used by the motion pipeline live in :mod:`quadinspect.motion.clip`; these are the
+The numpy and scalar versions live in :mod:`quadinspect.rotations`; these are their
 torch twins the tasks use, so that task terms run unchanged on a GPU backend.
 """
 
