@@ -221,7 +221,7 @@ def check_sha256(path: str | Path, expected: str | None, index: str | Path) -> N
     try:
         actual = file_sha256(path)
     except FileNotFoundError:
-        raise QuadinspectError(f"{path}: named by {index} but missing") from None
+        raise QuadinspectError(f"{path}: not found (named by {index})") from None
     except OSError as e:
         raise _oserror(Path(path), e, "read") from None
     if actual != expected:

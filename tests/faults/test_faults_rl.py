@@ -159,3 +159,19 @@ def test_export_refuses_an_opset_it_cannot_write(opset, tmp_path, capsys):
     rc, o, err = cli(["export", "primitive", "--opset", opset, "--out", tmp_path / "x"], capsys)
     assert_clean_error(rc, err, "--opset")
     assert not (tmp_path / "x").exists()
+
+
+def test_a_progress_row_cut_by_a_kill_is_dropped_by_the_reader_and_repaired_on_resume(tmp_path):
+    from quadinspect.report.primitive import read_progress
+    from quadinspect.rl.runlog import append_row
+
+    p = tmp_path / "progress.jsonl"
+    append_row(p, {"iter": 1, "env_steps": 10})
+    with open(p, "ab") as f:
+        f.write(b'{"iter": 2, "env_st')  # killed mid-write
+    assert [r["iter"] for r in read_progress(p)] == [1]
+    append_row(p, {"iter": 2, "env_steps": 20})  # the resumed run
+    assert p.read_text().splitlines() == ['{"iter": 1, "env_steps": 10}', '{"iter": 2, "env_steps": 20}']
+    p.write_text('{"iter": 1}\nnot json\n{"iter": 3}\n')
+    with pytest.raises(Exception, match="line 2 is not a JSON row"):
+        read_progress(p)

@@ -147,7 +147,10 @@ def test_a_failed_build_leaves_the_previous_site_untouched(site, monkeypatch, ca
     assert rc == 0, err
 
 
-@pytest.mark.parametrize(("at", "nth"), [("fsync", 1), ("replace", 1), ("rename", 1)])
+@pytest.mark.parametrize(
+    ("at", "nth"),
+    [("fsync", 1), ("fsync", 2), ("fsync", 3), ("replace", 1), ("replace", 2), ("replace", 3), ("rename", 1)],
+)
 def test_sigkill_mid_write_leaves_the_previous_site(site, at, nth):
     before = snapshot(site)
     res = run_killed(["site", "build", "--size", "20", "--seed", "1", "--out", site], at=at, nth=nth)
@@ -159,7 +162,7 @@ def test_sigkill_mid_write_leaves_the_previous_site(site, at, nth):
 
 def test_sigint_mid_write_is_a_clean_stop(site):
     before = snapshot(site)
-    res = run_killed(["site", "build", "--size", "20", "--seed", "1", "--out", site], at="fsync", nth=1, sig="SIGINT")
+    res = run_killed(["site", "build", "--size", "20", "--seed", "1", "--out", site], at="fsync", nth=2, sig="SIGINT")
     assert res.returncode == 130, res.stderr
     assert "Traceback" not in res.stderr and res.stderr.strip().startswith("interrupted")
     assert snapshot(site) == before
@@ -296,3 +299,24 @@ def test_out_below_a_file_names_the_flag(tmp_path, capsys):
     for argv in (["site", "build", "--size", "20"], ["scenario", "show", "holes"]):
         rc, out, err = cli([*argv, "--out", tmp_path / "afile" / "sub"], capsys)
         assert_clean_error(rc, err, "afile")
+
+
+def test_heights_mixed_in_from_another_site_are_refused_by_every_reader(site, tmp_path, capsys):
+    """The issue's mix, made by hand (the writers can no longer make it): new heights beside old JSON."""
+    other = tmp_path / "other"
+    rc, out, err = cli(["site", "build", "--size", "20", "--seed", "1", "--out", other], capsys)
+    assert rc == 0, err
+    (site / "heightmap.npy").write_bytes((other / "heightmap.npy").read_bytes())
+    with pytest.raises(Exception, match="sha256"):
+        load_site(site)
+    plan = ["plan", "--site", site, "--out", tmp_path / "R"]
+    for argv in (plan, ["inspect", "--site", site, "--out", tmp_path / "I"]):
+        rc, out, err = cli(argv, capsys)
+        assert_clean_error(rc, err, "heightmap.npy", "sha256")
+
+
+def test_site_json_records_the_heights_it_describes(site):
+    from quadinspect.fileio import file_sha256
+
+    meta = json.loads((site / "site.json").read_text())
+    assert meta["heightmap_sha256"] == file_sha256(site / "heightmap.npy")

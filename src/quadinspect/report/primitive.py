@@ -22,6 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from quadinspect.errors import QuadinspectError  # noqa: E402
 from quadinspect.fileio import save_figure  # noqa: E402
 from quadinspect.motion.gait_stats import gait_statistics, plot_gait_comparison  # noqa: E402
 
@@ -114,11 +115,29 @@ def pooled_gait_stats(feet: np.ndarray, contact: np.ndarray | None, fps: float, 
     return pooled or gait_statistics(np.zeros((2, 4, 3)), fps, 0.0, np.ones((2, 4), bool), foot_radius)
 
 
+def read_progress(path: Path) -> list[dict]:
+    """The rows of a ``progress.jsonl``; a last line cut short by a killed run is left out, any other bad
+    line is an error naming the file and line."""
+    lines = path.read_text(errors="replace").splitlines()
+    rows = []
+    for i, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            if i == len(lines) - 1:
+                break  # the row being written when the run was killed
+            raise QuadinspectError(f"{path}: line {i + 1} is not a JSON row") from None
+        if not isinstance(row, dict):
+            raise QuadinspectError(f"{path}: line {i + 1} is not a JSON object")
+        rows.append(row)
+    return rows
+
+
 def learning_curves_figure(progress: dict[str, Path], path: Path) -> Path | None:
     """Score and reward per step vs env steps and wall hours, one line per stage."""
-    rows = {
-        k: [json.loads(x) for x in p.read_text().splitlines() if x.strip()] for k, p in progress.items() if p.is_file()
-    }
+    rows = {k: read_progress(p) for k, p in progress.items() if p.is_file()}
     rows = {k: v for k, v in rows.items() if v}
     if not rows:
         return None

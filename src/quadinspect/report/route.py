@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
 from quadinspect.errors import QuadinspectError  # noqa: E402
-from quadinspect.fileio import save_figure  # noqa: E402
+from quadinspect.fileio import check_sha256, save_figure  # noqa: E402
 
 MAX_PIXELS = 1200
 """Height maps larger than this along an axis are subsampled for drawing (the figure is ~1000 px)."""
@@ -48,6 +48,7 @@ def load_heightmap(site_json: Path) -> tuple[np.ndarray, dict[str, Any]] | None:
     hm_path = site_json.parent / str(meta.get("heightmap_file", "heightmap.npy"))
     if not hm_path.is_file():
         return None
+    check_sha256(hm_path, meta.get("heightmap_sha256"), site_json)  # heights that belong to this site.json
     try:
         h = np.load(hm_path, allow_pickle=False)
     except (OSError, ValueError) as e:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import signal
 from pathlib import Path
 from typing import Any
@@ -65,11 +66,25 @@ def progress_bar(total: int, initial: int, desc: str):
 
 def log_iteration(out: Path, writer, tag: str, row: dict) -> None:
     """Append ``row`` to ``progress.jsonl`` and every numeric field to TensorBoard at ``row['env_steps']``."""
-    with (out / "progress.jsonl").open("a") as f:
-        f.write(json.dumps(row) + "\n")
+    append_row(out / "progress.jsonl", row)
     for k, v in row.items():
         if k != "iter" and isinstance(v, (int, float)):
             writer.add_scalar(f"{tag}/{k}", v, row["env_steps"])
+
+
+def append_row(path: Path, row: dict) -> None:
+    """Append one JSON line in a single write; a row left half-written by a killed run is cut off first,
+    so a resumed run never glues its rows onto a broken one."""
+    line = (json.dumps(row, allow_nan=True) + "\n").encode()
+    with open(path, "ab+") as f:
+        end = f.seek(0, os.SEEK_END)
+        if end:
+            f.seek(end - 1)
+            if f.read(1) != b"\n":
+                f.seek(0)
+                data = f.read()
+                f.truncate(data.rfind(b"\n") + 1)
+        os.write(f.fileno(), line)
 
 
 def checkpoint_due(it: int, total: int, save_every: int) -> bool:

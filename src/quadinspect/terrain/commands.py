@@ -22,11 +22,10 @@ SCENARIO_FILE = "scenario.json"
 
 
 def min_procedural_size(resolution: float) -> float:
-    """Smallest procedural site side (m) at ``resolution``: every cross-section strip spans ≥ 1 cell."""
-    from quadinspect.terrain import highway_layout as site_module
+    """Smallest procedural site side (m) at ``resolution`` (:func:`quadinspect.terrain.highway.min_size`)."""
+    from quadinspect.terrain.highway import min_size
 
-    narrowest = min(x1 - x0 for _, _, x0, x1 in site_module._STRIPS)  # at the 120 m design size
-    return float(np.ceil(site_module.DESIGN_SIZE * resolution / narrowest / resolution) * resolution)
+    return min_size(resolution)
 
 
 def site_build_command(

@@ -10,6 +10,7 @@ from quadinspect.errors import QuadinspectError
 from quadinspect.sim.config import SITE_FRICTION
 from quadinspect.sim.world import Heightfield, World
 from quadinspect.terrain.site import MAX_VERTICES, Site, SiteComponent
+from quadinspect.validate import FLOAT32_MAX
 
 
 def load_heightmap(path: Path, resolution: float, elevation_range: tuple[float, float] | None = None) -> np.ndarray:
@@ -49,6 +50,8 @@ def load_heightmap(path: Path, resolution: float, elevation_range: tuple[float, 
         raise QuadinspectError(f"{path}: {h.shape[0]}×{h.shape[1]} height map exceeds {MAX_VERTICES:,} vertices")
     if not np.all(np.isfinite(h)):
         raise QuadinspectError(f"{path}: height map contains {int(np.sum(~np.isfinite(h)))} NaN/Inf values")
+    if np.abs(h).max() > FLOAT32_MAX:
+        raise QuadinspectError(f"{path}: heights beyond float32 range (±{FLOAT32_MAX:.3g} m); the site stores float32")
     if suffix == ".npy" and elevation_range is not None:
         span = float(h.max() - h.min())
         lo, hi = elevation_range

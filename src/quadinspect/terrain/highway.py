@@ -125,10 +125,22 @@ def _scaled_count(n: int, area_scale: float) -> int:
     return max(1, int(round(n * area_scale))) if n > 0 else 0
 
 
+def min_size(resolution: float) -> float:
+    """Smallest site side (m) at ``resolution``: every cross-section strip spans at least one cell."""
+    narrowest = min(x1 - x0 for _, _, x0, x1 in _STRIPS)  # at the 120 m design size
+    return float(np.ceil(DESIGN_SIZE * resolution / narrowest / resolution) * resolution)
+
+
 def build_site(cfg: SiteConfig | None = None) -> Site:
     """Build the procedural highway site (deterministic from ``cfg.seed``)."""
     cfg = cfg or SiteConfig()
     n = grid_count(cfg.size_m, cfg.resolution_m, "site build")
+    smallest = min_size(cfg.resolution_m)
+    if cfg.size_m < smallest:
+        raise QuadinspectError(
+            f"site build: size {cfg.size_m:g} m is too small for the procedural highway at resolution "
+            f"{cfg.resolution_m:g} m: its narrowest strip must span a grid cell, so the size must be ≥ {smallest:g} m"
+        )
     if not cfg.elevation_max_m > cfg.elevation_min_m:
         raise QuadinspectError(
             f"site build: elevation range must have max > min, got {cfg.elevation_min_m}…{cfg.elevation_max_m}"

@@ -10,7 +10,6 @@ highway (:mod:`quadinspect.terrain.highway`) or user height maps
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import check_sha256, ensure_dir, file_sha256, save_npy, write_json
 from quadinspect.sim.config import SITE_FRICTION
 from quadinspect.sim.world import Heightfield, Obstacle, World
 from quadinspect.site_file import HEIGHTMAP_FILE, SITE_FILE, heightmap_path, read_site_json, site_json_path
@@ -141,12 +141,15 @@ def grid_count(size: float, resolution: float, what: str) -> int:
 
 
 def save_site(site: Site, out: Path) -> dict:
-    """Write ``site.json`` and ``heightmap.npy`` into ``out``; returns the metadata written."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    np.save(out / HEIGHTMAP_FILE, site.heightfield.heights.astype(np.float32))
+    """Write ``heightmap.npy`` and then ``site.json`` into ``out`` (each atomically); returns the metadata
+    written. site.json records the height map's sha256 (``heightmap_sha256``), which :func:`load_site`
+    checks: heights that do not belong to the JSON (an interrupted or hand-mixed folder) are refused.
+    Use :func:`quadinspect.fileio.staged_dir` around it to replace a whole site folder at once."""
+    out = ensure_dir(out)
+    hm = save_npy(out / HEIGHTMAP_FILE, site.heightfield.heights.astype(np.float32))
     meta = site.metadata()
-    (out / SITE_FILE).write_text(json.dumps(meta, indent=1, allow_nan=False))
+    meta["heightmap_sha256"] = file_sha256(hm)
+    write_json(out / SITE_FILE, meta)
     return meta
 
 
@@ -172,8 +175,14 @@ def load_site(directory: Path) -> Site:
         friction = float(meta.get("friction", SITE_FRICTION))
     except (KeyError, TypeError, ValueError) as e:
         raise QuadinspectError(f"{path}: malformed site file ({e.__class__.__name__}: {e})") from None
-    if len(bounds) != 4 or not res > 0:
-        raise QuadinspectError(f"{path}: bounds_m must have 4 values and resolution_m be > 0")
+    if len(bounds) != 4 or not (np.isfinite(res) and res > 0) or not np.all(np.isfinite(bounds)):
+        raise QuadinspectError(f"{path}: bounds_m must be 4 finite numbers and resolution_m a finite number > 0")
+    if not (bounds[2] > bounds[0] and bounds[3] > bounds[1]):
+        raise QuadinspectError(f"{path}: bounds_m must have xmax > xmin and ymax > ymin, got {list(bounds)}")
+    cells = ((bounds[2] - bounds[0]) / res + 1) * ((bounds[3] - bounds[1]) / res + 1)
+    if cells > 4 * MAX_VERTICES:
+        raise QuadinspectError(f"{path}: bounds_m / resolution_m describe {cells:.3g} height-map vertices")
+    check_sha256(hm, meta.get("heightmap_sha256"), path)
     try:
         heights = np.load(hm, allow_pickle=False)
     except FileNotFoundError:
