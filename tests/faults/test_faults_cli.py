@@ -269,3 +269,41 @@ def test_keyboard_interrupt_exits_130_in_one_line(monkeypatch, capsys):
     monkeypatch.setattr(mc, "list_command", interrupted)
     rc, out, err = cli(["motions", "list"], capsys)
     assert rc == 130 and err.strip().startswith("interrupted") and "\n" not in err.strip()
+
+
+JUNK = {"missing": "nowhere/x", "dir": "adir", "empty": "empty.bin", "junk": "junk.bin", "devnull": "/dev/null"}
+POSITIONAL_PATHS = {"motions retarget": 0, "motions show": 0, "motions import": 0}
+
+
+def _input_path_cases() -> list[tuple[str, str | None]]:
+    cases = []
+    for name in COMMANDS:
+        for flag, tp, pname in _flags(name):
+            base, _ = _strip(tp)
+            origin = typing.get_origin(base)
+            inner = typing.get_args(base)[0] if origin in (list, tuple) else base
+            if inner is Path and pname not in ("out", "json"):
+                cases.append((name, flag))
+    return cases + [(name, None) for name in POSITIONAL_PATHS]
+
+
+INPUT_PATH_CASES = _input_path_cases()
+
+
+@pytest.mark.parametrize("kind", list(JUNK))
+@pytest.mark.parametrize(("name", "flag"), INPUT_PATH_CASES, ids=[f"{n}:{f}" for n, f in INPUT_PATH_CASES])
+def test_every_input_path_refuses_junk(name, flag, kind, tmp_path, capsys, monkeypatch):
+    """Missing, a directory, empty, random bytes, /dev/null: each input path flag, every command."""
+    import os
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "empty.bin").write_bytes(b"")
+    (tmp_path / "junk.bin").write_bytes(os.urandom(300))
+    (tmp_path / "adir").mkdir()
+    argv = [*name.split(), *REQUIRED.get(name, [])]
+    if flag is None:
+        argv[len(name.split()) + POSITIONAL_PATHS[name]] = JUNK[kind]
+    else:
+        argv += [flag, JUNK[kind]]
+    rc, out, err = cli([*argv, "--out", tmp_path / "out"], capsys)
+    assert_clean_error(rc, err)

@@ -243,3 +243,16 @@ def test_a_missing_model_file_is_refused_even_when_unused(command, tmp_path, cap
     rc, out, err = cli(["motions", command, _clip(tmp_path), "--model", tmp_path / "nowhere.urdf",
                         "--out", tmp_path / "o"], capsys)  # fmt: skip
     assert_clean_error(rc, err, "--model", "nowhere.urdf")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["motions", "capture", "--robot", "a1", "--gait", "walk"],
+     ["motions", "import", "x.txt", "--format", "motion_imitation", "--robot", "laikago"],
+     ["inspect", "--controller", "go2-expert"]],
+)  # fmt: skip
+def test_a_model_file_for_a_shipped_robot_is_refused_not_ignored(argv, tmp_path, capsys):
+    model = tmp_path / "robot.urdf"
+    model.write_text("<robot/>")
+    rc, out, err = cli([*argv, "--model", model, "--out", tmp_path / "o"], capsys)
+    assert_clean_error(rc, err, "--model", "max")

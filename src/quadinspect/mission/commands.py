@@ -80,6 +80,8 @@ def inspect_command(
         raise QuadinspectError(
             f"--controller: unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}"
         )
+    if model is not None and controller != "max":
+        raise QuadinspectError(f"--model {model}: only the max controller takes a model file, not {controller!r}")
     out = Path(out)
     positive(speed, "--speed", "m/s")
     non_negative(video, "--video", "s")

@@ -32,7 +32,7 @@ from quadinspect.motion.controller_config import (
     controller_config,
     default_command,
 )
-from quadinspect.robots.experts import get_robot
+from quadinspect.robots.experts import check_model_flag, get_robot
 from quadinspect.robots.spec import RobotSpec, joint_map, keypoint_positions
 from quadinspect.sim.scene import build_model
 from quadinspect.sim.world import World
@@ -370,6 +370,7 @@ def capture_command(
         params: Overrides of the gait's speed, lateral speed, yaw rate, body height and timing.
         label: Gait name written into the clip and file names (default: GAIT).
     """
+    check_model_flag(robot, model)
     spec = get_robot(robot, model)
     if duration <= 0:
         raise QuadinspectError(f"--duration must be > 0, got {duration}")

@@ -58,6 +58,9 @@ def import_command(
             motion_imitation's own data); --no-y-up-root for files already in the z-up model frame.
     """
     ensure_dir(out, "--out")
+    from quadinspect.robots.experts import check_model_flag
+
+    check_model_flag(robot or DEFAULT_IMPORT_ROBOT[format], model)
     spec = _robot(robot or DEFAULT_IMPORT_ROBOT[format], model)
     if format == "motion_imitation":
         clip = load_motion_imitation(file, spec, gait=gait, y_up_root=y_up_root)

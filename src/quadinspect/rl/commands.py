@@ -56,6 +56,18 @@ def eval_primitive_command(
     from quadinspect.tasks.imitation import ImitationConfig
 
     _check_out_dir(out)
+    for p in progress:  # before the (long) evaluation, not silently skipped in the figure afterwards
+        from quadinspect.errors import QuadinspectError
+        from quadinspect.report.primitive import read_progress
+
+        if not p.is_file():
+            raise QuadinspectError(f"--progress {p}: not a progress.jsonl file")
+        try:
+            rows = read_progress(p)
+        except QuadinspectError as e:
+            raise QuadinspectError(f"--progress {e}") from None
+        if not rows:
+            raise QuadinspectError(f"--progress {p}: holds no progress rows")
     net, meta = load_vqvae(checkpoint)
     ckpt = Path(checkpoint) if checkpoint else shipped_primitive_path()
     found = _progress_files(ckpt, progress)

@@ -259,6 +259,14 @@ EXPERT_FACTS: dict[str, ExpertFacts] = {
 }
 
 
+def check_model_flag(robot: str, model_path: str | Path | None) -> None:
+    """For commands about one robot: a ``--model`` given for a shipped robot would be ignored silently."""
+    if model_path is not None and robot.strip().lower() != "max":
+        raise QuadinspectError(
+            f"--model {model_path}: only the user-supplied robot max takes a model file; {robot!r} is shipped"
+        )
+
+
 def get_robot(name: str, model_path: str | Path | None = None) -> RobotSpec:
     """The robot spec called ``name`` (one of :data:`ROBOT_NAMES`).
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.fileio import save_image
 from quadinspect.sim.config import SITE_FRICTION
 from quadinspect.sim.world import Heightfield, World
 from quadinspect.terrain.site import MAX_VERTICES, Site, SiteComponent
@@ -89,7 +90,7 @@ def save_png16(path: Path, heights: np.ndarray, elevation_range: tuple[float, fl
 
     lo, hi = elevation_range
     q = np.round((np.clip(heights, lo, hi) - lo) / (hi - lo) * 65535.0).astype(np.uint16)
-    Image.fromarray(q[::-1].copy()).save(path)
+    save_image(Image.fromarray(q[::-1].copy()), path, format="PNG")
 
 
 def site_from_heightmaps(
