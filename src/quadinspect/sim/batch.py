@@ -30,46 +30,36 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from quadinspect.errors import QuadinspectError
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.robots.spec import RobotSpec, joint_map
-from quadinspect.sim import raycast
+from quadinspect.sim import inputs, raycast
 from quadinspect.sim.config import SimConfig, primitive_sim_config, site_sim_config, skill_sim_config
 from quadinspect.sim.envgroup import OP_RESET, OP_STEP, OP_WORLDS, EnvGroup
+from quadinspect.sim.inputs import (  # re-exported: the simulator's input contract
+    FOOT_FRICTION_MAX,
+    ROOT_ABS_MAX_M,
+    ROOT_Z_RANGE_M,
+    SimInputError,
+    check_sim_config,
+)
 from quadinspect.sim.scene import FOOT_SENSOR_DIM, build_spec
 from quadinspect.sim.sensors import SensorConfig
 from quadinspect.sim.shared import SimArrays
 from quadinspect.sim.workers import WorkerPool
 from quadinspect.sim.world import World
 
-__all__ = ["BatchedSim", "SimConfig", "SimInputError", "primitive_sim_config", "site_sim_config", "skill_sim_config"]
-
-ROOT_ABS_MAX_M = 1.0e4
-"""Largest root |x|, |y| (m) a reset state may have."""
-ROOT_Z_RANGE_M: tuple[float, float] = (-100.0, 100.0)
-"""Root height bounds (m) of a reset state."""
-FOOT_FRICTION_MAX = 10.0
-"""Largest foot friction accepted (rubber on concrete is about 1)."""
-
-
-class SimInputError(QuadinspectError, ValueError):
-    """Input the simulator cannot take (state, friction, env ids, config): a ValueError for the API's
-    callers and a QuadinspectError the CLI prints as one line."""
-
-
-def check_sim_config(cfg: SimConfig) -> None:
-    """SimInputError naming the field of a config the simulator cannot run."""
-    if isinstance(cfg.num_envs, bool) or not isinstance(cfg.num_envs, int) or cfg.num_envs < 1:
-        raise SimInputError(f"num_envs must be >= 1, got {cfg.num_envs}")
-    if isinstance(cfg.substeps, bool) or not isinstance(cfg.substeps, int) or cfg.substeps < 1:
-        raise SimInputError(f"substeps must be an integer >= 1, got {cfg.substeps}")
-    lo, hi = (float(v) for v in cfg.foot_friction_range)
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi <= FOOT_FRICTION_MAX):
-        raise SimInputError(f"foot_friction_range must be 0 < lo <= hi <= {FOOT_FRICTION_MAX:g}, got {(lo, hi)}")
-    for name in ("max_joint_vel", "max_root_vel"):
-        v = float(getattr(cfg, name))
-        if not (math.isfinite(v) and v > 0):
-            raise SimInputError(f"{name} must be a finite number > 0, got {v}")
+__all__ = [
+    "FOOT_FRICTION_MAX",
+    "ROOT_ABS_MAX_M",
+    "ROOT_Z_RANGE_M",
+    "BatchedSim",
+    "SimConfig",
+    "SimInputError",
+    "check_sim_config",
+    "primitive_sim_config",
+    "site_sim_config",
+    "skill_sim_config",
+]
 
 
 class BatchedSim:
@@ -227,23 +217,31 @@ class BatchedSim:
 
     @property
     def height_map(self) -> np.ndarray:
-        """[N, L, W] surface height minus root height (m), yaw-aligned (L along heading, W left→right)."""
-        return self.arrays.height_map
+        """[N, L, W] surface height minus root height (m), yaw-aligned (L along heading, W left→right);
+        [N, 0, 0] when the height map is off."""
+        return self._sensor_view("height_map", 3)
 
     @property
     def depth(self) -> np.ndarray:
-        """[N, H, W] front depth image (m), refreshed at ``DepthConfig.rate_hz``."""
-        return self.arrays.depth
+        """[N, H, W] front depth image (m), refreshed at ``DepthConfig.rate_hz``; [N, 0, 0] when off."""
+        return self._sensor_view("depth", 3)
 
     @property
     def ground_z(self) -> np.ndarray:
-        """[N] terrain height (m, obstacles excluded) under each root, refreshed with the sensors."""
+        """[N] terrain height (m, obstacles excluded) under each root, refreshed every step and reset
+        (sensors on or off)."""
         return self.arrays.ground_z
 
     @property
     def rays(self) -> np.ndarray:
-        """[N, R] horizontal ray distances (m), ray 0 straight ahead, counter-clockwise."""
-        return self.arrays.rays
+        """[N, R] horizontal ray distances (m), ray 0 straight ahead, counter-clockwise; [N, 0] when off."""
+        return self._sensor_view("rays", 2)
+
+    def _sensor_view(self, name: str, ndim: int) -> np.ndarray:
+        arr = getattr(self.arrays, name)
+        if arr is None:  # sensor off: an empty read-out keeps the [N, …] contract (torch.from_numpy works)
+            return np.zeros((self.num_envs,) + (0,) * (ndim - 1), dtype=np.float32)
+        return arr
 
     # --- control ---------------------------------------------------------------------------------------
     def stand_qpos(self, world: World, xy: tuple[float, float] = (0.0, 0.0), yaw: float = 0.0) -> np.ndarray:
@@ -275,20 +273,20 @@ class BatchedSim:
         if ids.size == 0:
             return
         if qpos is not None:
-            qpos = self._state(qpos, ids, self.nq, "qpos")
-            self._check_qpos(qpos, ids)
+            qpos = inputs.state_rows(qpos, ids, self.nq, "qpos")
+            inputs.check_qpos(qpos, ids, self.jmap)
             a.reset_qpos[ids] = qpos
         else:
             a.reset_qpos[ids] = np.stack([self.stand_qpos(self.env_worlds[int(i)]) for i in ids])
         if qvel is None:
             a.reset_qvel[ids] = 0.0
         else:
-            qvel = self._state(qvel, ids, self.nv, "qvel")
+            qvel = inputs.state_rows(qvel, ids, self.nv, "qvel")
             a.reset_qvel[ids] = qvel
         if foot_friction is None:
             lo, hi = self.cfg.foot_friction_range
             foot_friction = self.rng.uniform(lo, hi, size=len(ids))
-        a.foot_friction[ids] = self._friction(foot_friction, ids)
+        a.foot_friction[ids] = inputs.foot_friction(foot_friction, ids)
         a.ctrl[ids[:, None], self.ctrl_addr[None, :]] = a.reset_qpos[ids][:, self.jmap.qpos]
         a.reset_mask[:] = False
         a.reset_mask[ids] = True
@@ -296,7 +294,7 @@ class BatchedSim:
         self._pool.call(OP_RESET, self.sensor_cfg is not None)
         a.reset_mask[:] = False
         if qvel is not None:  # speeds beyond the divergence limits: flagged now (and again at each step)
-            fast = ids[self._too_fast(a.reset_qvel[ids])]
+            fast = ids[inputs.too_fast(a.reset_qvel[ids], self.jmap, self.cfg)]
             a.diverged[fast] = True
             self._diverged_since_read[fast] = True
 
@@ -359,74 +357,8 @@ class BatchedSim:
             raise RuntimeError(f"BatchedSim.{what}() after close(): the simulator's workers are stopped")
 
     def _env_ids(self, env_ids: np.ndarray | Sequence[int] | None) -> np.ndarray:
-        """``env_ids`` as int64 indices, each in [0, num_envs) (a negative id would wrap silently)."""
-        if env_ids is None:
-            return np.arange(self.num_envs)
-        raw = np.asarray(env_ids)
-        if raw.size and not (np.issubdtype(raw.dtype, np.integer) or np.issubdtype(raw.dtype, np.bool_)):
-            if not (
-                np.issubdtype(raw.dtype, np.floating) and np.all(np.isfinite(raw)) and np.all(raw == np.round(raw))
-            ):
-                raise SimInputError(f"env ids must be integers, got {raw.dtype} {raw.ravel()[:5].tolist()}")
-        if raw.dtype == np.bool_:
-            raise SimInputError("env ids must be integer indices, not a boolean mask (use np.flatnonzero)")
-        ids = raw.astype(np.int64).ravel()
-        bad = (ids < 0) | (ids >= self.num_envs)
-        if bad.any():
-            raise SimInputError(f"env id {int(ids[bad][0])} out of range [0, {self.num_envs})")
-        return ids
-
-    def _state(self, x: np.ndarray, ids: np.ndarray, width: int, name: str) -> np.ndarray:
-        x = np.asarray(x, dtype=np.float64)
-        if x.size != len(ids) * width:
-            raise SimInputError(
-                f"reset {name} must be [{len(ids)}, {width}] for {len(ids)} env(s), got shape {x.shape}"
-            )
-        x = x.reshape(len(ids), width)
-        bad = ~np.isfinite(x)
-        if bad.any():
-            row, col = (int(v) for v in np.argwhere(bad)[0])
-            raise SimInputError(f"reset {name} of env {int(ids[row])} contains NaN or Inf (index {col})")
-        return x
-
-    def _check_qpos(self, qpos: np.ndarray, ids: np.ndarray) -> None:
-        jm = self.jmap
-        pos, quat = qpos[:, jm.root_pos_index], qpos[:, jm.root_quat_index]
-        norm = np.linalg.norm(quat, axis=1)
-        if np.any(norm < 1e-6):
-            raise SimInputError(f"reset qpos of env {int(ids[np.argmax(norm < 1e-6)])}: zero root quaternion")
-        far = np.abs(pos[:, :2]).max(axis=1) > ROOT_ABS_MAX_M
-        lo, hi = ROOT_Z_RANGE_M
-        far |= (pos[:, 2] < lo) | (pos[:, 2] > hi)
-        if far.any():
-            k = int(np.argmax(far))
-            raise SimInputError(f"reset qpos of env {int(ids[k])}: root position {pos[k].tolist()} m is outside the "
-                                f"envelope (|x|, |y| <= {ROOT_ABS_MAX_M:g} m, z in [{lo:g}, {hi:g}] m)")  # fmt: skip
-        joints = np.abs(qpos[:, jm.qpos])
-        if np.any(joints > 2 * math.pi):
-            k = int(np.argmax(joints.max(axis=1) > 2 * math.pi))
-            raise SimInputError(f"reset qpos of env {int(ids[k])}: joint angle {joints[k].max():.4g} rad beyond ±2π")
-
-    def _too_fast(self, qvel: np.ndarray) -> np.ndarray:
-        """[len] reset velocities the divergence check would flag at the next step."""
-        jm, cfg = self.jmap, self.cfg
-        lin = np.linalg.norm(qvel[:, jm.root_qvel : jm.root_qvel + 3], axis=1)
-        joint = np.abs(qvel[:, jm.qvel]).max(axis=1) if len(jm.qvel) else np.zeros(len(qvel))
-        return (lin > cfg.max_root_vel) | (joint > cfg.max_joint_vel)
-
-    def _friction(self, foot_friction: np.ndarray | float, ids: np.ndarray) -> np.ndarray:
-        try:
-            mu = np.broadcast_to(np.asarray(foot_friction, dtype=np.float64), (len(ids),))
-        except ValueError:
-            raise SimInputError(f"foot_friction must be one value or one per env ({len(ids)}), "
-                                f"got shape {np.shape(foot_friction)}") from None  # fmt: skip
-        bad = ~(np.isfinite(mu) & (mu > 0) & (mu <= FOOT_FRICTION_MAX))
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise SimInputError(
-                f"foot friction of env {int(ids[k])} must be in (0, {FOOT_FRICTION_MAX:g}], got {mu[k]}"
-            )
-        return mu
+        """``env_ids`` (default all) as checked int64 indices."""
+        return np.arange(self.num_envs) if env_ids is None else inputs.env_ids(env_ids, self.num_envs)
 
     def close(self) -> None:
         """Stop the workers (also called on garbage collection); any later call raises."""

@@ -60,7 +60,28 @@ class EnvGroup:
         cache: dict[int, tuple[mujoco.MjModel, SurfaceRaster | None]] = {}
         for k, i in enumerate(ids):
             self._build_env(k, worlds[i], cache)
+        self._group_terrain()
         self.half_dt = 0.5 * self.models[0].opt.timestep
+
+    def _group_terrain(self) -> None:
+        """Envs by the heightfield world they stand in (one vectorised ground look-up each); the rest on planes."""
+        groups: dict[int, tuple[World, list[int]]] = {}
+        for k, w in enumerate(self.worlds):
+            if w.heightfield is not None:
+                groups.setdefault(id(w), (w, []))[1].append(k)
+        self._terrain = [(w, np.array(ks)) for w, ks in groups.values()]
+        self._plane_rows = self.span.start + np.array(
+            [k for k, w in enumerate(self.worlds) if w.heightfield is None], dtype=np.int64
+        )
+
+    def update_ground(self) -> None:
+        """Terrain height (obstacles excluded) under each root into ``ground_z``: 0 m on a plane."""
+        a, span = self.a, self.span
+        a.ground_z[self._plane_rows] = 0.0
+        if self._terrain:
+            pos = a.qpos[span][:, self._root_pos]
+            for world, ks in self._terrain:
+                a.ground_z[span.start + ks] = world.ground_height(pos[ks, 0], pos[ks, 1])
 
     def _build_env(self, k: int, world: World, cache: dict) -> None:
         """(Re)build env ``k`` in ``world``: its own model copy, data, sensors and array views."""
@@ -98,6 +119,7 @@ class EnvGroup:
         cache: dict = {}
         for i, world in worlds.items():
             self._build_env(int(i) - self.span.start, world, cache)
+        self._group_terrain()
 
     # The per-env loops below run once per policy step, not per physics substep.
     def reset(self) -> None:
@@ -136,6 +158,7 @@ class EnvGroup:
         for k in np.flatnonzero(bad):
             st = self.reset_state[k]
             self._restore(k, st[:nq], st[nq : nq + nv], st[nq + nv :])
+        self.update_ground()
         if sense:
             self.sense(depth)
         return int(bad.sum())
@@ -160,7 +183,7 @@ class EnvGroup:
             dst[:] = src
 
     def sense(self, depth: bool) -> None:
-        """Refresh the sensor read-outs (height map, rays, depth when ``depth``) and the ground height."""
+        """Refresh the sensor read-outs (height map, rays, depth when ``depth``)."""
         a = self.a
         for k, i in enumerate(self.ids):
             s = self.sensors[k]
@@ -168,7 +191,6 @@ class EnvGroup:
                 continue
             d = self.datas[k]
             pos = d.qpos[self._root_pos]
-            a.ground_z[i] = float(self.worlds[k].ground_height(pos[0], pos[1]))  # type: ignore[index]
             yaw = yaw_of_quat(d.qpos[self._root_quat])
             if s.cfg.height_map is not None:
                 s.height_map(pos, yaw, a.height_map[i])  # type: ignore[index]
@@ -186,6 +208,7 @@ class EnvGroup:
             return self.step(sense, depth)
         if op == OP_RESET:
             self.reset()
+            self.update_ground()
             if sense:
                 self.sense(True)
         return 0

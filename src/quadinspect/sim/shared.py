@@ -51,14 +51,14 @@ class SimArrays:
     """[N, nv]."""
     foot_friction: np.ndarray
     """[N] foot sliding friction of the current episode, written onto the env's model at reset."""
+    ground_z: np.ndarray
+    """[N] terrain height under each root (m, obstacles excluded), refreshed every step and reset."""
     height_map: np.ndarray | None = None
     """[N, L, W] float32 height map (sensor on), surface height minus root height (m)."""
     depth: np.ndarray | None = None
     """[N, H, W] float32 depth image (m)."""
     rays: np.ndarray | None = None
     """[N, R] float32 horizontal ray distances (m)."""
-    ground_z: np.ndarray | None = None
-    """[N] terrain height under each root (m), refreshed with the sensors."""
 
     @classmethod
     def allocate(
@@ -75,7 +75,6 @@ class SimArrays:
     ) -> SimArrays:
         """Allocate every array in one shared mapping; sensor arrays only where the sensor is on."""
         n, f64, f32 = num_envs, np.float64, np.float32
-        sensing = height_map_shape is not None or depth_shape is not None or num_rays is not None
         layout: dict[str, tuple[tuple[int, ...], type] | None] = {
             "ctrl": ((n, nu), f64),
             "qpos": ((n, nq), f64),
@@ -87,10 +86,10 @@ class SimArrays:
             "reset_qpos": ((n, nq), f64),
             "reset_qvel": ((n, nv), f64),
             "foot_friction": ((n,), f64),
+            "ground_z": ((n,), f64),
             "height_map": ((n, *height_map_shape), f32) if height_map_shape is not None else None,
             "depth": ((n, *depth_shape), f32) if depth_shape is not None else None,
             "rays": ((n, num_rays), f32) if num_rays is not None else None,
-            "ground_z": ((n,), f64) if sensing else None,
         }
         assert set(layout) == {f.name for f in fields(cls)}
         return cls(**shared_arrays(layout))  # type: ignore[arg-type]
