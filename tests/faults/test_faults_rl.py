@@ -175,3 +175,12 @@ def test_a_progress_row_cut_by_a_kill_is_dropped_by_the_reader_and_repaired_on_r
     p.write_text('{"iter": 1}\nnot json\n{"iter": 3}\n')
     with pytest.raises(Exception, match="line 2 is not a JSON row"):
         read_progress(p)
+
+
+@pytest.mark.parametrize(
+    "flag", ["--task.sim.physics.integrator", "--task.sim.physics.cone", "--ppo.schedule", "--vqvae.activation"]
+)
+def test_a_choice_outside_its_set_is_refused_at_parse_time(flag, tmp_path, capsys):
+    """These were free strings: 'foo' was an AttributeError/KeyError deep inside, or (schedule) silently fixed."""
+    rc, o, err = cli(["train", "primitive", "--out", tmp_path / "run", *TINY_PRIMITIVE, flag, "foo"], capsys)
+    assert_clean_error(rc, err, flag)

@@ -17,6 +17,7 @@ commitment loss on the encoder; codes unused for long are re-seeded from recent 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 import torch.nn as nn
@@ -33,7 +34,7 @@ class VQVAEConfig:
     decoder_hidden: tuple[int, ...] = (128, 256, 256)
     decoder_sees_proprio: bool = True
     """Decoder input = [z_q, s^p] (True, our reading) or z_q alone (the paper's text)."""
-    activation: str = "elu"
+    activation: Literal["elu", "relu", "tanh"] = "elu"
     ema_decay: float = 0.99
     """EMA decay of code counts and sums."""
     commitment: float = 0.25

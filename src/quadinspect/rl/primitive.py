@@ -25,7 +25,7 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import torch
 import torch.nn.functional as F
@@ -57,7 +57,7 @@ class PPOConfig:
     num_steps_per_env: int = 24
     learning_rate: float = 3e-4
     """Fixed rate: rsl-rl's adaptive schedule drove it to its 1e-5 floor within ~6 iterations here."""
-    schedule: str = "fixed"
+    schedule: Literal["fixed", "adaptive"] = "fixed"
     num_learning_epochs: int = 5
     num_mini_batches: int = 4
     clip_param: float = 0.2

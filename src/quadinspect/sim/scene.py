@@ -9,6 +9,7 @@ keeps the broad phase small.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -35,9 +36,9 @@ class PhysicsConfig:
 
     timestep: float = 0.002
     """Physics (and PD) step in seconds: 500 Hz as in the paper."""
-    cone: str = "pyramidal"
+    cone: Literal["pyramidal", "elliptic"] = "pyramidal"
     """Friction cone; pyramidal measured ~13% faster than elliptic here with no loss of stability."""
-    integrator: str = "implicitfast"
+    integrator: Literal["euler", "rk4", "implicit", "implicitfast"] = "implicitfast"
     """Implicit in velocity, so the PD damping term stays stable at 500 Hz."""
     iterations: int = 20
     """Constraint solver iterations; values below ~10 made the robot diverge (facts.md)."""
