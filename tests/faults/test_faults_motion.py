@@ -256,3 +256,10 @@ def test_a_model_file_for_a_shipped_robot_is_refused_not_ignored(argv, tmp_path,
     model.write_text("<robot/>")
     rc, out, err = cli([*argv, "--model", model, "--out", tmp_path / "o"], capsys)
     assert_clean_error(rc, err, "--model", "max")
+
+
+@pytest.mark.parametrize("label", ["", "a b", "../x", "x/y"])
+def test_capture_refuses_labels_that_are_not_file_names(label, tmp_path, capsys):
+    rc, out, err = cli(["motions", "capture", "--robot", "a1", "--gait", "walk", "--label", label,
+                        "--out", tmp_path / "c"], capsys)  # fmt: skip
+    assert_clean_error(rc, err, "--label")

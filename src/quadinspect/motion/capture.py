@@ -374,7 +374,7 @@ def capture_command(
     spec = get_robot(robot, model)
     if duration <= 0:
         raise QuadinspectError(f"--duration must be > 0, got {duration}")
-    label = label or gait
+    label = gait if label is None else label  # an empty --label is an error, not the default
     if not label.replace("_", "").isalnum():
         raise QuadinspectError(f"--label must be letters, digits and underscores, got {label!r}")
     cmd, timing = resolve_gait(gait, params, controller_config(spec))
