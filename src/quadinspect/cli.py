@@ -42,7 +42,7 @@ COMMANDS: dict[str, str] = {
     "motions retarget": "quadinspect.motion.commands:retarget_command",
     "motions show": "quadinspect.motion.commands:show_command",
     "pipeline": "quadinspect.pipeline:pipeline_command",
-    "plan": "quadinspect.planning.commands:plan_command",
+    "plan": "quadinspect.plan_command:plan_command",
     "play primitive": "quadinspect.rl.play:play_primitive_command",
     "report": "quadinspect.report.table:report_command",
     "scenario show": "quadinspect.terrain.commands:scenario_show_command",

@@ -14,8 +14,9 @@ import time
 from pathlib import Path
 
 from quadinspect.fileio import ensure_dir, write_json
-from quadinspect.planning.commands import plan_command
+from quadinspect.plan_command import plan_command
 from quadinspect.terrain.commands import site_build_command
+from quadinspect.terrain.highway import SiteConfig
 
 
 def pipeline_command(
@@ -50,7 +51,7 @@ def pipeline_command(
     stages = []
     t0 = time.perf_counter()
     site_dir, route_dir = out / "site", out / "route"
-    rc = site_build_command(out=site_dir, seed=seed, size=size)
+    rc = site_build_command(out=site_dir, site=SiteConfig(seed=seed, size_m=size))
     stages.append({"stage": "site", "dir": str(site_dir), "rc": rc, "elapsed_s": round(time.perf_counter() - t0, 2)})
     if rc == 0:
         t1 = time.perf_counter()

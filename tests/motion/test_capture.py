@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-from functools import partial
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from quadinspect.motion import capture as cap
 from quadinspect.motion.capture import CaptureConfig, capture_command, run_capture
 from quadinspect.motion.clip import GAITS, load_clip
 from quadinspect.robots.experts import EXPERT_ROBOTS, get_robot
@@ -17,7 +16,7 @@ from quadinspect.robots.spec import LEGS, SEGMENTS
 
 
 def test_a1_walk_capture_command_writes_upright_clip_at_speed(tmp_path: Path) -> None:
-    rc = capture_command("a1", "walk", tmp_path, duration=3.0)
+    rc = capture_command("a1", "walk", tmp_path, capture=CaptureConfig(duration_s=3.0))
     assert rc == 0
     report = json.loads((tmp_path / "a1_walk.json").read_text())
     assert report["fell"] is False and report["within_tolerance"] is True
@@ -42,15 +41,15 @@ def test_a1_walk_capture_command_writes_upright_clip_at_speed(tmp_path: Path) ->
     assert np.abs(clip.keypoints[:, 4:, 2] - clip.root_pos[:, 2:3]).max() < 0.05
 
 
-def test_fall_is_reported_not_raised(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_fall_is_reported_not_raised(tmp_path: Path) -> None:
     # A fall threshold above the stand height makes the first step count as a fall.
     cfg = CaptureConfig(duration_s=1.0, settle_s=0.0, fall_height=1.5)
     result = run_capture(get_robot("a1"), "walk", cfg, progress=False)
     assert result.report["fell"] is True and result.report["within_tolerance"] is False
     assert result.clip.num_frames >= 2
-    monkeypatch.setattr(cap, "CaptureConfig", partial(CaptureConfig, settle_s=0.0, fall_height=1.5))
-    assert capture_command("a1", "walk", tmp_path, duration=1.0) == 1
-    assert json.loads((tmp_path / "a1_walk.json").read_text())["fell"] is True
+    assert capture_command("a1", "walk", tmp_path, capture=cfg) == 1
+    report = json.loads((tmp_path / "a1_walk.json").read_text())
+    assert report["fell"] is True and report["config"] == asdict(cfg)  # the report records the resolved config
 
 
 def test_bad_arguments_raise_user_errors(tmp_path: Path) -> None:
@@ -59,7 +58,7 @@ def test_bad_arguments_raise_user_errors(tmp_path: Path) -> None:
     with pytest.raises(QuadinspectError, match="gallop"):
         run_capture(get_robot("a1"), "gallop", progress=False)
     with pytest.raises(QuadinspectError, match="duration"):
-        capture_command("a1", "walk", tmp_path, duration=0.0)
+        capture_command("a1", "walk", tmp_path, capture=CaptureConfig(duration_s=0.0))
     with pytest.raises(QuadinspectError, match="max.urdf"):
         capture_command("max", "walk", tmp_path)
 

@@ -20,10 +20,11 @@ def test_planning_imports_nothing_from_the_rest_of_the_package():
         "quadinspect.planning.coverage",
         "quadinspect.planning.grid",
         "quadinspect.planning.geometry",
-        "quadinspect.planning.commands",
+        "quadinspect.planning.route",
     )
     ours = {m for m in mods if m == "quadinspect" or m.startswith("quadinspect.")}
     allowed = {"quadinspect", "quadinspect.errors", "quadinspect.fileio", "quadinspect.planning"}
+    allowed.add("quadinspect.site_file")
     assert {m for m in ours if m not in allowed and not m.startswith("quadinspect.planning.")} == set()
     assert not [m for m in mods if m.split(".")[0] in HEAVY]
     assert "shapely" in mods and "numpy" in mods
@@ -32,5 +33,11 @@ def test_planning_imports_nothing_from_the_rest_of_the_package():
 def test_route_figure_reads_files_only():
     mods = _modules_after_import("quadinspect.report.route")
     ours = {m for m in mods if m.startswith("quadinspect.")}
-    assert ours <= {"quadinspect.errors", "quadinspect.fileio", "quadinspect.report", "quadinspect.report.route"}
+    assert ours <= {
+        "quadinspect.errors",
+        "quadinspect.fileio",
+        "quadinspect.report",
+        "quadinspect.report.route",
+        "quadinspect.site_file",
+    }
     assert not [m for m in mods if m.split(".")[0] in ("torch", "mujoco", "shapely")]

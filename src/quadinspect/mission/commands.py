@@ -107,7 +107,7 @@ def inspect_command(
         raise QuadinspectError(f"--site {site}: expected a site directory or its site.json, got a file")
     site_dir = site.parent if site.suffix == ".json" else site
     if route is None:
-        from quadinspect.planning.commands import plan_command
+        from quadinspect.plan_command import plan_command
 
         route_dir = out / "route"
         if plan_command(site=site_dir, out=route_dir) != 0:

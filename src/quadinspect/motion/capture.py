@@ -16,9 +16,11 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Annotated
 
 import mujoco
 import numpy as np
+import tyro
 from tqdm import tqdm
 
 from quadinspect.errors import QuadinspectError
@@ -43,17 +45,18 @@ SPEED_TOLERANCE = 0.15
 
 @dataclass(kw_only=True)
 class CaptureConfig:
-    """How a capture is run and judged."""
+    """How a capture is run and judged; ``motions capture`` takes every field as a flag and the report
+    records them (``config``)."""
 
-    duration_s: float = 10.0
-    """Recorded duration (s)."""
+    duration_s: Annotated[float, tyro.conf.arg(aliases=("--duration",))] = 10.0
+    """Recorded duration (s), after the unrecorded settling."""
     fps: float = 120.0
     """Clip frame rate (Hz), as in the paper."""
     settle_s: float = 1.0
     """Time the gait runs before recording starts (s): the start from a stand is not part of the clip."""
     seed: int = 0
     """Seed of the small random perturbation of the initial joint angles."""
-    init_noise: float = 0.02
+    init_noise_rad: float = 0.02
     """Standard deviation of that perturbation (rad)."""
     fall_height: float = 0.45
     """A fall: root lower than this fraction of the stand height…"""
@@ -166,7 +169,7 @@ def run_capture(
     jm = joint_map(model, robot)
     rng = np.random.default_rng(cfg.seed)
     data.qpos[jm.root_qpos : jm.root_qpos + 7] = [0.0, 0.0, robot.stand_height, 1.0, 0.0, 0.0, 0.0]
-    data.qpos[jm.qpos] = np.asarray(robot.stand_pose) + rng.normal(0.0, cfg.init_noise, 12)
+    data.qpos[jm.qpos] = np.asarray(robot.stand_pose) + rng.normal(0.0, cfg.init_noise_rad, 12)
     ctrl_cfg = controller_config(robot, model)
     if timing is not None:
         ctrl_cfg.timings[gait] = replace(timing)
@@ -249,6 +252,7 @@ def run_capture(
     report["gait"], report["schedule"] = label, gait
     report["timing"] = asdict(ctrl_cfg.timings[gait])
     report["hops"] = controller.state.hop.hops if gait == "jump" else 0
+    report["config"] = asdict(cfg)
     return CaptureResult(clip=clip, report=report)
 
 
@@ -347,38 +351,36 @@ def capture_command(
     robot: str,
     gait: GaitName,
     out: Path,
-    duration: float = 10.0,
+    capture: Annotated[CaptureConfig, tyro.conf.arg(name="")] = CaptureConfig(),  # noqa: B008 - tyro reads it
     model: Path | None = None,
-    seed: int = 0,
     params: GaitParams = GaitParams(),  # noqa: B008 - read-only default, tyro turns it into --params.* flags
     label: str | None = None,
 ) -> int:
     """Capture an expert robot performing a gait on flat ground (120 fps clip + report).
 
     Writes ``OUT/<robot>_<label>.npz`` (clip) and ``OUT/<robot>_<label>.json`` (report, with the
-    resolved command and timing); exits non-zero when the robot fell. A new gait needs no code: take
-    the closest gait's schedule and set its parameters, e.g.
+    resolved command, timing and capture config); exits non-zero when the robot fell. A new gait needs
+    no code: take the closest gait's schedule and set its parameters, e.g.
     ``--gait walk --label trot_fast --params.speed 1.0 --params.duty 0.5``.
 
     Args:
         robot: Expert robot: a1, laikago, spirit40, go2, or max (needs --model).
         gait: Gait to perform (its schedule and default parameters).
         out: Output folder.
-        duration: Recorded duration (s), after 1 s of unrecorded settling.
+        capture: How the capture runs: --duration (s, after --settle-s of unrecorded gait), --fps, --seed …
         model: URDF of a user-supplied robot (max.urdf).
-        seed: Seed of the initial-pose perturbation.
         params: Overrides of the gait's speed, lateral speed, yaw rate, body height and timing.
         label: Gait name written into the clip and file names (default: GAIT).
     """
     check_model_flag(robot, model)
     spec = get_robot(robot, model)
-    if duration <= 0:
-        raise QuadinspectError(f"--duration must be > 0, got {duration}")
+    if capture.duration_s <= 0:
+        raise QuadinspectError(f"--duration must be > 0, got {capture.duration_s}")
     label = gait if label is None else label  # an empty --label is an error, not the default
     if not label.replace("_", "").isalnum():
         raise QuadinspectError(f"--label must be letters, digits and underscores, got {label!r}")
     cmd, timing = resolve_gait(gait, params, controller_config(spec))
-    result = run_capture(spec, gait, CaptureConfig(duration_s=duration, seed=seed), cmd, timing=timing, label=label)
+    result = run_capture(spec, gait, capture, cmd, timing=timing, label=label)
     out = ensure_dir(out, "--out")
     stem = f"{spec.name}_{label}"
     result.clip.save(out / f"{stem}.npz")

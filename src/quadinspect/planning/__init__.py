@@ -4,5 +4,6 @@
   the paper's ``M(x, y)`` is the numpy array ``M[y, x]`` of shape (H, W) = (cells along y, along x).
 * :mod:`~quadinspect.planning.grid` — :func:`site_grid`: cells, centres and free/blocked map of a site.
 * :mod:`~quadinspect.planning.geometry` — :func:`coverage_fraction`, :func:`cell_coverage`.
-* :mod:`~quadinspect.planning.commands` — ``quadinspect plan`` (site.json → route.json + route.png).
+* :mod:`~quadinspect.planning.route` — site.json → grid → Algorithm 1 → the route.json record (the
+  ``quadinspect plan`` command, which also draws route.png, is :mod:`quadinspect.plan_command`).
 """

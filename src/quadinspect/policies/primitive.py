@@ -17,8 +17,8 @@ from pathlib import Path
 import torch
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.policies.checkpoint import load_checkpoint
 from quadinspect.policies.vqvae import VQVAEConfig, VQVAEPolicy
-from quadinspect.rl.checkpoint import load_checkpoint
 
 PRIMITIVE_KIND = "quadinspect.primitive"
 

@@ -22,6 +22,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from quadinspect.errors import QuadinspectError  # noqa: E402
 from quadinspect.fileio import check_sha256, save_figure  # noqa: E402
+from quadinspect.site_file import heightmap_path, read_site_json  # noqa: E402
 
 MAX_PIXELS = 1200
 """Height maps larger than this along an axis are subsampled for drawing (the figure is ~1000 px)."""
@@ -44,8 +45,8 @@ def load_heightmap(site_json: Path) -> tuple[np.ndarray, dict[str, Any]] | None:
     site_json = Path(site_json)
     if not site_json.is_file():
         return None
-    meta = _read_json(site_json, "site file")
-    hm_path = site_json.parent / str(meta.get("heightmap_file", "heightmap.npy"))
+    meta = read_site_json(site_json)
+    hm_path = heightmap_path(site_json, meta)
     if not hm_path.is_file():
         return None
     check_sha256(hm_path, meta.get("heightmap_sha256"), site_json)  # heights that belong to this site.json

@@ -12,18 +12,19 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import mujoco
 import numpy as np
+import tyro
 from mujoco import rollout
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.batch import BatchedSim
-from quadinspect.sim.config import SimConfig
+from quadinspect.sim.config import SimConfig, site_sim_config
 from quadinspect.sim.sensors import SensorConfig
 from quadinspect.sim.world import Heightfield, Obstacle, World
 
@@ -55,6 +56,27 @@ def trot_targets(stand: np.ndarray, num_envs: int, steps: int) -> np.ndarray:
 
 
 @dataclass(kw_only=True)
+class BenchConfig:
+    """What ``quadinspect bench sim`` measures: every batch size × sensor setting, one simulator config."""
+
+    num_envs: tuple[int, ...] = (64, 256)
+    """Batch sizes to measure (each replaces ``sim.num_envs``)."""
+    sensors: tuple[Literal["off", "on"], ...] = ("off", "on")
+    """"off", or "on" = height map + 72 rays every policy step and the depth map at 20 Hz."""
+    terrain: Literal["plane", "hfield"] = "hfield"
+    """Bench world: a 0.1 m heightfield with boxes, or a plane with boxes."""
+    steps: int = 100
+    """Policy steps timed per repeat."""
+    repeats: int = 3
+    """Alternating repeats; the best of each is kept."""
+    collision: Literal["locomotion", "all"] = "locomotion"
+    """Go2 geoms colliding with the world: trunk + calves + feet, or all 31."""
+    sim: SimConfig = field(default_factory=site_sim_config)
+    """The simulator (site settings: foot friction 0.7); ``--sim.num-workers`` sets the processes (-1: one
+    per core); its ``num_envs`` is replaced by each of ``num_envs``."""
+
+
+@dataclass(kw_only=True)
 class BenchResult:
     num_envs: int
     sensors: bool
@@ -67,14 +89,13 @@ class BenchResult:
     divergences: int
 
 
-def bench_one(
-    num_envs: int, sensors: bool, terrain: str, steps: int, repeats: int, workers: int, collision: str = "locomotion"
-) -> BenchResult:
-    """Measure one configuration (see the module docstring)."""
-    world = bench_world(terrain)
-    cfg = SimConfig(num_envs=num_envs, num_workers=workers, foot_friction_range=(0.7, 0.7))
-    robot = go2_robot(collision)
-    sim = BatchedSim(world, cfg, sensors=SensorConfig.all() if sensors else None, robot=robot)
+def bench_one(num_envs: int, sensors: bool, cfg: BenchConfig) -> BenchResult:
+    """Measure one batch size and sensor setting (see the module docstring)."""
+    steps, repeats = cfg.steps, cfg.repeats
+    world = bench_world(cfg.terrain)
+    sim_cfg = replace(cfg.sim, num_envs=num_envs)
+    robot = go2_robot(cfg.collision)
+    sim = BatchedSim(world, sim_cfg, sensors=SensorConfig.all() if sensors else None, robot=robot)
     try:
         sim.reset()
         targets = trot_targets(np.asarray(sim.robot.stand_pose), num_envs, steps)
@@ -89,7 +110,7 @@ def bench_one(
         state = np.zeros(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, d0, state, spec)
         init = np.tile(state, (num_envs, 1))
-        ctrl = np.repeat(targets.transpose(1, 0, 2), cfg.substeps, axis=1)
+        ctrl = np.repeat(targets.transpose(1, 0, 2), sim_cfg.substeps, axis=1)
         models = [model] * num_envs
         best_policy, best_raw = 0.0, 0.0
         for _ in range(repeats):
@@ -100,16 +121,16 @@ def bench_one(
             best_policy = max(best_policy, num_envs * steps / (time.perf_counter() - t0))
             t0 = time.perf_counter()
             rollout.rollout(models, datas, init, ctrl, persistent_pool=True)
-            best_raw = max(best_raw, num_envs * steps * cfg.substeps / (time.perf_counter() - t0))
+            best_raw = max(best_raw, num_envs * steps * sim_cfg.substeps / (time.perf_counter() - t0))
         return BenchResult(
             num_envs=num_envs,
             sensors=sensors,
-            terrain=terrain,
-            collision=collision,
+            terrain=cfg.terrain,
+            collision=cfg.collision,
             workers=nthread,
             policy_steps_per_s=round(best_policy, 1),
             raw_physics_steps_per_s=round(best_raw, 1),
-            ratio=round(best_policy * cfg.substeps / best_raw, 3),
+            ratio=round(best_policy * sim_cfg.substeps / best_raw, 3),
             divergences=sim.divergence_count,
         )
     finally:
@@ -117,33 +138,21 @@ def bench_one(
 
 
 def bench_sim_command(
-    num_envs: list[int] = [64, 256],  # noqa: B006 - tyro reads the default
-    sensors: list[Literal["off", "on"]] = ["off", "on"],  # noqa: B006
-    terrain: Literal["plane", "hfield"] = "hfield",
-    steps: int = 100,
-    repeats: int = 3,
-    workers: int = -1,
-    collision: Literal["locomotion", "all"] = "locomotion",
+    cfg: Annotated[BenchConfig, tyro.conf.arg(name="")] = BenchConfig(),  # noqa: B008 - tyro reads the default
     json: Path | None = None,
 ) -> int:
     """Benchmark the batched simulator against raw ``mujoco.rollout`` on the same model.
 
     Args:
-        num_envs: Batch sizes to measure.
-        sensors: "off", or "on" = height map + 72 rays every policy step and the depth map at 20 Hz.
-        terrain: Bench world: a 0.1 m heightfield with boxes, or a plane with boxes.
-        steps: Policy steps timed per repeat.
-        repeats: Alternating repeats; the best of each is kept.
-        workers: Processes stepping envs, this one included (-1: one per core).
-        collision: Go2 geoms colliding with the world: trunk + calves + feet, or all 31.
-        json: Where to write the JSON (default: print only).
+        cfg: What to measure (batch sizes, sensors, world) and the simulator config (``--sim.*``).
+        json: Where to write the JSON (default: print only); it records the resolved config.
     """
-    if any(n < 1 for n in num_envs) or steps < 1 or repeats < 1:
+    if any(n < 1 for n in cfg.num_envs) or cfg.steps < 1 or cfg.repeats < 1:
         raise QuadinspectError("--num-envs, --steps and --repeats must be >= 1")
     runs = []
-    for n in num_envs:
-        for s in sensors:
-            r = bench_one(n, s == "on", terrain, steps, repeats, workers, collision)
+    for n in cfg.num_envs:
+        for s in cfg.sensors:
+            r = bench_one(n, s == "on", cfg)
             runs.append(asdict(r))
             print(
                 f"envs {n:4d}  sensors {s:3s}  policy {r.policy_steps_per_s:8.0f} steps/s  "
@@ -153,8 +162,9 @@ def bench_sim_command(
         "runs": runs,
         "cpu_count": os.cpu_count(),
         "mujoco": mujoco.__version__,
-        "terrain": terrain,
-        "collision": collision,
+        "terrain": cfg.terrain,
+        "collision": cfg.collision,
+        "config": asdict(cfg),
     }
     if json is not None:
         from quadinspect.fileio import write_json

@@ -13,9 +13,18 @@ from dataclasses import dataclass, field
 
 from quadinspect.robots.go2 import PDConfig
 from quadinspect.sim.scene import PhysicsConfig
+from quadinspect.sim.world import SITE_FRICTION
 
-SITE_FRICTION = 0.7
-"""Sliding friction of the highway site, its ground and the feet on it (paper Sec. III.A)."""
+__all__ = [
+    "PRIMITIVE_FRICTION_RANGE",
+    "SITE_FRICTION",
+    "SKILL_FRICTION_RANGE",
+    "SimConfig",
+    "primitive_sim_config",
+    "site_sim_config",
+    "skill_sim_config",
+]
+
 PRIMITIVE_FRICTION_RANGE: tuple[float, float] = (0.4, 1.0)
 """Foot friction sampled per episode at the primitive level (paper Sec. III)."""
 SKILL_FRICTION_RANGE: tuple[float, float] = (0.2, 0.7)

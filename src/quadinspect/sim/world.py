@@ -16,6 +16,9 @@ from quadinspect.errors import QuadinspectError
 
 MAX_FRICTION = 10.0
 """Largest sliding friction a World accepts (rubber on concrete is about 1)."""
+SITE_FRICTION = 0.7
+"""Sliding friction of the highway site, its ground and the feet on it (paper Sec. III.A): the one
+definition of the paper's 0.7 (re-exported by :mod:`quadinspect.sim.config`)."""
 
 ObstacleKind = Literal["box", "capsule", "cylinder"]
 
@@ -99,8 +102,9 @@ class World:
     heightfield: Heightfield | None = None
     """Ground heights; None means a flat plane at z = 0."""
     obstacles: list[Obstacle] = field(default_factory=list)
-    friction: float = 0.7
-    """Sliding friction of the ground and obstacles."""
+    friction: float = SITE_FRICTION
+    """Sliding friction of the ground and obstacles. It governs the robot's body (trunk, legs) touching
+    them; foot contacts take the foot friction (feet carry contact priority, :mod:`quadinspect.sim.scene`)."""
     bounds: tuple[float, float, float, float] = (-50.0, -50.0, 50.0, 50.0)
     """Walkable area (xmin, ymin, xmax, ymax) in metres; the plane/heightfield covers at least this."""
 

@@ -14,7 +14,7 @@ from quadinspect.sim.world import MAX_FRICTION
 from quadinspect.terrain.heightmap_import import site_from_heightmaps
 from quadinspect.terrain.highway import SiteConfig, build_site
 from quadinspect.terrain.scenario import make_scenario, passability
-from quadinspect.terrain.site import component_counts, save_site
+from quadinspect.terrain.site import Site, component_counts, save_site
 from quadinspect.validate import positive
 from quadinspect.validate import seed as seed_check
 
@@ -30,55 +30,65 @@ def min_procedural_size(resolution: float) -> float:
 
 def site_build_command(
     out: Path,
-    seed: int = 0,
-    size: float = 120.0,
+    site: Annotated[SiteConfig, tyro.conf.arg(name="")] = SiteConfig(),  # noqa: B008 - tyro reads the default
     heightmap: list[Path] | None = None,
-    resolution: float = 0.1,
     elevation_range: tuple[float, float] | None = None,
-    friction: float = 0.7,
 ) -> int:
     """Build the highway inspection site and write site.json, heightmap.npy and site.png into OUT.
 
     Without --heightmap the site is the procedural highway cross-section (paper Figs. 5-6): carriageway,
     shoulders, median, guardrails, embankment slopes, kerb and terrace steps, gutters, a drainage ditch,
-    rough ground, rocks and vegetation, with elevation -1.93 m to 5.33 m at 120 m. With --heightmap the
-    terrain comes from the files: .npy holds float metres with row 0 at y = 0; a 16-bit greyscale PNG has
-    row 0 at the top (north) edge and needs --elevation-range. Several files are tiles placed side by side
-    along +x in the order given and must have the same number of rows.
+    rough ground, rocks and vegetation, with elevation -1.93 m to 5.33 m at 120 m; every field of its
+    config is a flag (--size, --seed, --rough-amplitude-m …) and site.json records them all. With
+    --heightmap the terrain comes from the files (only --resolution and --friction apply): .npy holds
+    float metres with row 0 at y = 0; a 16-bit greyscale PNG has row 0 at the top (north) edge and needs
+    --elevation-range. Several files are tiles placed side by side along +x in the order given and must
+    have the same number of rows.
 
     Args:
         out: output directory (created if missing).
-        seed: seed of the procedural site (noise, guardrail openings, rocks, vegetation).
-        size: side of the square procedural site (m); ignored with --heightmap, whose map sets the size.
+        site: the procedural site's parameters (resolution and friction also apply to --heightmap).
         heightmap: user height map file(s), .npy (metres) or 16-bit .png, instead of the procedural site.
-        resolution: grid spacing (m per height-map cell or pixel).
         elevation_range: MIN MAX (m): heights of PNG values 0 and 65535, or the range to rescale a .npy to.
-        friction: sliding friction of the ground and obstacles (paper: 0.7).
     """
     ensure_parent(out, "--out")
     if Path(out).exists() and not Path(out).is_dir():
         raise QuadinspectError(f"--out {out}: exists and is not a directory")
-    positive(resolution, "--resolution", "m")
-    mu = positive(friction, "--friction")
-    if mu > MAX_FRICTION:
-        raise QuadinspectError(f"--friction must be ≤ {MAX_FRICTION:g}, got {friction}")
+    _check_site_flags(site)
     if heightmap:
-        site = site_from_heightmaps(
-            list(heightmap), resolution=resolution, elevation_range=elevation_range, friction=friction
+        built = site_from_heightmaps(
+            list(heightmap), resolution=site.resolution_m, elevation_range=elevation_range, friction=site.friction
         )
     else:
         if elevation_range is not None:
             raise QuadinspectError("--elevation-range applies to --heightmap files only")
-        if not size > 0:
-            raise QuadinspectError(f"--size must be > 0 m, got {size}")
-        smallest = min_procedural_size(resolution)
-        if size < smallest:
-            raise QuadinspectError(
-                f"--size {size:g} m is too small for the procedural highway at --resolution {resolution:g} m: its "
-                f"narrowest strip must span a grid cell, so the size must be ≥ {smallest:g} m (or use a finer "
-                "--resolution)"
-            )
-        site = build_site(SiteConfig(size_m=size, resolution_m=resolution, seed=seed, friction=friction))
+        _check_procedural_size(site)
+        built = build_site(site)
+    _write_site(built, Path(out))
+    return 0
+
+
+def _check_site_flags(site: SiteConfig) -> None:
+    positive(site.resolution_m, "--resolution", "m")
+    mu = positive(site.friction, "--friction")
+    if mu > MAX_FRICTION:
+        raise QuadinspectError(f"--friction must be ≤ {MAX_FRICTION:g}, got {site.friction}")
+
+
+def _check_procedural_size(site: SiteConfig) -> None:
+    size, resolution = site.size_m, site.resolution_m
+    if not size > 0:
+        raise QuadinspectError(f"--size must be > 0 m, got {size}")
+    smallest = min_procedural_size(resolution)
+    if size < smallest:
+        raise QuadinspectError(
+            f"--size {size:g} m is too small for the procedural highway at --resolution {resolution:g} m: its "
+            f"narrowest strip must span a grid cell, so the size must be ≥ {smallest:g} m (or use a finer "
+            "--resolution)"
+        )
+
+
+def _write_site(site: Site, out: Path) -> None:
     heights = site.heightfield.heights
     if not np.all(np.isfinite(heights.astype(np.float32))):
         raise QuadinspectError("site build: heights beyond float32 range (±3.4e38 m) in the height map(s)")
@@ -99,7 +109,6 @@ def site_build_command(
     )
     print(f"components: {counts}; {len(site.world.obstacles)} obstacle geoms")
     print(f"wrote {Path(out) / 'site.json'}, heightmap.npy, site.png")
-    return 0
 
 
 def scenario_show_command(

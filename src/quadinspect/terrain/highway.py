@@ -27,8 +27,10 @@ The result is a :class:`~quadinspect.terrain.site.Site`; its files are written b
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Annotated
 
 import numpy as np
+import tyro
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.rotations import yaw_quat
@@ -52,16 +54,17 @@ from quadinspect.terrain.site import Site, SiteComponent, grid_count
 
 @dataclass(kw_only=True)
 class SiteConfig:
-    """Parameters of the procedural highway site; defaults reproduce the paper's site."""
+    """Parameters of the procedural highway site; defaults reproduce the paper's site. ``site build``
+    takes every field as a flag (``--size`` and ``--resolution`` name the first two)."""
 
-    size_m: float = 120.0
+    size_m: Annotated[float, tyro.conf.arg(aliases=("--size",))] = 120.0
     """Side of the square site (m); the cross-section is laid out at 120 m and scales with this."""
-    resolution_m: float = 0.1
+    resolution_m: Annotated[float, tyro.conf.arg(aliases=("--resolution",))] = 0.1
     """Height-map resolution (m): 0.1 m halves the trot step rate vs a plane, 0.05 m costs 25 % more."""
     seed: int = 0
     """Seed of the noise, guardrail openings, rocks and vegetation."""
     friction: float = SITE_FRICTION
-    """Sliding friction of the ground and obstacles (paper: 0.7)."""
+    """Sliding friction of the ground and obstacles for the robot's body (paper: 0.7); feet use their own."""
     elevation_min_m: float = -1.93
     """Lowest terrain height (m) of a 120 m site (paper Fig. 6)."""
     elevation_max_m: float = 5.33

@@ -1,4 +1,5 @@
-"""``quadinspect plan``: site.json → grid → Algorithm 1 → route.json + route.png.
+"""The route of ``quadinspect plan``: site.json → grid → Algorithm 1 → the route.json record (pure: the
+command that also draws route.png is :mod:`quadinspect.plan_command`).
 
 ``route.json`` (all lengths in metres, cells written ``(x, y)``, see :mod:`quadinspect.planning.coverage`):
 
@@ -15,16 +16,17 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.fileio import dumps_json, staged_dir, write_text
+from quadinspect.fileio import dumps_json
 from quadinspect.planning.coverage import boustrophedon, path_length
 from quadinspect.planning.geometry import coverage_fraction
 from quadinspect.planning.grid import Bounds, Grid, site_grid
+from quadinspect.site_file import SITE_FILE, read_site_json
 
-SITE_FILE = "site.json"
 ROUTE_FILE = "route.json"
 FIGURE_FILE = "route.png"
 
@@ -42,20 +44,7 @@ def load_site_bounds(site_json: Path) -> Bounds:
 
     ``size_m`` may be one number (a square site) or ``[size_x, size_y]``.
     """
-    try:
-        text = site_json.read_text()
-    except FileNotFoundError:
-        raise QuadinspectError(f"{site_json}: site file not found (run 'quadinspect site build' first)") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise QuadinspectError(f"{site_json}: cannot read site file ({e.__class__.__name__}: {e})") from None
-    try:
-        meta = json.loads(text, parse_constant=_no_constant)
-    except ValueError as e:  # JSONDecodeError, or a NaN/Infinity constant
-        if not isinstance(e, json.JSONDecodeError):
-            raise QuadinspectError(f"{site_json}: {e}") from None
-        raise QuadinspectError(f"{site_json}: not valid JSON ({e.msg} at line {e.lineno})") from None
-    if not isinstance(meta, dict):
-        raise QuadinspectError(f"{site_json}: expected a JSON object, got {type(meta).__name__}")
+    meta = read_site_json(site_json)
     if "bounds_m" in meta:
         b = meta["bounds_m"]
         if not (isinstance(b, list) and len(b) == 4 and all(_is_number(v) for v in b)):
@@ -75,10 +64,6 @@ def load_site_bounds(site_json: Path) -> Bounds:
     if not (bounds[2] > bounds[0] and bounds[3] > bounds[1]):
         raise QuadinspectError(f"{site_json}: site has no extent, bounds {list(bounds)}")
     return bounds  # type: ignore[return-value]
-
-
-def _no_constant(name: str) -> float:
-    raise ValueError(f"non-standard JSON number {name}")
 
 
 def _is_number(v: Any) -> bool:
@@ -113,19 +98,18 @@ def route_record(grid: Grid, cells: list[tuple[int, int]], speed_mps: float) -> 
     }
 
 
-def plan_command(site: Path, out: Path, cell: float = 5.0, margin: float = 0.25, speed: float = 2.0) -> int:
-    """Plan the coverage inspection route of a site (paper Algorithm 1, Sec. IV.C, Fig. 13).
+@dataclass(kw_only=True)
+class PlannedRoute:
+    """A planned route: the grid it was planned on and the route.json record."""
 
-    Reads SITE/site.json, grids the site into square cells inside a safety margin, runs the
-    boustrophedon planner from the lower-left cell and writes OUT/route.json and OUT/route.png.
+    site_json: Path
+    bounds: Bounds
+    grid: Grid
+    record: dict[str, Any]
 
-    Args:
-        site: site directory holding site.json (from 'quadinspect site build'), or the site.json file.
-        out: output directory for route.json and route.png (created if missing).
-        cell: grid cell edge, i.e. spacing of the inspection points (m). Paper: 5.
-        margin: safety boundary kept clear along the site edge (m). Paper: 0.25.
-        speed: commanded walking speed written with the route (m/s).
-    """
+
+def plan_route(site: Path, cell: float = 5.0, margin: float = 0.25, speed: float = 2.0) -> PlannedRoute:
+    """Grid the site of ``site`` (its directory or site.json) and run Algorithm 1 from the lower-left cell."""
     if not (_is_number(speed) and speed > 0):
         raise QuadinspectError(f"--speed must be a positive number of m/s, got {speed!r}")
     site_json = _site_json_path(site)
@@ -136,29 +120,28 @@ def plan_command(site: Path, out: Path, cell: float = 5.0, margin: float = 0.25,
     record["site"] = str(site_json.parent)
     record["site_json"] = str(site_json)
     record["figure"] = FIGURE_FILE
+    return PlannedRoute(site_json=site_json, bounds=bounds, grid=grid, record=record)
 
-    out = Path(out)
-    route_json = out / ROUTE_FILE
-    # One key per line, values compact: readable in a terminal and still plain JSON.
-    lines = [f" {json.dumps(k)}: {dumps_json(v, route_json, indent=None)}" for k, v in record.items()]
-    # Lazy: the figure pulls in matplotlib, and planning's own modules stay a numpy/shapely leaf.
-    from quadinspect.report.route import plot_route
 
-    # route.json and route.png change together: a fresh folder swapped in (the old route stays on failure).
-    with staged_dir(out, "--out") as stage:
-        write_text(stage / ROUTE_FILE, "{\n" + ",\n".join(lines) + "\n}\n")
-        plot_route(stage / ROUTE_FILE, stage / FIGURE_FILE)
+def route_json_text(record: dict[str, Any], path: Path) -> str:
+    """route.json's text: one key per line, values compact (readable in a terminal, still plain JSON)."""
+    lines = [f" {json.dumps(k)}: {dumps_json(v, path, indent=None)}" for k, v in record.items()]
+    return "{\n" + ",\n".join(lines) + "\n}\n"
 
+
+def route_summary(route: PlannedRoute, out: Path) -> str:
+    """The line ``quadinspect plan`` prints."""
+    record, grid, bounds = route.record, route.grid, route.bounds
+    speed = record["speed_mps"]
     h, w = grid.shape
     x0, y0 = record["waypoints"][0]
     x1, y1 = record["waypoints"][-1]
     hours = record["planned_length_m"] / speed / 3600
-    print(
-        f"Planned a boustrophedon coverage route over {site_json} "
+    return (
+        f"Planned a boustrophedon coverage route over {route.site_json} "
         f"({bounds[2] - bounds[0]:g} m × {bounds[3] - bounds[1]:g} m): {w} × {h} cells (x × y) of "
         f"{grid.cell_m:g} m inside a {grid.margin_m:g} m margin, {record['num_waypoints']} waypoints "
         f"from ({x0:g}, {y0:g}) to ({x1:g}, {y1:g}), planned length {record['planned_length_m']:.1f} m "
         f"(≈ {hours:.2f} h at {speed:g} m/s), {100 * record['planned_coverage']:.1f}% of the site within "
-        f"{record['planned_coverage_radius_m']:g} m of the path. Wrote {route_json} and {out / FIGURE_FILE}."
+        f"{record['planned_coverage_radius_m']:g} m of the path. Wrote {out / ROUTE_FILE} and {out / FIGURE_FILE}."
     )
-    return 0
