@@ -41,20 +41,29 @@ def test_same_seed_same_scenario_different_seed_differs(kind):
     assert differs
 
 
+def sc_flat_keys(params) -> list[str]:
+    """Scenario.params is flat: the course's distance and width first, its body friction last."""
+    inner = [f.name for f in dataclasses.fields(params) if f.name != "course"]
+    return ["distance_m", "corridor_width_m", *inner, "body_friction"]
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_sampled_parameters_lie_in_their_space(kind):
     st = SCENARIOS[kind]
     space = st.space()
     for seed in SEEDS:
         params = st.sample(np.random.default_rng(seed))
-        for f in dataclasses.fields(space):
-            rng_ = getattr(space, f.name)
-            if not (isinstance(rng_, tuple) and hasattr(params, f.name)):
-                continue
-            value = getattr(params, f.name)
-            if kind == "cubes" and f.name == "lane_amplitude_m":
-                value = abs(value)
-            assert rng_[0] - 1e-9 <= value <= rng_[1] + 1e-9, (kind, seed, f.name, value, rng_)
+        # The shared course record (distance, corridor width, body friction) is checked like the rest.
+        for sp, p in ((space, params), (space.course, params.course)):
+            for f in dataclasses.fields(sp):
+                rng_ = getattr(sp, f.name)
+                if not (isinstance(rng_, tuple) and hasattr(p, f.name)):
+                    continue
+                value = getattr(p, f.name)
+                if kind == "cubes" and f.name == "lane_amplitude_m":
+                    value = abs(value)
+                assert rng_[0] - 1e-9 <= value <= rng_[1] + 1e-9, (kind, seed, f.name, value, rng_)
+        assert sc_flat_keys(params) == list(st.generate(params, seed).params)
     if kind == "cubes":
         p = st.sample(np.random.default_rng(0))
         assert space.count[0] <= p.count <= space.count[1]

@@ -10,11 +10,12 @@ leaving the corridor is for the task's termination rules to punish.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from quadinspect.sim.world import Heightfield, Obstacle, World
+from quadinspect.sim.config import SKILL_FRICTION_RANGE
+from quadinspect.sim.world import SITE_FRICTION, Heightfield, Obstacle, World
 
 START_CLEARANCE = 0.30
 """Start root height above ground (m): Go2 kinematic stand height 0.288 m + 12 mm drop clearance."""
@@ -56,6 +57,47 @@ class RobotEnvelope:
 
 GO2 = RobotEnvelope()
 """The Go2's envelope, used by every generator."""
+
+
+@dataclass(kw_only=True)
+class Course:
+    """The course of a modular scenario (shared by the four parameter vectors): start (0, 0) facing +x,
+    target (``distance_m``, 0), a corridor of ``corridor_width_m``."""
+
+    distance_m: float = 17.5
+    """Start-to-target distance (m)."""
+    corridor_width_m: float = 4.0
+    """Width of the walkable corridor (m)."""
+    body_friction: float = SITE_FRICTION
+    """Sliding friction of the ground and obstacles against the robot's body (trunk, legs) (-). Foot
+    contacts do not use it: the feet carry contact priority and take the episode's foot friction
+    (``SimConfig.foot_friction_range``)."""
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """The walkable corridor (xmin, ymin, xmax, ymax) (m)."""
+        return corridor_bounds(self.distance_m, self.corridor_width_m)
+
+
+@dataclass(kw_only=True)
+class CourseSpace:
+    """Sampling ranges of a :class:`Course` (inclusive)."""
+
+    distance_m: tuple[float, float] = (15.0, 20.0)
+    """Paper: target 15–20 m from the start (m)."""
+    corridor_width_m: tuple[float, float] = (3.0, 5.0)
+    """(m)."""
+    body_friction: tuple[float, float] = SKILL_FRICTION_RANGE
+    """Paper: skill-level friction sampled from 0.2–0.7 (the body's; the feet's is the simulator's)."""
+
+
+def params_record(p) -> dict:
+    """A parameter vector as a flat dict (``Scenario.params``, scenario.json): the course's distance and
+    width first and its body friction last, the other fields between them in their order."""
+    d = asdict(p)
+    c = d.pop("course")
+    return {"distance_m": c["distance_m"], "corridor_width_m": c["corridor_width_m"], **d,
+            "body_friction": c["body_friction"]}  # fmt: skip
 
 
 @dataclass(frozen=True, kw_only=True)

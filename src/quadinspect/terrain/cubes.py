@@ -9,7 +9,7 @@ Flat ground (plane).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
@@ -19,12 +19,14 @@ from quadinspect.sim.world import Obstacle, World
 from quadinspect.terrain.base import (
     GO2,
     Check,
+    Course,
+    CourseSpace,
     Passability,
     Scenario,
     check_layout,
-    corridor_bounds,
     finish,
     integer,
+    params_record,
     uniform,
 )
 
@@ -37,10 +39,8 @@ GRID = 0.05
 class CubesParams:
     """Parameter vector c of a cubes scenario."""
 
-    distance_m: float = 17.5
-    """Start-to-target distance (m)."""
-    corridor_width_m: float = 6.0
-    """Width of the walkable corridor (m)."""
+    course: Course = field(default_factory=lambda: Course(corridor_width_m=6.0))
+    """Distance, corridor and body friction (:class:`~quadinspect.terrain.base.Course`)."""
     positions: tuple[tuple[float, float], ...] = ((8.75, 0.0),)
     """Box centres (x, y) (m), one per box."""
     sizes: tuple[tuple[float, float, float], ...] = ((0.4, 0.4, 0.3),)
@@ -53,8 +53,6 @@ class CubesParams:
     """Half-waves k of the free lane between start and target."""
     lane_half_width_m: float = 0.5
     """Half width of the free lane kept clear of boxes (m): robot half width 0.165 + 0.335 margin."""
-    friction: float = 0.7
-    """Ground and obstacle sliding friction."""
 
     @property
     def count(self) -> int:
@@ -66,10 +64,8 @@ class CubesParams:
 class CubesSpace:
     """Sampling space C of the cubes parameters: inclusive (low, high) ranges."""
 
-    distance_m: tuple[float, float] = (15.0, 20.0)
-    """Paper: target 15–20 m from the start (m)."""
-    corridor_width_m: tuple[float, float] = (5.0, 8.0)
-    """(m)."""
+    course: CourseSpace = field(default_factory=lambda: CourseSpace(corridor_width_m=(5.0, 8.0)))
+    """Distance, corridor width and body friction ranges."""
     count: tuple[int, int] = (8, 24)
     """Boxes to place (fewer if the corridor fills up)."""
     half_size_m: tuple[float, float] = (0.15, 0.5)
@@ -83,8 +79,6 @@ class CubesSpace:
     """Share of boxes aimed near the straight start–target line (the rest fall anywhere)."""
     start_target_clearance_m: float = 1.0
     """No box closer than this (m) to the start or target."""
-    friction: tuple[float, float] = (0.2, 0.7)
-    """Paper: skill-level ground friction sampled from 0.2–0.7."""
 
 
 def lane_y(x: np.ndarray, amplitude: float, waves: int, distance: float) -> np.ndarray:
@@ -101,8 +95,8 @@ def _lane_distance(x: float, y: float, amplitude: float, waves: int, distance: f
 def sample(rng: np.random.Generator, space: CubesSpace | None = None) -> CubesParams:
     """Draw the lane, then place boxes by rejection so none intrudes on the lane or the start/target."""
     sp = space or CubesSpace()
-    distance = uniform(rng, sp.distance_m)
-    width = uniform(rng, sp.corridor_width_m)
+    distance = uniform(rng, sp.course.distance_m)
+    width = uniform(rng, sp.course.corridor_width_m)
     half_lane = 0.5
     amp = uniform(rng, (sp.lane_amplitude_m[0], min(sp.lane_amplitude_m[1], width / 2 - half_lane - 0.2)))
     amp *= 1.0 if rng.random() < 0.5 else -1.0
@@ -138,17 +132,17 @@ def sample(rng: np.random.Generator, space: CubesSpace | None = None) -> CubesPa
             positions.append((x, y))
             sizes.append((hx, hy, uniform(rng, sp.half_height_m)))
             yaws.append(uniform(rng, (0.0, np.pi)))
-    return CubesParams(
-        distance_m=distance,
-        corridor_width_m=width,
+    # Drawn in this order (the course's body friction last): each seed keeps its scenario.
+    rest = dict(
         positions=tuple(positions),
         sizes=tuple(sizes),
         yaws=tuple(yaws),
         lane_amplitude_m=amp,
         lane_waves=waves,
         lane_half_width_m=half_lane,
-        friction=uniform(rng, sp.friction),
     )
+    course = Course(distance_m=distance, corridor_width_m=width, body_friction=uniform(rng, sp.course.body_friction))
+    return CubesParams(course=course, **rest)
 
 
 def generate(p: CubesParams, seed: int = 0) -> Scenario:
@@ -166,9 +160,9 @@ def generate(p: CubesParams, seed: int = 0) -> Scenario:
         )
         for (x, y), s, yaw in zip(p.positions, p.sizes, p.yaws, strict=True)
     ]
-    bounds = corridor_bounds(p.distance_m, p.corridor_width_m)
-    world = World(heightfield=None, obstacles=obstacles, friction=p.friction, bounds=bounds)
-    return finish(kind="cubes", seed=seed, world=world, distance=p.distance_m, params=asdict(p))
+    bounds = p.course.bounds
+    world = World(heightfield=None, obstacles=obstacles, friction=p.course.body_friction, bounds=bounds)
+    return finish(kind="cubes", seed=seed, world=world, distance=p.course.distance_m, params=params_record(p))
 
 
 def occupancy(world: World, resolution: float = GRID) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

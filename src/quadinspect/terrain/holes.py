@@ -8,7 +8,7 @@ Flat ground (plane): no heightfield.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,12 +17,14 @@ from quadinspect.terrain.base import (
     GO2,
     OBSTACLE_MARGIN,
     Check,
+    Course,
+    CourseSpace,
     Passability,
     Scenario,
     check_layout,
-    corridor_bounds,
     finish,
     integer,
+    params_record,
     uniform,
 )
 
@@ -34,10 +36,8 @@ POST_RGBA = (0.45, 0.45, 0.5, 1.0)
 class HolesParams:
     """Parameter vector c of a holes scenario."""
 
-    distance_m: float = 17.5
-    """Start-to-target distance (m)."""
-    corridor_width_m: float = 4.0
-    """Width of the walkable corridor (m)."""
+    course: Course = field(default_factory=Course)
+    """Distance, corridor and body friction (:class:`~quadinspect.terrain.base.Course`)."""
     hole_height_m: float = 0.29
     """Clearance under each rail (m): ground to the rail's underside."""
     spacing_m: float = 3.0
@@ -52,18 +52,14 @@ class HolesParams:
     """Distance between the rail's posts across the course (m); no post stands on the centreline."""
     post_width_m: float = 0.08
     """Side of the square posts (m)."""
-    friction: float = 0.7
-    """Ground and obstacle sliding friction."""
 
 
 @dataclass(kw_only=True)
 class HolesSpace:
     """Sampling space C of the holes parameters: inclusive (low, high) ranges."""
 
-    distance_m: tuple[float, float] = (15.0, 20.0)
-    """Paper: target 15–20 m from the start (m)."""
-    corridor_width_m: tuple[float, float] = (3.0, 5.0)
-    """(m)."""
+    course: CourseSpace = field(default_factory=CourseSpace)
+    """Distance, corridor width and body friction ranges."""
     hole_height_m: tuple[float, float] = (0.25, 0.32)
     """(m): ≥ crouch top 0.19 + 0.06 margin, ≤ stand top 0.366 − 0.046."""
     spacing_m: tuple[float, float] = (2.0, 4.0)
@@ -75,41 +71,40 @@ class HolesSpace:
     """(m): a W-beam (0.06) up to a deck edge (0.3)."""
     post_spacing_m: tuple[float, float] = (1.5, 2.5)
     """(m): gaps between posts ≥ 1.4 m, four robot widths."""
-    friction: tuple[float, float] = (0.2, 0.7)
-    """Paper: skill-level ground friction sampled from 0.2–0.7."""
 
 
 def sample(rng: np.random.Generator, space: HolesSpace | None = None) -> HolesParams:
     """Draw c from the space; the spacing is capped so all rails fit 2 m clear of start and target."""
     sp = space or HolesSpace()
-    distance = uniform(rng, sp.distance_m)
+    distance = uniform(rng, sp.course.distance_m)
     count = integer(rng, sp.count)
     spacing_hi = sp.spacing_m[1] if count == 1 else min(sp.spacing_m[1], (distance - 4.0) / (count - 1))
-    return HolesParams(
-        distance_m=distance,
-        corridor_width_m=uniform(rng, sp.corridor_width_m),
+    width = uniform(rng, sp.course.corridor_width_m)
+    # Drawn in this order (the course's body friction last): each seed keeps its scenario.
+    rest = dict(
         hole_height_m=uniform(rng, sp.hole_height_m),
         spacing_m=uniform(rng, (sp.spacing_m[0], max(sp.spacing_m[0], spacing_hi))),
         count=count,
         rail_height_m=uniform(rng, sp.rail_height_m),
         rail_depth_m=uniform(rng, sp.rail_depth_m),
         post_spacing_m=uniform(rng, sp.post_spacing_m),
-        friction=uniform(rng, sp.friction),
     )
+    course = Course(distance_m=distance, corridor_width_m=width, body_friction=uniform(rng, sp.course.body_friction))
+    return HolesParams(course=course, **rest)
 
 
 def rail_positions(p: HolesParams) -> np.ndarray:
     """x (m) of each guardrail: the set is centred between start and target."""
     span = (p.count - 1) * p.spacing_m
-    return (p.distance_m - span) / 2 + np.arange(p.count) * p.spacing_m
+    return (p.course.distance_m - span) / 2 + np.arange(p.count) * p.spacing_m
 
 
 def generate(p: HolesParams, seed: int = 0) -> Scenario:
     """Build the holes scenario (the layout is fully set by ``p``; ``seed`` is recorded)."""
     if p.count < 1 or p.hole_height_m <= 0 or p.spacing_m <= 0 or p.post_spacing_m <= p.post_width_m:
         raise ValueError(f"holes: invalid parameters {p}")
-    bounds = corridor_bounds(p.distance_m, p.corridor_width_m)
-    half_span = p.corridor_width_m / 2 + OBSTACLE_MARGIN
+    bounds = p.course.bounds
+    half_span = p.course.corridor_width_m / 2 + OBSTACLE_MARGIN
     # Posts at ±post_spacing/2 + k·post_spacing: never on the centreline the course follows.
     n_side = int(np.floor((half_span - p.post_spacing_m / 2) / p.post_spacing_m)) + 1
     post_y = np.concatenate([s * (p.post_spacing_m / 2 + np.arange(n_side) * p.post_spacing_m) for s in (-1.0, 1.0)])
@@ -136,8 +131,8 @@ def generate(p: HolesParams, seed: int = 0) -> Scenario:
                     rgba=POST_RGBA,
                 )
             )
-    world = World(heightfield=None, obstacles=obstacles, friction=p.friction, bounds=bounds)
-    return finish(kind="holes", seed=seed, world=world, distance=p.distance_m, params=asdict(p))
+    world = World(heightfield=None, obstacles=obstacles, friction=p.course.body_friction, bounds=bounds)
+    return finish(kind="holes", seed=seed, world=world, distance=p.course.distance_m, params=params_record(p))
 
 
 def passability(sc: Scenario) -> Passability:

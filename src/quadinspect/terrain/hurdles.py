@@ -7,7 +7,7 @@ narrower than a leap. With no gap in the set the ground stays a plane (about twi
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -16,14 +16,16 @@ from quadinspect.terrain.base import (
     GO2,
     OBSTACLE_MARGIN,
     Check,
+    Course,
+    CourseSpace,
     Passability,
     Scenario,
     check_layout,
-    corridor_bounds,
     course_grid,
     finish,
     integer,
     make_heightfield,
+    params_record,
     uniform,
 )
 
@@ -36,10 +38,8 @@ GAP_PROBE_DEPTH = 0.05
 class HurdlesParams:
     """Parameter vector c of a hurdles scenario."""
 
-    distance_m: float = 17.5
-    """Start-to-target distance (m)."""
-    corridor_width_m: float = 4.0
-    """Width of the walkable corridor (m)."""
+    course: Course = field(default_factory=Course)
+    """Distance, corridor and body friction (:class:`~quadinspect.terrain.base.Course`)."""
     count: int = 4
     """Number of hurdles."""
     spacing_m: float = 3.0
@@ -56,18 +56,14 @@ class HurdlesParams:
     """Kind of each hurdle in course order, ``"bar"`` or ``"gap"``; length = ``count``."""
     resolution_m: float = 0.05
     """Heightfield resolution (m) when there are gaps: fine enough for sharp ditch edges."""
-    friction: float = 0.7
-    """Ground and obstacle sliding friction."""
 
 
 @dataclass(kw_only=True)
 class HurdlesSpace:
     """Sampling space C of the hurdles parameters: inclusive (low, high) ranges."""
 
-    distance_m: tuple[float, float] = (15.0, 20.0)
-    """Paper: target 15–20 m from the start (m)."""
-    corridor_width_m: tuple[float, float] = (3.0, 5.0)
-    """(m)."""
+    course: CourseSpace = field(default_factory=CourseSpace)
+    """Distance, corridor width and body friction ranges."""
     count: tuple[int, int] = (2, 6)
     spacing_m: tuple[float, float] = (1.8, 4.0)
     """(m): landing room ≥ 1.3 m (~2 robot lengths); shrunk to fit the course."""
@@ -81,19 +77,17 @@ class HurdlesSpace:
     """(m): a foot that drops in is caught."""
     gap_probability: float = 0.5
     """Chance that each hurdle is a gap rather than a bar."""
-    friction: tuple[float, float] = (0.2, 0.7)
-    """Paper: skill-level ground friction sampled from 0.2–0.7."""
 
 
 def sample(rng: np.random.Generator, space: HurdlesSpace | None = None) -> HurdlesParams:
     """Draw c from the space; the spacing is capped so all hurdles fit 2 m clear of start and target."""
     sp = space or HurdlesSpace()
-    distance = uniform(rng, sp.distance_m)
+    distance = uniform(rng, sp.course.distance_m)
     count = integer(rng, sp.count)
     spacing_hi = sp.spacing_m[1] if count == 1 else min(sp.spacing_m[1], (distance - 4.0) / (count - 1))
-    return HurdlesParams(
-        distance_m=distance,
-        corridor_width_m=uniform(rng, sp.corridor_width_m),
+    width = uniform(rng, sp.course.corridor_width_m)
+    # Drawn in this order (the course's body friction last): each seed keeps its scenario.
+    rest = dict(
         count=count,
         spacing_m=uniform(rng, (sp.spacing_m[0], max(sp.spacing_m[0], spacing_hi))),
         height_m=uniform(rng, sp.height_m),
@@ -101,29 +95,29 @@ def sample(rng: np.random.Generator, space: HurdlesSpace | None = None) -> Hurdl
         gap_width_m=uniform(rng, sp.gap_width_m),
         gap_depth_m=uniform(rng, sp.gap_depth_m),
         kinds=tuple("gap" if rng.random() < sp.gap_probability else "bar" for _ in range(count)),
-        friction=uniform(rng, sp.friction),
     )
+    course = Course(distance_m=distance, corridor_width_m=width, body_friction=uniform(rng, sp.course.body_friction))
+    return HurdlesParams(course=course, **rest)
 
 
 def hurdle_positions(p: HurdlesParams) -> np.ndarray:
     """x (m) of each hurdle centre: the set is centred between start and target."""
     span = (p.count - 1) * p.spacing_m
-    return (p.distance_m - span) / 2 + np.arange(p.count) * p.spacing_m
+    return (p.course.distance_m - span) / 2 + np.arange(p.count) * p.spacing_m
 
 
 def generate(p: HurdlesParams, seed: int = 0) -> Scenario:
     """Build the hurdles scenario (the layout is fully set by ``p``; ``seed`` is recorded)."""
     if len(p.kinds) != p.count or any(k not in ("bar", "gap") for k in p.kinds):
         raise ValueError(f"hurdles: kinds must be {p.count} of 'bar'/'gap', got {p.kinds}")
-    bounds = corridor_bounds(p.distance_m, p.corridor_width_m)
-    half_span = p.corridor_width_m / 2 + OBSTACLE_MARGIN
+    bounds = p.course.bounds
+    half_span = p.course.corridor_width_m / 2 + OBSTACLE_MARGIN
     obstacles: list[Obstacle] = []
     records: list[dict] = []
     heights = None
     if "gap" in p.kinds:
-        xs, ys, origin = course_grid(
-            p.distance_m, p.corridor_width_m, p.resolution_m, cover_width=HurdlesSpace().corridor_width_m[1]
-        )
+        cover = HurdlesSpace().course.corridor_width_m[1]
+        xs, ys, origin = course_grid(p.course.distance_m, p.course.corridor_width_m, p.resolution_m, cover_width=cover)
         heights = np.zeros((len(ys), len(xs)))
     for x, kind in zip(hurdle_positions(p), p.kinds, strict=True):
         if kind == "bar":
@@ -150,10 +144,9 @@ def generate(p: HurdlesParams, seed: int = 0) -> Scenario:
                 }
             )
     hf = make_heightfield(heights, p.resolution_m, origin) if heights is not None else None
-    world = World(heightfield=hf, obstacles=obstacles, friction=p.friction, bounds=bounds)
-    return finish(
-        kind="hurdles", seed=seed, world=world, distance=p.distance_m, params=asdict(p), extra_records=records
-    )
+    world = World(heightfield=hf, obstacles=obstacles, friction=p.course.body_friction, bounds=bounds)
+    distance, params = p.course.distance_m, params_record(p)
+    return finish(kind="hurdles", seed=seed, world=world, distance=distance, params=params, extra_records=records)
 
 
 def centreline_gaps(world: World, x0: float, x1: float, step: float = 0.01) -> list[tuple[float, float]]:

@@ -8,7 +8,7 @@ descend "slopes" as well as balance on bumps.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,14 +17,16 @@ from quadinspect.terrain.base import (
     GO2,
     LEAD_IN,
     Check,
+    Course,
+    CourseSpace,
     Passability,
     Scenario,
     check_layout,
-    corridor_bounds,
     course_grid,
     finish,
     integer,
     make_heightfield,
+    params_record,
     uniform,
 )
 from quadinspect.terrain.noise import fractal_grid
@@ -34,10 +36,8 @@ from quadinspect.terrain.noise import fractal_grid
 class RoughParams:
     """Parameter vector c of a rough-terrain scenario."""
 
-    distance_m: float = 17.5
-    """Start-to-target distance (m)."""
-    corridor_width_m: float = 5.0
-    """Width of the walkable corridor (m)."""
+    course: Course = field(default_factory=lambda: Course(corridor_width_m=5.0))
+    """Distance, corridor and body friction (:class:`~quadinspect.terrain.base.Course`)."""
     amplitude_m: float = 0.08
     """Peak height of the noise above/below its mean (m)."""
     frequency_per_m: float = 0.3
@@ -54,18 +54,14 @@ class RoughParams:
     """Length of the flat hilltop (m)."""
     resolution_m: float = 0.1
     """Heightfield resolution (m)."""
-    friction: float = 0.7
-    """Ground sliding friction."""
 
 
 @dataclass(kw_only=True)
 class RoughSpace:
     """Sampling space C of the rough-terrain parameters: inclusive (low, high) ranges."""
 
-    distance_m: tuple[float, float] = (15.0, 20.0)
-    """Paper: target 15–20 m from the start (m)."""
-    corridor_width_m: tuple[float, float] = (4.0, 6.0)
-    """(m)."""
+    course: CourseSpace = field(default_factory=lambda: CourseSpace(corridor_width_m=(4.0, 6.0)))
+    """Distance, corridor width and body friction ranges."""
     amplitude_m: tuple[float, float] = (0.02, 0.12)
     """(m): a few cm (gravel) to about half the Go2's leg length."""
     frequency_per_m: tuple[float, float] = (0.15, 0.5)
@@ -79,19 +75,17 @@ class RoughSpace:
     """(m)."""
     plateau_m: tuple[float, float] = (1.0, 3.0)
     """(m); shrunk so the hill ends 1 m before the target."""
-    friction: tuple[float, float] = (0.2, 0.7)
-    """Paper: skill-level ground friction sampled from 0.2–0.7."""
 
 
 def sample(rng: np.random.Generator, space: RoughSpace | None = None) -> RoughParams:
     """Draw c from the space; the plateau is shortened so the whole hill fits before the target."""
     sp = space or RoughSpace()
-    distance = uniform(rng, sp.distance_m)
+    distance = uniform(rng, sp.course.distance_m)
     slope_length = uniform(rng, sp.slope_length_m)
     plateau_hi = min(sp.plateau_m[1], distance - LEAD_IN - 1.0 - 2 * slope_length)
-    return RoughParams(
-        distance_m=distance,
-        corridor_width_m=uniform(rng, sp.corridor_width_m),
+    width = uniform(rng, sp.course.corridor_width_m)
+    # Drawn in this order (the course's body friction last): each seed keeps its scenario.
+    rest = dict(
         amplitude_m=uniform(rng, sp.amplitude_m),
         frequency_per_m=uniform(rng, sp.frequency_per_m),
         roughness=uniform(rng, sp.roughness),
@@ -99,8 +93,9 @@ def sample(rng: np.random.Generator, space: RoughSpace | None = None) -> RoughPa
         slope_deg=uniform(rng, sp.slope_deg),
         slope_length_m=slope_length,
         plateau_m=uniform(rng, (min(sp.plateau_m[0], plateau_hi), plateau_hi)),
-        friction=uniform(rng, sp.friction),
     )
+    course = Course(distance_m=distance, corridor_width_m=width, body_friction=uniform(rng, sp.course.body_friction))
+    return RoughParams(course=course, **rest)
 
 
 def hill_profile(x: np.ndarray, p: RoughParams) -> np.ndarray:
@@ -117,12 +112,11 @@ def generate(p: RoughParams, seed: int = 0) -> Scenario:
     """Build the rough-terrain heightfield; the noise lattice is drawn from ``seed``."""
     if not (p.amplitude_m >= 0 and p.frequency_per_m > 0 and 0 < p.roughness <= 1 and p.octaves >= 1):
         raise ValueError(f"rough: invalid noise parameters {p}")
-    if LEAD_IN + 2 * p.slope_length_m + p.plateau_m > p.distance_m:
+    if LEAD_IN + 2 * p.slope_length_m + p.plateau_m > p.course.distance_m:
         raise ValueError(f"rough: the hill ({2 * p.slope_length_m + p.plateau_m:.1f} m) does not fit the course")
-    bounds = corridor_bounds(p.distance_m, p.corridor_width_m)
-    xs, ys, origin = course_grid(
-        p.distance_m, p.corridor_width_m, p.resolution_m, cover_width=RoughSpace().corridor_width_m[1]
-    )
+    bounds = p.course.bounds
+    cover = RoughSpace().course.corridor_width_m[1]
+    xs, ys, origin = course_grid(p.course.distance_m, p.course.corridor_width_m, p.resolution_m, cover_width=cover)
     rng = np.random.default_rng([seed, 0x2000])
     noise = fractal_grid(
         len(xs),
@@ -136,8 +130,9 @@ def generate(p: RoughParams, seed: int = 0) -> Scenario:
         origin=origin,
     )
     heights = noise - noise.mean() + hill_profile(xs, p)[None, :]
-    world = World(heightfield=make_heightfield(heights, p.resolution_m, origin), friction=p.friction, bounds=bounds)
-    return finish(kind="rough", seed=seed, world=world, distance=p.distance_m, params=asdict(p))
+    hf = make_heightfield(heights, p.resolution_m, origin)
+    world = World(heightfield=hf, friction=p.course.body_friction, bounds=bounds)
+    return finish(kind="rough", seed=seed, world=world, distance=p.course.distance_m, params=params_record(p))
 
 
 def max_slope_deg(world: World, bounds: tuple[float, float, float, float]) -> float:
