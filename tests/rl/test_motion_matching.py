@@ -87,3 +87,49 @@ def test_steering_bends_the_reference_toward_the_turn():
     left = t.reference(h, torch.tensor([0.6]))
     # the look-ahead position (frame +3 starts at 27) moves left and the velocity turns left
     assert left[0, 28] > straight[0, 28] and left[0, 27 + 22] > straight[0, 27 + 22]
+
+
+def test_anchored_reference_equals_the_imitation_reference_and_runs_ahead_of_a_lagging_robot():
+    """Anchored at a robot standing in the clip's first frame, the teacher shows what the imitation task
+    shows; when the robot then stays put, the reference moves on in the world (the position error the
+    primitive learned to close) until it leads by more than ``max_lead_m`` and is re-anchored."""
+    env = ImitationEnv(
+        ImitationConfig(num_envs=1, clips=("a1_run",), start_uniform=False, sim=SimConfig(num_workers=0))
+    )
+    try:
+        env.forced_clip = torch.zeros(1, dtype=torch.long)
+        env._reset_envs(torch.arange(1))
+        expected = env._reference_obs()[0]
+        t = _teacher(1, max_lead_m=0.3)
+        t.clip[0] = t.bank.names.index("a1_run")
+        t.phase[0] = 0
+        t._anchor(torch.tensor([0]), env.root_pos, env.root_quat)
+        zero = torch.zeros(1)
+        got = t.anchored_reference(env.root_pos, env.root_quat, env.root_pos[:, 2], zero)[0]
+        assert torch.allclose(got, expected, atol=2e-4), (got - expected).abs().max()
+        t.fresh[:] = False
+        cmd = torch.tensor([[10.0, 0.0, 1.6]])
+        q, qd = env.joint_pos, env.joint_vel
+        leads = []
+        for _ in range(40):  # the robot does not move; the clip runs at ≈ 1.6 m/s
+            t.advance(cmd, env.root_pos[:, 2], q, qd, env.root_pos, env.root_quat)
+            leads.append(float((t.anchor_xy - env.root_pos[:, :2]).norm()))
+        assert max(leads) > 0.2  # it ran ahead…
+        assert max(leads) <= 0.3 + 0.05  # …but never much beyond the re-anchoring distance
+        assert min(leads[5:]) < 0.1  # and was re-anchored at least once
+    finally:
+        env.close()
+
+
+def test_clips_the_primitive_does_not_track_are_left_out(tmp_path):
+    import json
+
+    from quadinspect.rl.motion_matching import untracked_clips
+
+    f = tmp_path / "eval.json"
+    f.write_text(json.dumps({"clips": {"a1_run": {"success_rate": 0.5}, "a1_walk": {"success_rate": 1.0}}}))
+    skip = untracked_clips(f, 0.9)
+    assert skip == {"a1_run"}
+    assert untracked_clips(tmp_path / "missing.json", 0.9) == set()
+    bank = build_clip_bank(load_clips(ImitationConfig()), go2_robot(), 0.01, exclude=skip)
+    assert "a1_run" not in bank.names and "a1_walk" in bank.names

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +21,7 @@ import torch
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.checkpoint import load_checkpoint
+from quadinspect.rl.motion_matching import MotionMatchingConfig
 from quadinspect.rl.skill import CodebookEnv, _teacher_for, make_skill_model
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
@@ -37,6 +38,8 @@ class SkillEvalConfig:
     """Sample codes from the categorical instead of taking the most likely one."""
     trace_trial: int = 0
     """Trial whose speed is logged every step for the speed-vs-command figure."""
+    teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
+    """Rules of the motion-matching teacher (``--policy teacher``)."""
 
 
 def evaluate_skill(
@@ -53,7 +56,7 @@ def evaluate_skill(
     try:
         obs = env.get_observations()
         if policy == "teacher":
-            teacher = _teacher_for(env.env, primitive)
+            teacher = _teacher_for(env.env, primitive, cfg.teacher)
             model = None
         else:
             if checkpoint is None:
@@ -75,7 +78,7 @@ def evaluate_skill(
             while len(trials) < cfg.trials:
                 if model is None:
                     e = env.env
-                    codes = teacher.act(obs["proprio"], obs["command"], obs["proprio"][:, 0], e.joint_pos, e.joint_vel)
+                    codes = teacher.act(obs, e)
                     act = codes[:, None].float()
                 else:
                     act = model(obs, stochastic_output=cfg.sample)
@@ -128,6 +131,7 @@ def evaluate_skill(
             "falls": sum(r["fell"] for r in trials),
             "timeouts": sum(r["timeout"] for r in trials),
             "codes_in_use": int((code_hist > 0).sum()),
+            "teacher": dataclasses.asdict(cfg.teacher) if policy == "teacher" else None,
             "wall_s": time.time() - t0,
             "per_trial": trials,
         }

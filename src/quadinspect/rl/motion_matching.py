@@ -22,8 +22,10 @@ from proprioception, command and perception (DAgger, :mod:`quadinspect.rl.skill`
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -60,6 +62,29 @@ class MotionMatchingConfig:
     """> 0: forward gaits step up gradually — the clip is chosen for a speed level that rises from a walk
     toward v* at this rate (back to a walk when turning on the spot); 0: chosen by v* at once. On flat
     ground (20 trials each) 1.0 gave 15% success against 30% without the ramp."""
+    anchored: bool = True
+    """Place the chosen clip in the world at the robot once (on a switch) and let it run ahead as in the
+    imitation task, so a robot that lags sees the position and heading error the primitive learned to
+    close; False re-anchors the reference at the robot every step (no error is ever seen: on flat ground
+    the runs then reached 0.3–0.7 m/s of their 1.6). Steering turns the path about the current reference
+    point."""
+    max_lead_m: float = 0.35
+    """Anchored mode: re-anchor at the robot when the reference is further ahead than this (the primitive
+    was trained with episodes ending at 0.5 m)."""
+    max_heading_error_rad: float = 0.6
+    """Anchored mode: re-anchor when the reference heading is further off the robot's than this."""
+    rematch_every_step: bool = False
+    """Re-match the phase to the robot's pose at every step instead of only on a clip switch: the teacher's
+    code is then a function of what the student observes (proprioception + command), with no hidden clock."""
+    min_primitive_success: float = 0.9
+    """Leave out clips the primitive completes in fewer than this share of its evaluation episodes
+    (``eval.json`` beside the primitive checkpoint; all clips when there is none): a clip it cannot track
+    only makes the teacher fall (the shipped primitive: A1 and Spirit40 fast runs, 0/6)."""
+    exclude_clips: tuple[str, ...] = ("laikago_run",)
+    """Library clips the teacher never uses, by name (besides those the primitive does not track; names
+    not in the library are ignored). Laikago's run: the primitive tracks it from frame 0 (6/6), but
+    entered mid-gait and steered it fell in 17 of 100 flat episodes (v* 0.9–1.3, where it is the
+    nearest-speed clip); without it 2 of 100 fell there (``quadinspect eval skill flat --policy teacher --teacher.exclude-clips``)."""
     use_turn_clips: bool = False
     """Use the turn_left/right clips between the turn and spin bearings instead of steering the
     forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
@@ -95,11 +120,27 @@ def _category(gait: str) -> str | None:
     }.get(gait)
 
 
-def build_clip_bank(clips: list[tuple[str, Clip]], robot: RobotSpec, dt: float) -> ClipBank:
-    """Resample the clips the teacher uses (spins are mirrored for clockwise turns)."""
+def untracked_clips(eval_json: Path, min_success: float) -> set[str]:
+    """Names of the clips a primitive's ``eval.json`` reports completed in fewer than ``min_success`` of
+    their episodes (empty when the file does not exist)."""
+    if not eval_json.is_file():
+        return set()
+    try:
+        clips = json.loads(eval_json.read_text())["clips"]
+        return {name for name, c in clips.items() if float(c["success_rate"]) < min_success}
+    except (ValueError, KeyError, TypeError) as e:
+        raise QuadinspectError(f"{eval_json}: not a primitive evaluation ({e})") from e
+
+
+def build_clip_bank(
+    clips: list[tuple[str, Clip]], robot: RobotSpec, dt: float, exclude: set[str] | frozenset[str] = frozenset()
+) -> ClipBank:
+    """Resample the clips the teacher uses (spins are mirrored for clockwise turns), except ``exclude``."""
     kin = RobotKinematics(robot)
     chosen: list[tuple[str, Clip]] = []
     for name, clip in clips:
+        if name in exclude:
+            continue
         if _category(clip.gait) is not None:
             chosen.append((name, clip))
         if clip.gait == "spin":
@@ -164,6 +205,10 @@ class MotionMatchingTeacher:
         self.phase = torch.zeros(num_envs, dtype=torch.long)
         self.dwell = torch.zeros(num_envs, dtype=torch.long)
         self.fresh = torch.ones(num_envs, dtype=torch.bool)
+        self.anchor_xy = torch.zeros(num_envs, 2)
+        """World position of the current reference frame (anchored mode)."""
+        self.anchor_yaw = torch.zeros(num_envs)
+        """Rotation from the clip's frame to the world (anchored mode)."""
         self.level = torch.full((num_envs,), 0.5)
         """Speed level of each env's forward gait (m/s), ramping toward v*."""
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
@@ -192,14 +237,17 @@ class MotionMatchingTeacher:
         return out
 
     def _match(self, ids: torch.Tensor, clip: torch.Tensor, joint_pos: torch.Tensor, joint_vel: torch.Tensor) -> None:
+        """Enter ``clip`` for envs ``ids`` at the frame whose joint angles (and, weighted, velocities) are
+        nearest the robot's (vectorised over envs: each env's clip frames padded to the longest)."""
         b = self.bank
         margin = int(self.offsets.max()) + 2
-        for i, c in zip(ids.tolist(), clip.tolist(), strict=True):
-            s, n = int(b.start[c]), int(b.length[c])
-            frames = slice(s, s + n - margin)
-            d = (b.joint_pos[frames] - joint_pos[i]).square().sum(-1)
-            d = d + self.cfg.velocity_weight * (b.joint_vel[frames] - joint_vel[i]).square().sum(-1)
-            self.clip[i], self.phase[i] = c, int(d.argmin())
+        usable = (b.length[clip] - margin).clamp(min=1)
+        frames = torch.arange(int(usable.max()))
+        rows = b.start[clip][:, None] + torch.minimum(frames[None, :], usable[:, None] - 1)
+        d = (b.joint_pos[rows] - joint_pos[ids][:, None]).square().sum(-1)
+        d = d + self.cfg.velocity_weight * (b.joint_vel[rows] - joint_vel[ids][:, None]).square().sum(-1)
+        d = torch.where(frames[None, :] < usable[:, None], d, torch.inf)
+        self.clip[ids], self.phase[ids] = clip, d.argmin(-1)
         self.dwell[ids] = 0
 
     def reference(self, root_height: torch.Tensor, yaw_rate: torch.Tensor | None = None) -> torch.Tensor:
@@ -231,32 +279,64 @@ class MotionMatchingTeacher:
             parts += [rel, Q.rot6d(orient), b.joint_pos[row], vel, ang]
         return torch.cat(parts, dim=-1)
 
-    @torch.no_grad()
-    def act(
-        self,
-        proprio: torch.Tensor,
-        command: torch.Tensor,
-        root_height: torch.Tensor,
-        joint_pos: torch.Tensor,
-        joint_vel: torch.Tensor,
+    def anchored_reference(
+        self, root_pos: torch.Tensor, root_quat: torch.Tensor, root_height: torch.Tensor, yaw_rate: torch.Tensor
     ) -> torch.Tensor:
-        """[N] code indices for this step; advances the teacher's clip phases."""
-        return self.act_soft(proprio, command, root_height, joint_pos, joint_vel)[0]
+        """[N, 27·k] reference of the clip placed in the world (anchor + rotation), seen from the robot's
+        heading frame exactly as the imitation task shows it; future frames bent by ``yaw_rate``."""
+        b = self.bank
+        now = b.start[self.clip] + self.phase
+        hq = Q.heading_quat(root_quat)
+        parts = []
+        for k in self.offsets.tolist():
+            row = b.start[self.clip] + torch.minimum(self.phase + k, b.length[self.clip] - 1)
+            turn = self.anchor_yaw + yaw_rate * k * self.dt
+            half = self.anchor_yaw + 0.5 * yaw_rate * k * self.dt  # a circular arc's chord turns by half
+            disp = torch.zeros(len(row), 3)
+            disp[:, :2] = b.pos[row, :2] - b.pos[now, :2]
+            world = Q.quat_rotate(Q.yaw_quat(half), disp)
+            world[:, :2] += self.anchor_xy - root_pos[:, :2]
+            rel = Q.quat_rotate_inv(hq, world)
+            rel[:, 2] = b.pos[row, 2] - root_height
+            orient = Q.quat_mul(Q.quat_conj(hq), Q.quat_mul(Q.yaw_quat(turn), b.quat[row]))
+            vel = Q.quat_rotate_inv(hq, Q.quat_rotate(Q.yaw_quat(turn), b.lin_vel[row]))
+            up = torch.zeros_like(vel)
+            up[:, 2] = 1.0
+            ang = b.ang_vel_body[row] + yaw_rate[:, None] * Q.quat_rotate_inv(Q.quat_mul(Q.yaw_quat(turn), b.quat[row]), up)
+            parts += [rel, Q.rot6d(orient), b.joint_pos[row], vel, ang]
+        return torch.cat(parts, dim=-1)
+
+    def _anchor(self, ids: torch.Tensor, root_pos: torch.Tensor, root_quat: torch.Tensor) -> None:
+        """Put the current clip frame of envs ``ids`` at the robot, facing the robot's heading."""
+        now = self.bank.start[self.clip[ids]] + self.phase[ids]
+        self.anchor_xy[ids] = root_pos[ids, :2]
+        self.anchor_yaw[ids] = Q.yaw_of(root_quat[ids]) - self.bank.yaw[now]
+
+    def _advance_anchor(self, yaw_rate: torch.Tensor) -> None:
+        """Move the anchor to the next clip frame (the phase has advanced by one), turning by yaw_rate·dt."""
+        b = self.bank
+        prev = b.start[self.clip] + (self.phase - 1).clamp(min=0)
+        now = b.start[self.clip] + self.phase
+        disp = torch.zeros(len(now), 3)
+        disp[:, :2] = b.pos[now, :2] - b.pos[prev, :2]
+        self.anchor_yaw = self.anchor_yaw + yaw_rate * self.dt
+        self.anchor_xy = self.anchor_xy + Q.quat_rotate(Q.yaw_quat(self.anchor_yaw), disp)[:, :2]
 
     @torch.no_grad()
-    def act_soft(
-        self,
-        proprio: torch.Tensor,
-        command: torch.Tensor,
-        root_height: torch.Tensor,
-        joint_pos: torch.Tensor,
-        joint_vel: torch.Tensor,
-        temperature: float = 1.0,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def act(self, obs, env) -> torch.Tensor:
+        """[N] code indices for this step from the task's observation ``obs`` and robot state (``env``:
+        a :class:`~quadinspect.tasks.navigation.NavigationEnv`); advances the teacher's clip phases."""
+        return self.act_soft(obs, env)[0]
+
+    @torch.no_grad()
+    def act_soft(self, obs, env, temperature: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
         """(code indices [N], soft labels [N, K]): q_k ∝ exp(−‖z_e − e_k‖² / τ) with τ = ``temperature`` ×
         the batch's mean nearest-code distance — neighbouring codes that decode to nearly the same action
         share the label instead of one of them being "right"."""
-        ref = self.advance(command, root_height, joint_pos, joint_vel)
+        proprio = obs["proprio"]
+        ref = self.advance(
+            obs["command"], proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat
+        )
         z_e = self.net.encode(proprio, ref)
         _, idx = self.net.quantize(z_e)
         d = torch.cdist(z_e, self.net.codebook).square()
@@ -265,9 +345,17 @@ class MotionMatchingTeacher:
 
     @torch.no_grad()
     def advance(
-        self, command: torch.Tensor, root_height: torch.Tensor, joint_pos: torch.Tensor, joint_vel: torch.Tensor
+        self,
+        command: torch.Tensor,
+        root_height: torch.Tensor,
+        joint_pos: torch.Tensor,
+        joint_vel: torch.Tensor,
+        root_pos: torch.Tensor | None = None,
+        root_quat: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Choose clips, match phases, and return this step's synthetic reference; phases advance by one."""
+        """Choose clips, match phases, and return this step's synthetic reference; phases advance by one.
+        Anchored mode needs the robot's world ``root_pos`` and ``root_quat``."""
+        anchored = self.cfg.anchored and root_pos is not None and root_quat is not None
         want = self.desired_clip(command, self.level if self.cfg.accel_mps2 > 0 else None)
         min_dwell = max(1, round(self.cfg.min_dwell_s / self.dt))
         switch = self.fresh | ((want != self.clip) & (self.dwell >= min_dwell))
@@ -276,15 +364,37 @@ class MotionMatchingTeacher:
         ids = switch.nonzero().flatten()
         if len(ids):
             self._match(ids, want[ids], joint_pos, joint_vel)
+        if self.cfg.rematch_every_step:
+            stay = (~switch).nonzero().flatten()
+            if len(stay):
+                dwell = self.dwell[stay].clone()
+                self._match(stay, self.clip[stay], joint_pos, joint_vel)
+                self.dwell[stay] = dwell
         self.fresh[:] = False
         spinning = torch.tensor([self.bank.category[i].startswith("spin") for i in self.clip.tolist()])
         self.level = torch.where(spinning, torch.full_like(self.level, 0.5), self.level + self.cfg.accel_mps2 * self.dt)
         bearing = torch.atan2(command[:, 1], command[:, 0])
         steer = torch.clamp(self.cfg.steer_gain * bearing, -self.cfg.steer_max_rate, self.cfg.steer_max_rate)
         forward = torch.tensor([self.bank.category[i] == "forward" for i in self.clip.tolist()])
-        ref = self.reference(root_height, torch.where(forward, steer, torch.zeros_like(steer)))
+        rate = torch.where(forward, steer, torch.zeros_like(steer))
+        if not anchored:
+            ref = self.reference(root_height, rate)
+            self.phase += 1
+            self.dwell += 1
+            return ref
+        assert root_pos is not None and root_quat is not None
+        lead = (self.anchor_xy - root_pos[:, :2]).norm(dim=-1)
+        now = self.bank.start[self.clip] + self.phase
+        err = Q.yaw_of(root_quat) - (self.bank.yaw[now] + self.anchor_yaw)
+        err = torch.atan2(torch.sin(err), torch.cos(err)).abs()
+        re = switch | (lead > self.cfg.max_lead_m) | (err > self.cfg.max_heading_error_rad)
+        ids = re.nonzero().flatten()
+        if len(ids):
+            self._anchor(ids, root_pos, root_quat)
+        ref = self.anchored_reference(root_pos, root_quat, root_height, rate)
         self.phase += 1
         self.dwell += 1
+        self._advance_anchor(rate)
         return ref
 
     def next_joint_pos(self) -> torch.Tensor:

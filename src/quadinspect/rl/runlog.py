@@ -9,15 +9,20 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import signal
 from pathlib import Path
 from typing import Any
 
 from quadinspect.rl.checkpoint import prune_checkpoints, save_checkpoint
 
-ROLLOUT_THREADS, UPDATE_THREADS = 1, 2
-"""Torch threads while the simulator workers step (1: a second thread spins on the workers' core)
-and during the network update (2) — measured in ``../shared/facts.md``."""
+ROLLOUT_THREADS = 1
+"""Torch threads while the simulator workers step (a second thread spins on the workers' core)."""
+UPDATE_THREADS = int(os.environ.get("QUADINSPECT_UPDATE_THREADS", "2"))
+"""Torch threads during the network update: 2 on an idle 2-core machine; set the environment variable
+``QUADINSPECT_UPDATE_THREADS=1`` when anything else runs, because 2 threads collapse 10–40× under one
+core of outside load (a skill-prior iteration went 5 s → 51–84 s), 1 thread only to ≈ 0.8×
+(``../shared/facts.md``)."""
 
 
 def config_to_dict(cfg: Any) -> dict:

@@ -30,10 +30,15 @@ import torch.nn.functional as F
 from tensordict import TensorDict
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.policies.primitive import FrozenPrimitive, load_primitive, load_vqvae
+from quadinspect.policies.primitive import FrozenPrimitive, load_primitive, load_vqvae, shipped_primitive_path
 from quadinspect.policies.skill import CategoricalDistribution, SkillModel
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
-from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher, build_clip_bank
+from quadinspect.rl.motion_matching import (
+    MotionMatchingConfig,
+    MotionMatchingTeacher,
+    build_clip_bank,
+    untracked_clips,
+)
 from quadinspect.rl.runlog import (
     ROLLOUT_THREADS,
     UPDATE_THREADS,
@@ -159,11 +164,18 @@ def make_skill_model(obs: TensorDict, critic: bool = False) -> SkillModel:
     )
 
 
-def _teacher_for(env: NavigationEnv, primitive_path: str | None) -> MotionMatchingTeacher:
+def _teacher_for(
+    env: NavigationEnv, primitive_path: str | None, cfg: MotionMatchingConfig | None = None
+) -> MotionMatchingTeacher:
+    """The motion-matching teacher over the library clips the primitive tracks (see
+    :func:`~quadinspect.rl.motion_matching.untracked_clips`)."""
+    cfg = cfg or MotionMatchingConfig()
     net, meta = load_vqvae(primitive_path)
     offsets = [max(1, round(o / env.dt)) for o in meta["task"]["ref_offsets_s"]]
-    bank = build_clip_bank(load_clips(ImitationConfig()), env.sim.robot, env.dt)
-    return MotionMatchingTeacher(net, bank, env.num_envs, offsets, env.dt)
+    path = Path(primitive_path) if primitive_path else shipped_primitive_path()
+    skip = untracked_clips(path.parent / "eval.json", cfg.min_primitive_success) | set(cfg.exclude_clips)
+    bank = build_clip_bank(load_clips(ImitationConfig()), env.sim.robot, env.dt, exclude=skip)
+    return MotionMatchingTeacher(net, bank, env.num_envs, offsets, env.dt, cfg)
 
 
 def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | None:
@@ -178,7 +190,7 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
     env = CodebookEnv(NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed)), primitive)
     stop = StopFlag()
     try:
-        teacher = _teacher_for(env.env, cfg.primitive or None)
+        teacher = _teacher_for(env.env, cfg.primitive or None, pc.teacher)
         obs = env.get_observations()
         student = make_skill_model(obs)
         opt = torch.optim.Adam(student.parameters(), lr=pc.learning_rate)
@@ -208,14 +220,7 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
             with torch.inference_mode():
                 teacher_driven = torch.rand(n, generator=gen) < beta
                 for _ in range(pc.num_steps_per_env):
-                    label, soft = teacher.act_soft(
-                        obs["proprio"],
-                        obs["command"],
-                        obs["proprio"][:, 0],
-                        env.env.joint_pos,
-                        env.env.joint_vel,
-                        max(pc.label_temperature, 1e-6),
-                    )
+                    label, soft = teacher.act_soft(obs, env.env, max(pc.label_temperature, 1e-6))
                     s_code = student(obs, stochastic_output=False).reshape(-1).long()
                     stats["agree"] += float((s_code == label).float().mean()) / pc.num_steps_per_env
                     seq_obs.append(obs.clone())
@@ -372,7 +377,7 @@ class TeacherLabels:
 
     def _label(self, obs: TensorDict) -> TensorDict:
         e = self.env.env
-        code = self.teacher.act(obs["proprio"], obs["command"], obs["proprio"][:, 0], e.joint_pos, e.joint_vel)
+        code = self.teacher.act(obs, e)
         obs["teacher_code"] = code[:, None].float()
         return obs
 
@@ -432,7 +437,8 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
     base = CodebookEnv(
         NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed + 11)), load_primitive(cfg.primitive or None)
     )
-    env = TeacherLabels(base, _teacher_for(base.env, cfg.primitive or None)) if pc.prior_coef > 0 else base
+    teacher = _teacher_for(base.env, cfg.primitive or None, cfg.prior.teacher)
+    env = TeacherLabels(base, teacher) if pc.prior_coef > 0 else base
     stop = StopFlag()
     try:
         alg = make_skill_ppo(env, pc)
