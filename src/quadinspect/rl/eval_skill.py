@@ -63,7 +63,13 @@ def evaluate_skill(
                 raise QuadinspectError("--checkpoint is required to evaluate a skill network")
             d = load_checkpoint(checkpoint, ("actor_state_dict",) if policy == "skill" else ("student_state_dict",))
             model = make_skill_model(obs)
-            model.load_state_dict(d["actor_state_dict"] if "actor_state_dict" in d else d["student_state_dict"])
+            try:
+                model.load_state_dict(d["actor_state_dict"] if "actor_state_dict" in d else d["student_state_dict"])
+            except (RuntimeError, KeyError, TypeError, AttributeError) as e:
+                first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+                raise QuadinspectError(
+                    f"{checkpoint}: its weights do not fit the skill network of this task ({first[:200]})"
+                ) from e
             model.eval()
         trials: list[dict] = []
         slot_trial = list(range(n))  # trial index each env is running
