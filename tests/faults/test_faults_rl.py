@@ -62,8 +62,6 @@ COMMANDS = {
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("command", list(COMMANDS))
 def test_missing_or_corrupt_checkpoints_are_a_clean_error(command, kind, tmp_path, capsys):
-    if command == "eval skill" and kind == "foreign_dict":
-        pytest.xfail("rl/eval_skill.py:63 lets load_state_dict's RuntimeError through (skill engineer's file)")
     ck = _bad_checkpoint(tmp_path, kind)
     out = tmp_path / "out"
     rc, o, err = cli(COMMANDS[command](ck, out), capsys)
