@@ -107,7 +107,7 @@ def test_nan_joint_targets_are_flagged_and_counted_not_raised(sim):
      ({"foot_friction_range": (1.0, 0.5)}, "foot_friction_range"),
      ({"foot_friction_range": (np.nan, 0.5)}, "foot_friction_range"),
      ({"foot_friction_range": (0.0, 0.5)}, "foot_friction_range"),
-     ({"max_root_vel": 0.0}, "max_root_vel"), ({"max_joint_vel": np.inf}, "max_joint_vel")],
+     ({"max_root_vel_mps": 0.0}, "max_root_vel_mps"), ({"max_joint_vel_radps": np.inf}, "max_joint_vel_radps")],
 )  # fmt: skip
 def test_configs_the_simulator_cannot_run(cfg, match):
     with pytest.raises(SimInputError, match=match):

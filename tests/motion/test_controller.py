@@ -38,13 +38,13 @@ def test_config_is_derived_from_the_robot() -> None:
     cfgs = {n: controller_config(get_robot(n)) for n in EXPERT_ROBOTS}
     for name, cfg in cfgs.items():
         robot = get_robot(name)
-        assert cfg.mass == pytest.approx(robot.compile().body_subtreemass[1], rel=1e-9)
-        assert cfg.timings["walk"].period == pytest.approx(0.30 * math.sqrt(robot.stand_height / 0.3))
-        assert cfg.raibert_gain == pytest.approx(math.sqrt(robot.stand_height / 9.81))
-        assert all(i > 0 for i in cfg.inertia)
+        assert cfg.mass_kg == pytest.approx(robot.compile().body_subtreemass[1], rel=1e-9)
+        assert cfg.timings["walk"].period_s == pytest.approx(0.30 * math.sqrt(robot.stand_height / 0.3))
+        assert cfg.raibert_gain_s == pytest.approx(math.sqrt(robot.stand_height / 9.81))
+        assert all(i > 0 for i in cfg.inertia_kg_m2)
     # Laikago is about twice as heavy and tall as A1: slower steps, more inertia.
-    assert cfgs["laikago"].timings["walk"].period > 1.3 * cfgs["a1"].timings["walk"].period
-    assert cfgs["laikago"].inertia[1] > 2 * cfgs["a1"].inertia[1]
+    assert cfgs["laikago"].timings["walk"].period_s > 1.3 * cfgs["a1"].timings["walk"].period_s
+    assert cfgs["laikago"].inertia_kg_m2[1] > 2 * cfgs["a1"].inertia_kg_m2[1]
 
 
 @pytest.mark.parametrize("name", EXPERT_ROBOTS)
@@ -68,7 +68,7 @@ def test_trot_schedule_alternates_diagonal_pairs() -> None:
     ctrl = LocomotionController(model, data, robot)
     ctrl.set_command(default_command("walk"))
     seen = []
-    for _ in range(int(ctrl.cfg.timings["walk"].period / model.opt.timestep)):
+    for _ in range(int(ctrl.cfg.timings["walk"].period_s / model.opt.timestep)):
         ctrl.update()
         mujoco.mj_step(model, data)
         seen.append(ctrl.state.stance.copy())
@@ -94,9 +94,9 @@ def test_default_commands_and_bad_gait() -> None:
 def test_go_to_turns_then_walks_then_stops() -> None:
     cfg = GoToConfig()
     cmd, done = go_to(np.zeros(2), 0.0, np.array([5.0, 0.0]), cfg)
-    assert not done and cmd.vx == pytest.approx(cfg.max_speed) and cmd.wz == pytest.approx(0.0)
+    assert not done and cmd.vx == pytest.approx(cfg.max_speed_mps) and cmd.wz == pytest.approx(0.0)
     cmd, done = go_to(np.zeros(2), 0.0, np.array([0.0, 5.0]), cfg)  # target to the left: turn on the spot
-    assert cmd.gait == "spin" and cmd.vx == 0.0 and cmd.wz == pytest.approx(cfg.max_yaw_rate)
+    assert cmd.gait == "spin" and cmd.vx == 0.0 and cmd.wz == pytest.approx(cfg.max_yaw_rate_radps)
     cmd, _ = go_to(np.zeros(2), 0.0, np.array([5.0, -1.0]), cfg)  # slightly right: walk, turning right
     assert cmd.vx > 0 and cmd.wz < 0
     cmd, done = go_to(np.zeros(2), 1.0, np.array([0.3, 0.2]), cfg)

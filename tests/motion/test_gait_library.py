@@ -94,17 +94,19 @@ def test_resolve_gait_applies_parameters() -> None:
     cmd, timing = resolve_gait("walk", GaitParams(), ctrl)
     assert (cmd.vx, cmd.vy, cmd.wz, cmd.height) == (0.5, 0.0, 0.0, 1.0)
     assert timing == ctrl.timings["walk"]
-    params = GaitParams(speed=0.8, lateral_speed=0.1, yaw_rate=-0.2, body_height=0.7, period=1.5, duty=0.5)
+    params = GaitParams(
+        speed_mps=0.8, lateral_speed_mps=0.1, yaw_rate_radps=-0.2, body_height=0.7, period=1.5, duty=0.5
+    )
     params.swing_height = 0.1
     cmd, timing = resolve_gait("walk", params, ctrl)
     assert (cmd.gait, cmd.vx, cmd.vy, cmd.wz, cmd.height) == ("walk", 0.8, 0.1, -0.2, 0.7)
-    assert timing.period == pytest.approx(1.5 * ctrl.timings["walk"].period)
-    assert timing.duty == 0.5 and timing.swing_height == pytest.approx(0.1 * ctrl.stand_height)
+    assert timing.period_s == pytest.approx(1.5 * ctrl.timings["walk"].period_s)
+    assert timing.duty == 0.5 and timing.swing_height_m == pytest.approx(0.1 * ctrl.stand_height_m)
     assert ctrl.timings["walk"].duty == 0.6  # the robot's defaults are not modified
     with pytest.raises(QuadinspectError, match="duty"):
         resolve_gait("walk", GaitParams(duty=1.5), ctrl)
     with pytest.raises(QuadinspectError, match="jump"):
-        resolve_gait("jump", GaitParams(speed=1.0), ctrl)
+        resolve_gait("jump", GaitParams(speed_mps=1.0), ctrl)
 
 
 def test_capture_cli_takes_gait_parameters(tmp_path: Path) -> None:

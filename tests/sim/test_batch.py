@@ -96,7 +96,7 @@ def test_nan_action_is_flagged_and_env_reset_cleanly(workers):
 
 
 def test_exploding_velocity_is_flagged():
-    with BatchedSim(World(), SimConfig(num_envs=2, num_workers=0, max_root_vel=5.0)) as sim:
+    with BatchedSim(World(), SimConfig(num_envs=2, num_workers=0, max_root_vel_mps=5.0)) as sim:
         sim.reset()
         q = sim.qpos.copy()
         v = np.zeros((2, sim.nv))
@@ -155,7 +155,7 @@ def test_stage_configs_carry_the_paper_frictions():
     assert skill_sim_config().foot_friction_range == (0.2, 0.7)
     assert site_sim_config().foot_friction_range == (0.7, 0.7)
     cfg = primitive_sim_config()
-    assert (cfg.substeps, cfg.physics.timestep, cfg.pd.kp, cfg.pd.kd) == (5, 0.002, 50.0, 0.5)
+    assert (cfg.substeps, cfg.physics.timestep_s, cfg.pd.kp, cfg.pd.kd) == (5, 0.002, 50.0, 0.5)
 
 
 def test_trotting_feet_barely_penetrate_the_ground():

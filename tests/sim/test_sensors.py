@@ -13,9 +13,9 @@ from quadinspect.sim.sensors import DepthConfig, HeightMapConfig, RayRingConfig,
 from quadinspect.sim.world import Heightfield, Obstacle, World
 
 CFG = SensorConfig(
-    height_map=HeightMapConfig(length=1.6, width=1.0, resolution=0.1),
-    depth=DepthConfig(width=17, height=13, pitch_deg=0.0, max_range=3.0),  # odd: a centre pixel looks straight ahead
-    rays=RayRingConfig(num_rays=8, max_range=5.0),
+    height_map=HeightMapConfig(length_m=1.6, width_m=1.0, resolution_m=0.1),
+    depth=DepthConfig(width=17, height=13, pitch_deg=0.0, max_range_m=3.0),  # odd: a centre pixel looks straight ahead
+    rays=RayRingConfig(num_rays=8, max_range_m=5.0),
 )
 
 
@@ -39,7 +39,7 @@ def _suite(world: World, root=(0.0, 0.0, 0.3), yaw=0.0):
 
 def _grid_u():
     hm = CFG.height_map
-    return np.linspace(-hm.length / 2, hm.length / 2, hm.shape[0])
+    return np.linspace(-hm.length_m / 2, hm.length_m / 2, hm.shape[0])
 
 
 def _step(height: float, x0: float = 0.5) -> World:
@@ -111,17 +111,17 @@ def test_ditch_and_plane_depth():
     img = np.zeros((13, 17), np.float32)
     suite.depth(d.qpos[:3].copy(), np.eye(3), img)
     dirs = suite._depth_local.reshape(13, 17, 3)
-    expected = np.where(dirs[..., 2] < 0, 0.35 / -np.minimum(dirs[..., 2], -1e-9), cfg.max_range)
-    assert np.allclose(img, np.minimum(expected, cfg.max_range), atol=1e-5)
+    expected = np.where(dirs[..., 2] < 0, 0.35 / -np.minimum(dirs[..., 2], -1e-9), cfg.max_range_m)
+    assert np.allclose(img, np.minimum(expected, cfg.max_range_m), atol=1e-5)
     # Marching the heightfield (flat parts at 0) matches the closed-form plane where rays stay short of the ditch.
     hit_x = 0.3 + img * dirs[..., 0]
-    near = (img < cfg.max_range) & (hit_x < 0.65)  # the ditch edge ramps down over 0.7–0.8 m
+    near = (img < cfg.max_range_m) & (hit_x < 0.65)  # the ditch edge ramps down over 0.7–0.8 m
     suite_hf = SensorSuite(SensorConfig(depth=cfg), ditch)
     img_hf = np.zeros((13, 17), np.float32)
     suite_hf.depth(d.qpos[:3].copy(), np.eye(3), img_hf)
     assert near.sum() > 20
     assert np.allclose(img_hf[near], img[near], atol=1e-2)  # bracket may reach the ramp: < 1 cm
-    far = (img < cfg.max_range) & (hit_x > 0.9) & (hit_x < 1.5) & (np.abs(dirs[..., 1]) < 0.2)
+    far = (img < cfg.max_range_m) & (hit_x > 0.9) & (hit_x < 1.5) & (np.abs(dirs[..., 1]) < 0.2)
     assert far.any() and np.all(img_hf[far] > img[far] + 0.05)  # rays going into the ditch travel further
 
 

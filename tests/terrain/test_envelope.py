@@ -34,9 +34,9 @@ def _extent(pose):
 
 def test_envelope_matches_the_go2_model():
     lo, hi = _extent(np.array(go2_robot().stand_pose))
-    assert hi[2] - lo[2] == pytest.approx(GO2.stand_top, abs=0.01)
-    assert hi[1] - lo[1] == pytest.approx(GO2.width, abs=0.01)
-    assert hi[0] - lo[0] == pytest.approx(GO2.length, abs=0.02)
+    assert hi[2] - lo[2] == pytest.approx(GO2.stand_top_m, abs=0.01)
+    assert hi[1] - lo[1] == pytest.approx(GO2.width_m, abs=0.01)
+    assert hi[0] - lo[0] == pytest.approx(GO2.length_m, abs=0.02)
     lo, hi = _extent(np.array((0.0, 1.4, -2.72) * 4))
-    assert hi[2] - lo[2] == pytest.approx(GO2.crouch_top, abs=0.01)
-    assert GO2.crouch_top < GO2.stand_top
+    assert hi[2] - lo[2] == pytest.approx(GO2.crouch_top_m, abs=0.01)
+    assert GO2.crouch_top_m < GO2.stand_top_m

@@ -106,7 +106,7 @@ def test_holes_geometry_demands_creeping():
     assert len(rails) == sc.params["count"]
     for r in rails:
         under = r.pos[2] - r.size[2]
-        assert GO2.crouch_top < under < GO2.stand_top
+        assert GO2.crouch_top_m < under < GO2.stand_top_m
     assert sc.world.heightfield is None
 
 

@@ -74,7 +74,7 @@ class MissionSim:
     robot: RobotSpec
     jmap: JointMap
     world: World
-    policy_dt: float
+    policy_dt_s: float
     """Duration of one policy step (s): one :meth:`Controller.act` call."""
 
 
@@ -103,15 +103,15 @@ ControllerFactory = Callable[[Path | None], Controller]
 class ExpertConfig:
     """The model-based expert as a mission controller (blind, as the paper's baselines)."""
 
-    max_yaw_rate: float = 1.0
+    max_yaw_rate_radps: float = 1.0
     """Yaw-rate limit of the waypoint driver (rad/s)."""
-    yaw_gain: float = 2.0
+    yaw_gain_per_s: float = 2.0
     """Yaw rate per radian of heading error (1/s)."""
-    turn_in_place: float = 0.9
+    turn_in_place_rad: float = 0.9
     """Heading error (rad) above which the robot turns on the spot instead of walking."""
-    slow_radius: float = 0.6
+    slow_radius_m: float = 0.6
     """Distance (m) inside which the speed ramps down toward the target."""
-    speed_limit: float | None = None
+    speed_limit_mps: float | None = None
     """Cap on the commanded speed (m/s); None passes the mission's speed command (paper: 2 m/s)."""
 
 
@@ -132,7 +132,7 @@ class ExpertController:
         from quadinspect.motion.controller_config import controller_config
 
         self._sim = sim
-        substeps = max(1, int(round(sim.policy_dt / sim.model.opt.timestep)))
+        substeps = max(1, int(round(sim.policy_dt_s / sim.model.opt.timestep)))
         if self._loco is None:
             cfg = controller_config(self.robot, sim.model)
             # One control update per policy step: walked Go2 and A1 to a waypoint as well as 250 Hz
@@ -149,14 +149,14 @@ class ExpertController:
 
         assert self._loco is not None and self._sim is not None, "reset() before act()"
         c = self.cfg
-        speed = command.speed if c.speed_limit is None else min(command.speed, c.speed_limit)
+        speed = command.speed if c.speed_limit_mps is None else min(command.speed, c.speed_limit_mps)
         goto = GoToConfig(
-            max_speed=speed,
-            max_yaw_rate=c.max_yaw_rate,
-            yaw_gain=c.yaw_gain,
-            turn_in_place=c.turn_in_place,
-            slow_radius=c.slow_radius,
-            reached_radius=0.0,  # the runner decides what "reached" is; keep walking until it does
+            max_speed_mps=speed,
+            max_yaw_rate_radps=c.max_yaw_rate_radps,
+            yaw_gain_per_s=c.yaw_gain_per_s,
+            turn_in_place_rad=c.turn_in_place_rad,
+            slow_radius_m=c.slow_radius_m,
+            reached_radius_m=0.0,  # the runner decides what "reached" is; keep walking until it does
         )
         cmd, _ = go_to(obs.root_pos[:2], yaw_of_quat(obs.root_quat), command.target_xy, goto)
         self._loco.set_command(cmd)

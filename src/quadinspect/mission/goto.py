@@ -15,17 +15,17 @@ from quadinspect.motion.controller_config import GaitCommand
 class GoToConfig:
     """Turning a waypoint into a velocity command (the mission baselines' expert driver)."""
 
-    max_speed: float = 0.5
+    max_speed_mps: float = 0.5
     """Forward speed far from the target (m/s)."""
-    max_yaw_rate: float = 1.0
+    max_yaw_rate_radps: float = 1.0
     """Yaw-rate limit (rad/s)."""
-    yaw_gain: float = 2.0
+    yaw_gain_per_s: float = 2.0
     """Yaw rate per radian of heading error (1/s)."""
-    turn_in_place: float = 0.9
+    turn_in_place_rad: float = 0.9
     """Heading error (rad) above which the robot turns on the spot instead of walking."""
-    slow_radius: float = 0.6
+    slow_radius_m: float = 0.6
     """Distance (m) inside which the speed ramps down linearly toward the target."""
-    reached_radius: float = 0.5
+    reached_radius_m: float = 0.5
     """Distance (m) at which the target counts as reached (paper: 0.5 m) and the command is zero."""
 
 
@@ -37,11 +37,11 @@ def go_to(
     cfg = config or GoToConfig()
     delta = np.asarray(target[:2], dtype=np.float64) - np.asarray(position[:2], dtype=np.float64)
     dist = float(np.hypot(delta[0], delta[1]))
-    if dist < cfg.reached_radius:
+    if dist < cfg.reached_radius_m:
         return GaitCommand(gait="walk", vx=0.0, vy=0.0, wz=0.0), True
     err = math.remainder(math.atan2(delta[1], delta[0]) - yaw, math.tau)
-    wz = max(-cfg.max_yaw_rate, min(cfg.max_yaw_rate, cfg.yaw_gain * err))
-    if abs(err) > cfg.turn_in_place:
+    wz = max(-cfg.max_yaw_rate_radps, min(cfg.max_yaw_rate_radps, cfg.yaw_gain_per_s * err))
+    if abs(err) > cfg.turn_in_place_rad:
         return GaitCommand(gait="spin", vx=0.0, wz=wz), False
-    speed = cfg.max_speed * min(1.0, dist / cfg.slow_radius) * math.cos(err)
+    speed = cfg.max_speed_mps * min(1.0, dist / cfg.slow_radius_m) * math.cos(err)
     return GaitCommand(gait="walk", vx=speed, wz=wz), False

@@ -65,7 +65,7 @@ class MissionConfig:
     """Desired speed sent with every command (m/s). Paper: 2."""
     friction: float = 0.7
     """Sliding friction of the robot's feet, which carry contact priority over the ground (-). Paper: 0.7."""
-    policy_dt: float = 0.01
+    policy_dt_s: float = 0.01
     """One policy step (s): the controller is called at 100 Hz, the PD runs every 2 ms physics step."""
     fall_tilt_deg: float = 60.0
     """A fall: the base's up axis tilted more than this from vertical (deg)."""
@@ -119,7 +119,7 @@ def _validate(cfg: MissionConfig, waypoints: np.ndarray) -> None:
         (cfg.max_steps_between_points >= 1, "max_steps_between_points must be >= 1"),
         (cfg.max_consecutive_failures >= 1, "max_consecutive_failures must be >= 1"),
         (cfg.speed_mps > 0, "speed_mps must be > 0"),
-        (cfg.policy_dt > 0, "policy_dt must be > 0"),
+        (cfg.policy_dt_s > 0, "policy_dt_s must be > 0"),
         (cfg.log_hz > 0, "log_hz must be > 0"),
         (cfg.max_waypoints is None or cfg.max_waypoints >= 1, "max_waypoints must be >= 1"),
     ]
@@ -175,9 +175,11 @@ def run_mission(
     model = spec.compile()
     data = mujoco.MjData(model)
     jm = joint_map(model, robot)
-    substeps = max(1, int(round(cfg.policy_dt / model.opt.timestep)))
-    sim = MissionSim(model=model, data=data, robot=robot, jmap=jm, world=world, policy_dt=substeps * model.opt.timestep)
-    dt = sim.policy_dt
+    substeps = max(1, int(round(cfg.policy_dt_s / model.opt.timestep)))
+    sim = MissionSim(
+        model=model, data=data, robot=robot, jmap=jm, world=world, policy_dt_s=substeps * model.opt.timestep
+    )
+    dt = sim.policy_dt_s
     raster = surface_raster(world)
     finder = SafeSpotFinder(world, raster.heights, raster.origin, raster.resolution, cfg.respawn)
     suite = SensorSuite(controller.sensors, world, raster) if controller.sensors is not None else None
@@ -458,7 +460,7 @@ def _summarise(
                 "t_detected": None if k is None or first[k] < 0 else round(float(traj["t"][first[k]]), 3),
             }
         )
-    steps_total = sim_t / cfg.policy_dt
+    steps_total = sim_t / cfg.policy_dt_s
     timing = {k: round(v, 3) for k, v in timer.s.items() if k != "setup_s"}
     loop = sum(v for k, v in timer.s.items() if k != "setup_s")
     timing["loop_real_time_factor"] = round(sim_t / loop, 3) if loop > 0 else 0.0

@@ -66,17 +66,18 @@ class CaptureConfig:
 
 @dataclass(kw_only=True)
 class GaitParams:
-    """Command-line overrides of a gait's command and timing (``--params.speed 3.0``); a field left
+    """Command-line overrides of a gait's command and timing (``--params.speed-mps 3.0``; the old flags
+    ``--params.speed``, ``--params.lateral-speed`` and ``--params.yaw-rate`` stay as aliases); a field left
     at None keeps the gait's default (:func:`~quadinspect.motion.controller_config.default_command` and
     :func:`~quadinspect.motion.controller_config.controller_config`). Relative fields (body height, period,
     swing height) are fractions of the robot's own stand height and trot period, so one set of
     parameters means the same gait on every robot."""
 
-    speed: float | None = None
+    speed_mps: Annotated[float | None, tyro.conf.arg(aliases=("--params.speed",))] = None
     """Forward velocity in the yaw frame (m/s), negative backward."""
-    lateral_speed: float | None = None
+    lateral_speed_mps: Annotated[float | None, tyro.conf.arg(aliases=("--params.lateral-speed",))] = None
     """Lateral velocity, left positive (m/s)."""
-    yaw_rate: float | None = None
+    yaw_rate_radps: Annotated[float | None, tyro.conf.arg(aliases=("--params.yaw-rate",))] = None
     """Yaw rate, counter-clockwise positive (rad/s)."""
     body_height: float | None = None
     """Base height above the ground as a fraction of the stand height h0 (-); trot gaits only."""
@@ -94,7 +95,7 @@ def resolve_gait(gait: str, params: GaitParams, ctrl: ControllerConfig) -> tuple
         raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
     cmd = default_command(gait)
     timing = replace(ctrl.timings[gait])
-    h0 = ctrl.stand_height
+    h0 = ctrl.stand_height_m
     for value, name, lo, hi in (
         (params.body_height, "body_height", 0.2, 1.2),
         (params.period, "period", 0.2, 5.0),
@@ -107,18 +108,18 @@ def resolve_gait(gait: str, params: GaitParams, ctrl: ControllerConfig) -> tuple
         raise QuadinspectError("jump hops in place on its own event-driven timing: it takes no --params")
     cmd = replace(
         cmd,
-        vx=cmd.vx if params.speed is None else params.speed,
-        vy=cmd.vy if params.lateral_speed is None else params.lateral_speed,
-        wz=cmd.wz if params.yaw_rate is None else params.yaw_rate,
+        vx=cmd.vx if params.speed_mps is None else params.speed_mps,
+        vy=cmd.vy if params.lateral_speed_mps is None else params.lateral_speed_mps,
+        wz=cmd.wz if params.yaw_rate_radps is None else params.yaw_rate_radps,
         height=cmd.height if params.body_height is None else params.body_height,
     )
     trot = 0.30 * math.sqrt(h0 / 0.3)
     if params.period is not None:
-        timing.period = params.period * trot
+        timing.period_s = params.period * trot
     if params.duty is not None:
         timing.duty = params.duty
     if params.swing_height is not None:
-        timing.swing_height = params.swing_height * h0
+        timing.swing_height_m = params.swing_height * h0
     return cmd, timing
 
 
@@ -361,7 +362,7 @@ def capture_command(
     Writes ``OUT/<robot>_<label>.npz`` (clip) and ``OUT/<robot>_<label>.json`` (report, with the
     resolved command, timing and capture config); exits non-zero when the robot fell. A new gait needs
     no code: take the closest gait's schedule and set its parameters, e.g.
-    ``--gait walk --label trot_fast --params.speed 1.0 --params.duty 0.5``.
+    ``--gait walk --label trot_fast --params.speed-mps 1.0 --params.duty 0.5``.
 
     Args:
         robot: Expert robot: a1, laikago, spirit40, go2, or max (needs --model).

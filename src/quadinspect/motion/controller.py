@@ -26,7 +26,7 @@ Per control step (every ``decimation`` physics steps: 250 Hz by default; the PD 
 4. **Swing legs** follow a bell-shaped path from lift-off to a Raibert landing point: the hip's
    predicted position at mid-stance plus ``k (v − v_ref')``, with the footprint centred under the COM
    (without it MAX and Laikago pitch over). Both the prediction and the Raibert term use
-   ``v_ref' = v_ref + (position_gain / velocity_gain) · lead``, the velocity the stance wrench
+   ``v_ref' = v_ref + (position_gain_per_s2 / velocity_gain_per_s) · lead``, the velocity the stance wrench
    steers to, so the integral term reaches the footholds too.
 5. **Leg IK** (:mod:`quadinspect.motion.leg_ik`) by damped Newton steps on ``mj_jac`` of the foot in a
    scratch MjData whose base sits at the origin: no per-robot joint conventions anywhere (folded
@@ -116,7 +116,7 @@ class LocomotionController:
         self._jacp = np.zeros((3, model.nv))
         self._jw = np.zeros((4, 3, 3))  # world-frame leg Jacobians on the real data
         self._nominal = self._nominal_feet()
-        self._inertia = np.asarray(self.cfg.inertia)
+        self._inertia = np.asarray(self.cfg.inertia_kg_m2)
         self.command = GaitCommand()
         self.state = ControllerState()
         self._q_des = np.asarray(robot.stand_pose, dtype=np.float64).reshape(4, 3).copy()
@@ -170,7 +170,7 @@ class LocomotionController:
         self._liftoff = self._foothold.copy()
         self._takeoff_b = self._nominal.copy()
         self._q_des = d.qpos[jm.qpos].reshape(4, 3).copy()
-        self._ground = float(np.mean(self._foothold[:, 2])) - self.cfg.foot_radius
+        self._ground = float(np.mean(self._foothold[:, 2])) - self.cfg.foot_radius_m
         self._calls = 0
 
     def update(self) -> None:
@@ -210,7 +210,7 @@ class LocomotionController:
 
     def _take_footholds(self, legs: np.ndarray) -> None:
         feet = self._feet_world()
-        ground_feet = self._ground + self.cfg.foot_radius
+        ground_feet = self._ground + self.cfg.foot_radius_m
         self._foothold[legs] = feet[legs]
         # A foot scheduled to stance while still in the air is pressed onto the ground estimate.
         self._foothold[legs, 2] = np.minimum(feet[legs, 2], ground_feet)
@@ -242,10 +242,10 @@ class LocomotionController:
             timing = None
         else:
             timing = self.cfg.timings[cmd.gait]
-            phase = (st.t / timing.period + np.asarray(TROT_OFFSETS)) % 1.0
+            phase = (st.t / timing.period_s + np.asarray(TROT_OFFSETS)) % 1.0
             stance = phase < timing.duty
             swing_s = np.clip((phase - timing.duty) / (1.0 - timing.duty), 0.0, 1.0)
-            h_target = self.cfg.stand_height * cmd.height
+            h_target = self.cfg.stand_height_m * cmd.height
             thrust = 0.0
         self._track_contacts(stance)
         # Desired base pose and motion. In a trot the support is a diagonal pair, a line running
@@ -278,15 +278,15 @@ class LocomotionController:
         cfg, p = self.cfg, body.p
         self._yaw_ref += wz_cmd * dt
         yaw_err = math.remainder(self._yaw_ref - body.yaw, math.tau)
-        yaw_err = max(-cfg.max_yaw_lead, min(cfg.max_yaw_lead, yaw_err))
+        yaw_err = max(-cfg.max_yaw_lead_rad, min(cfg.max_yaw_lead_rad, yaw_err))
         self._yaw_ref = body.yaw + yaw_err
         Rz_ref = rotz(self._yaw_ref)
         v_ref = Rz_ref @ v_cmd_b
         self._p_ref += v_ref[:2] * dt
         lead = self._p_ref - p[:2]
         n = float(np.hypot(lead[0], lead[1]))
-        if n > cfg.max_lead:
-            lead *= cfg.max_lead / n
+        if n > cfg.max_lead_m:
+            lead *= cfg.max_lead_m / n
             self._p_ref = p[:2] + lead
         return Rz_ref, v_ref, lead
 
@@ -301,7 +301,7 @@ class LocomotionController:
             self._liftoff[liftoff] = self._feet_world()[liftoff]
         st.stance = stance
         if stance.any():
-            self._ground = float(np.mean(self._foothold[stance, 2])) - self.cfg.foot_radius
+            self._ground = float(np.mean(self._foothold[stance, 2])) - self.cfg.foot_radius_m
 
     def _foot_targets(self, body: BodyState, plan: ControlPlan) -> tuple[np.ndarray, np.ndarray]:
         """World foot targets and desired foot velocities relative to the base: stance feet hold
@@ -325,7 +325,7 @@ class LocomotionController:
                 # (acc ∝ v_ref + (kp/kv)·lead − v): on a diagonal support, foot placement is the
                 # only lateral actuator, so the integral term must reach it too.
                 v_land = plan.v_ref.copy()
-                v_land[:2] += (cfg.position_gain / cfg.velocity_gain) * plan.lead
+                v_land[:2] += (cfg.position_gain_per_s2 / cfg.velocity_gain_per_s) * plan.lead
                 self._swing_targets(
                     sw, plan.swing_s, plan.timing, body.p, v, v_land, body.yaw, plan.wz_cmd, targets_w, vel_w
                 )
@@ -357,14 +357,14 @@ class LocomotionController:
         if not stance.any():
             return tau
         p, R, v = body.p, body.R, body.v
-        wh, wa = cfg.height_freq, cfg.attitude_freq
+        wh, wa = cfg.height_freq_radps, cfg.attitude_freq_radps
         acc = np.empty(3)
-        acc[:2] = cfg.velocity_gain * (plan.v_ref[:2] - v[:2]) + cfg.position_gain * plan.lead
+        acc[:2] = cfg.velocity_gain_per_s * (plan.v_ref[:2] - v[:2]) + cfg.position_gain_per_s2 * plan.lead
         if thrust > 0.0:  # hop push: feed-forward thrust only, no height feedback
             acc[2] = thrust
         else:
             acc[2] = wh * wh * (plan.p_des[2] - p[2]) - 2.0 * wh * v[2]
-        force = cfg.mass * (acc + np.array([0.0, 0.0, G]))
+        force = cfg.mass_kg * (acc + np.array([0.0, 0.0, G]))
         rot_err = rotation_error(R_des, R)
         if thrust > 0.0:
             # Hop push: damp the whole robot's angular momentum, not just the trunk's rate —
@@ -382,14 +382,14 @@ class LocomotionController:
 
     def _swing_targets(self, sw, s, timing, p, v, v_ref, yaw, wz, targets_w, vel_w) -> None:
         cfg = self.cfg
-        t_stance = timing.period * timing.duty
-        t_swing = timing.period * (1.0 - timing.duty)
+        t_stance = timing.period_s * timing.duty
+        t_swing = timing.period_s * (1.0 - timing.duty)
         idx = np.flatnonzero(sw)
         s = s[idx]
         t_rem = (1.0 - s) * t_swing
-        foot_z = self._ground + cfg.foot_radius
-        land = landing_points(self._nominal[idx], t_rem, t_stance, p, v, v_ref, yaw, wz, cfg.raibert_gain, foot_z)
-        pos, vel = swing_path(self._liftoff[idx], land, s, t_swing, timing.swing_height)
+        foot_z = self._ground + cfg.foot_radius_m
+        land = landing_points(self._nominal[idx], t_rem, t_stance, p, v, v_ref, yaw, wz, cfg.raibert_gain_s, foot_z)
+        pos, vel = swing_path(self._liftoff[idx], land, s, t_swing, timing.swing_height_m)
         targets_w[idx] = pos
         vel_w[idx] = vel - v[None, :]
 
@@ -397,7 +397,7 @@ class LocomotionController:
         ramp = min(1.0, (self.state.t - self.state.hop.since) / 0.1)
         cfg = self.cfg
         targets_w[sw] = flight_feet(
-            self._takeoff_b[sw], self._nominal[sw], p, v, self._yaw(), ramp, cfg.raibert_gain, cfg.hop_retract
+            self._takeoff_b[sw], self._nominal[sw], p, v, self._yaw(), ramp, cfg.raibert_gain_s, cfg.hop_retract
         )
         vel_w[sw] = 0.0
 
@@ -421,7 +421,7 @@ class LocomotionController:
         """Stance foot forces (world) realising ``force`` and ``torque`` about the COM."""
         com = self.data.subtree_com[self.jm.root_body]
         feet = self._feet_world()[stance]
-        fz_max = 4.0 * self.cfg.mass * G
+        fz_max = 4.0 * self.cfg.mass_kg * G
         return distribute_wrench(feet, com, force, torque, max_normal=fz_max, friction=self.cfg.friction)
 
     def _world_jacobians(self, legs: np.ndarray) -> None:
@@ -439,7 +439,7 @@ class LocomotionController:
             self._q_des,
             targets_b,
             iterations=cfg.ik_iterations,
-            damping=cfg.ik_damping,
+            damping=cfg.ik_damping_m2,
             lower=self._qlo,
             upper=self._qhi,
         )

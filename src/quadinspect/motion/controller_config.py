@@ -65,11 +65,11 @@ def default_command(gait: str) -> GaitCommand:
 class GaitTiming:
     """Step timing of one gait."""
 
-    period: float
+    period_s: float
     """Gait cycle (s)."""
     duty: float
     """Fraction of the cycle each foot is on the ground."""
-    swing_height: float
+    swing_height_m: float
     """Apex of the swing foot above the ground (m)."""
 
 
@@ -78,13 +78,13 @@ class ControllerConfig:
     """Gains and timing of :class:`LocomotionController`; :func:`controller_config` derives every
     field from the robot (mass m, rotational inertia, stand height h0)."""
 
-    mass: float
+    mass_kg: float
     """Robot mass (kg)."""
-    inertia: tuple[float, float, float]
+    inertia_kg_m2: tuple[float, float, float]
     """Body-frame principal rotational inertia at the stand pose (kg m²)."""
-    stand_height: float
+    stand_height_m: float
     """Nominal base height above the ground (m), h0."""
-    foot_radius: float
+    foot_radius_m: float
     """Foot sphere radius (m): the foot centre is this high when touching."""
     timings: dict[str, GaitTiming]
     """Per gait: period (s), duty, swing height (m)."""
@@ -92,39 +92,39 @@ class ControllerConfig:
     """Physics steps per control update: 2 = 250 Hz (the PD itself runs at 500 Hz inside MuJoCo).
     Measured on A1 walk, 8 s: decimation 1/2/4 took 4.7/2.6/1.8 s wall with identical speed
     tracking (0.502 m/s); 4 (125 Hz) also ran run, spin and jump on A1 and Laikago."""
-    raibert_gain: float = 0.0
+    raibert_gain_s: float = 0.0
     """Landing-point correction per unit velocity error (s): √(h0 / g), the capture-point time."""
-    height_freq: float = 8.0
+    height_freq_radps: float = 8.0
     """Natural frequency of the base-height feedback (rad/s), damping ratio 1."""
-    attitude_freq: float = 10.0
+    attitude_freq_radps: float = 10.0
     """Natural frequency of the roll/pitch/yaw feedback (rad/s), damping ratio 1."""
-    velocity_gain: float = 3.0
+    velocity_gain_per_s: float = 3.0
     """Horizontal acceleration per unit velocity error (1/s) in the stance force."""
-    position_gain: float = 10.0
+    position_gain_per_s2: float = 10.0
     """Horizontal acceleration per metre of reference lead (1/s²) in the stance force."""
-    max_lead: float = 0.08
+    max_lead_m: float = 0.08
     """Clamp of the reference's horizontal lead over the body (m): the integral term's windup limit."""
-    max_yaw_lead: float = 0.25
+    max_yaw_lead_rad: float = 0.25
     """Clamp of the reference's yaw lead (rad)."""
     friction: float = 0.6
     """Friction coefficient assumed when limiting stance forces (-)."""
     ik_iterations: int = 2
     """Newton steps of the leg IK per control update (warm-started from the last solution)."""
-    ik_damping: float = 1e-4
+    ik_damping_m2: float = 1e-4
     """Levenberg damping of the IK normal equations (m²)."""
     hop_crouch: float = 0.88
     """Jump: base height while landing, as a fraction of h0."""
-    hop_land_time: float = 0.25
+    hop_land_time_s: float = 0.25
     """Jump: least time crouched after touchdown before the next push (s)."""
     hop_max_tilt: float = 0.08
     """Jump: the next push waits until the trunk tilt (sine of roll/pitch) is below this (-)."""
-    hop_push_time: float = 0.2
+    hop_push_time_s: float = 0.2
     """Jump: longest push (s); the push normally ends when the base reaches ``hop_takeoff``."""
     hop_takeoff: float = 1.0
     """Jump: base height (fraction of h0) at which the push stops and the legs are held: pushing to
     full extension spins the knees up (13 rad/s on Laikago) and their angular momentum, handed to
     the body at lift-off, pitched it over."""
-    hop_takeoff_speed: float = 0.0
+    hop_takeoff_speed_mps: float = 0.0
     """Jump: vertical take-off speed the push is sized for (m/s): √(2 g · 0.12 h0), an apex 12 % of
     the stand height above take-off; the thrust reaches it over the crouch-to-take-off stroke."""
     hop_retract: float = 0.95
@@ -155,23 +155,23 @@ def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, pre
     scale = math.sqrt(h0 / 0.3)  # equal Froude number: period ∝ √(leg length)
     trot = 0.30 * scale
     return ControllerConfig(
-        mass=float(model.body_subtreemass[jm.root_body]),
-        inertia=(float(inertia[0]), float(inertia[1]), float(inertia[2])),
-        stand_height=h0,
-        foot_radius=robot.foot_radius,
+        mass_kg=float(model.body_subtreemass[jm.root_body]),
+        inertia_kg_m2=(float(inertia[0]), float(inertia[1]), float(inertia[2])),
+        stand_height_m=h0,
+        foot_radius_m=robot.foot_radius,
         timings={
-            "walk": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
-            "run": GaitTiming(period=trot, duty=0.5, swing_height=0.25 * h0),
-            "backward": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
-            "spin": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
-            "jump": GaitTiming(period=0.0, duty=1.0, swing_height=0.0),  # event-driven, see hop_*
-            "crawl": GaitTiming(period=trot, duty=0.6, swing_height=0.15 * h0),
-            "fast_run": GaitTiming(period=FAST_RUN_PERIOD * trot, duty=0.45, swing_height=0.25 * h0),
-            "turn_left": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
-            "turn_right": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
-            "side_left": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
-            "side_right": GaitTiming(period=trot, duty=0.6, swing_height=0.2 * h0),
+            "walk": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
+            "run": GaitTiming(period_s=trot, duty=0.5, swing_height_m=0.25 * h0),
+            "backward": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
+            "spin": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
+            "jump": GaitTiming(period_s=0.0, duty=1.0, swing_height_m=0.0),  # event-driven, see hop_*
+            "crawl": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.15 * h0),
+            "fast_run": GaitTiming(period_s=FAST_RUN_PERIOD * trot, duty=0.45, swing_height_m=0.25 * h0),
+            "turn_left": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
+            "turn_right": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
+            "side_left": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
+            "side_right": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
         },
-        raibert_gain=math.sqrt(h0 / G),
-        hop_takeoff_speed=math.sqrt(2.0 * G * 0.12 * h0),
+        raibert_gain_s=math.sqrt(h0 / G),
+        hop_takeoff_speed_mps=math.sqrt(2.0 * G * 0.12 * h0),
     )

@@ -33,10 +33,12 @@ def advance_hop(
     are down and the trunk is level and still (asked only once the crouch has lasted long enough).
     """
     age = t - hop.since
-    if hop.mode == "land" and age >= cfg.hop_land_time and settled():
+    if hop.mode == "land" and age >= cfg.hop_land_time_s and settled():
         hop.mode, hop.since = "push", t
     elif hop.mode == "push" and (
-        age >= cfg.hop_push_time or height >= cfg.hop_takeoff * cfg.stand_height or (age > 0.02 and not contact.any())
+        age >= cfg.hop_push_time_s
+        or height >= cfg.hop_takeoff * cfg.stand_height_m
+        or (age > 0.02 and not contact.any())
     ):
         # Stop pushing at the take-off height or when the feet leave: legs extending in the air
         # spin the body.
@@ -51,10 +53,10 @@ def advance_hop(
 def hop_support(mode: str, cfg: ControllerConfig, height: float) -> tuple[np.ndarray, float, float]:
     """Stance flags, target base height above the ground (m) and extra push acceleration (m/s²)."""
     if mode == "land":
-        return np.ones(4, dtype=bool), cfg.hop_crouch * cfg.stand_height, 0.0
+        return np.ones(4, dtype=bool), cfg.hop_crouch * cfg.stand_height_m, 0.0
     if mode == "push":
         # The thrust alone lifts the body: the joint targets follow it (no spring adding to it).
         # Constant extra acceleration reaching the take-off speed over the push stroke.
-        stroke = max((cfg.hop_takeoff - cfg.hop_crouch) * cfg.stand_height, 1e-3)
-        return np.ones(4, dtype=bool), height, cfg.hop_takeoff_speed**2 / (2.0 * stroke)
-    return np.zeros(4, dtype=bool), cfg.stand_height, 0.0
+        stroke = max((cfg.hop_takeoff - cfg.hop_crouch) * cfg.stand_height_m, 1e-3)
+        return np.ones(4, dtype=bool), height, cfg.hop_takeoff_speed_mps**2 / (2.0 * stroke)
+    return np.zeros(4, dtype=bool), cfg.stand_height_m, 0.0

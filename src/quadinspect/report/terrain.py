@@ -120,10 +120,12 @@ def scenario_figure(sc: Scenario, path: Path) -> Path:
     side.fill_between(xs, floor, ground, color="#b9a98a", label="ground")
     for mask, z0, z1 in _profile_obstacles(w, xs, sy):
         side.fill_between(xs, z0, z1, where=mask, color="#4a6fa5", alpha=0.85, step="mid")
-    side.plot(xs, ground + GO2.stand_top, "--", c="crimson", lw=0.8, label=f"stand top (+{GO2.stand_top:.2f} m)")
-    side.plot(xs, ground + GO2.crouch_top, ":", c="crimson", lw=0.8, label=f"crouch top (+{GO2.crouch_top:.2f} m)")
+    side.plot(xs, ground + GO2.stand_top_m, "--", c="crimson", lw=0.8, label=f"stand top (+{GO2.stand_top_m:.2f} m)")
+    side.plot(xs, ground + GO2.crouch_top_m, ":", c="crimson", lw=0.8, label=f"crouch top (+{GO2.crouch_top_m:.2f} m)")
     side.add_patch(
-        Rectangle((sx - GO2.length / 2, sc.start_pos[2] - 0.3), GO2.length, GO2.stand_top, fc="none", ec="crimson")
+        Rectangle(
+            (sx - GO2.length_m / 2, sc.start_pos[2] - 0.3), GO2.length_m, GO2.stand_top_m, fc="none", ec="crimson"
+        )
     )
     side.plot([tx], [float(w.ground_height(np.array([tx]), np.array([ty]))[0]) + 0.1], "*", c="gold", mec="k", ms=12)
     side.set_xlim(b[0], b[2])

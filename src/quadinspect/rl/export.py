@@ -31,12 +31,15 @@ import numpy as np
 import torch
 import tyro
 
+from quadinspect.config_keys import upgrade_keys
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import atomic_path, save_npy, staged_dir, write_json
 from quadinspect.policies.primitive import load_vqvae, shipped_primitive_path
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.robots.go2 import PDConfig, go2_robot, load_go2_spec
 from quadinspect.robots.spec import SEGMENTS, joint_map
+from quadinspect.sim.config import SimConfig
+from quadinspect.sim.scene import PhysicsConfig
 
 SDK_LEGS: tuple[str, ...] = ("FR", "FL", "RR", "RL")
 """Leg order of the Unitree SDK's motor indices (``unitree_legged_sdk`` / ``unitree_sdk2``: FR_0 … RL_2)."""
@@ -129,10 +132,10 @@ def torque_limits(pd: dict, joint_names: list[str]) -> list[float]:
 def export_metadata(net: VQVAEPolicy, meta: dict, checkpoint: Path) -> dict[str, Any]:
     """The deployment facts of a primitive checkpoint as JSON-able data."""
     task = meta["task"]
-    sim = task.get("sim", {})
+    sim = upgrade_keys(task.get("sim", {}), SimConfig)  # checkpoints before the unit renames say "timestep"
     pd = sim.get("pd", {})
     pd_full = {**PDConfig().__dict__, **pd}
-    timestep = float(sim.get("physics", {}).get("timestep", 0.002))
+    timestep = float(sim.get("physics", {}).get("timestep_s", PhysicsConfig().timestep_s))
     substeps = int(sim.get("substeps", 5))
     joint_names = list(meta["joint_names"])
     layout = meta["obs_layout"]

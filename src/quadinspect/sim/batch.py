@@ -123,7 +123,7 @@ class BatchedSim:
             rays = sc.rays.num_rays if sc.rays is not None else None
             if sc.depth is not None:
                 depth = (sc.depth.height, sc.depth.width)
-                period = 1.0 / (cfg.physics.timestep * cfg.substeps) / sc.depth.rate_hz
+                period = 1.0 / (cfg.physics.timestep_s * cfg.substeps) / sc.depth.rate_hz
                 if abs(period - round(period)) > 1e-6 or round(period) < 1:
                     raise ValueError(f"depth rate {sc.depth.rate_hz} Hz must divide the policy rate")
                 self._depth_period = int(round(period))

@@ -43,9 +43,9 @@ class SimConfig:
     """Processes that step envs, this one included: -1 = one per CPU core; 0 or 1 = all in this process."""
     foot_friction_range: tuple[float, float] = PRIMITIVE_FRICTION_RANGE
     """Foot friction sampled per episode, U(lo, hi): 0.4–1.0 primitive, 0.2–0.7 skill, 0.7 site."""
-    max_joint_vel: float = 60.0
+    max_joint_vel_radps: float = 60.0
     """Joint speed (rad/s) beyond which an env counts as diverged (Go2 motors top out near 30)."""
-    max_root_vel: float = 20.0
+    max_root_vel_mps: float = 20.0
     """Root linear speed (m/s) beyond which an env counts as diverged."""
     seed: int = 0
     """Seed of the friction sampling."""

@@ -45,8 +45,8 @@ class EnvGroup:
         self.a = arrays
         self.robot, self.jm, self.physics, self.pd, self.sensor_cfg = robot, jmap, cfg.physics, cfg.pd, sensor_cfg
         self.substeps = cfg.substeps
-        self.max_joint_vel = cfg.max_joint_vel
-        self.max_root_vel = cfg.max_root_vel
+        self.max_joint_vel_radps = cfg.max_joint_vel_radps
+        self.max_root_vel_mps = cfg.max_root_vel_mps
         self._root_pos, self._root_quat = jmap.root_pos_index, jmap.root_quat_index
         self._root_lin_vel, self._joint_vel = jmap.root_lin_vel_index, jmap.joint_qvel_index
         n = len(ids)
@@ -166,9 +166,9 @@ class EnvGroup:
     def _diverged(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """Vectorised sanity check over the whole group: non-finite state or speeds beyond physical."""
         bad = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
-        bad |= np.abs(qvel[:, self._joint_vel]).max(axis=1) > self.max_joint_vel
+        bad |= np.abs(qvel[:, self._joint_vel]).max(axis=1) > self.max_joint_vel_radps
         v = qvel[:, self._root_lin_vel]
-        bad |= np.einsum("ij,ij->i", v, v) > self.max_root_vel**2
+        bad |= np.einsum("ij,ij->i", v, v) > self.max_root_vel_mps**2
         return bad
 
     def _restore(self, k: int, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray) -> None:

@@ -37,7 +37,7 @@ def check_sim_config(cfg: SimConfig) -> None:
     lo, hi = (float(v) for v in cfg.foot_friction_range)
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi <= FOOT_FRICTION_MAX):
         raise SimInputError(f"foot_friction_range must be 0 < lo <= hi <= {FOOT_FRICTION_MAX:g}, got {(lo, hi)}")
-    for name in ("max_joint_vel", "max_root_vel"):
+    for name in ("max_joint_vel_radps", "max_root_vel_mps"):
         v = float(getattr(cfg, name))
         if not (math.isfinite(v) and v > 0):
             raise SimInputError(f"{name} must be a finite number > 0, got {v}")
@@ -94,7 +94,7 @@ def too_fast(qvel: np.ndarray, jm: JointMap, cfg: SimConfig) -> np.ndarray:
     """[len] reset velocities the divergence check would flag at the next step."""
     lin = np.linalg.norm(qvel[:, jm.root_qvel : jm.root_qvel + 3], axis=1)
     joint = np.abs(qvel[:, jm.qvel]).max(axis=1) if len(jm.qvel) else np.zeros(len(qvel))
-    return (lin > cfg.max_root_vel) | (joint > cfg.max_joint_vel)
+    return (lin > cfg.max_root_vel_mps) | (joint > cfg.max_joint_vel_radps)
 
 
 def foot_friction(foot_friction: np.ndarray | float, ids: np.ndarray) -> np.ndarray:

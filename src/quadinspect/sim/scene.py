@@ -34,7 +34,7 @@ _KINDS = {
 class PhysicsConfig:
     """Physics options shared by every scene."""
 
-    timestep: float = 0.002
+    timestep_s: float = 0.002
     """Physics (and PD) step in seconds: 500 Hz as in the paper."""
     cone: Literal["pyramidal", "elliptic"] = "pyramidal"
     """Friction cone; pyramidal measured ~13% faster than elliptic here with no loss of stability."""
@@ -44,7 +44,7 @@ class PhysicsConfig:
     """Constraint solver iterations; values below ~10 made the robot diverge (facts.md)."""
     ls_iterations: int = 10
     """Line-search iterations of the Newton solver."""
-    contact_timeconst: float = 0.005
+    contact_timeconst_s: float = 0.005
     """Contact stiffness as MuJoCo's solref time constant (s), on robot and world geoms. MuJoCo's
     default 0.02 let trotting Go2 feet sink 2.8 mm on average, 14.5 mm at peak; 0.005 (2.5 physics
     steps, above the 2-step stability bound) gives -0.6 / 3.4 mm at the same speed
@@ -63,7 +63,7 @@ def build_spec(
     robot = robot or go2_robot()
     physics = physics or PhysicsConfig()
     spec = robot.load_spec()
-    spec.option.timestep = physics.timestep
+    spec.option.timestep = physics.timestep_s
     spec.option.cone = getattr(mujoco.mjtCone, f"mjCONE_{physics.cone.upper()}")
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{physics.integrator.upper()}")
     spec.option.iterations = physics.iterations
@@ -71,8 +71,8 @@ def build_spec(
     spec.option.impratio = 1.0  # impratio only matters for elliptic cones
     for g in spec.geoms:  # the robot's colliding geoms
         if g.contype:
-            g.solref = [physics.contact_timeconst, 1.0]
-    _add_terrain(spec, world, physics.contact_timeconst)
+            g.solref = [physics.contact_timeconst_s, 1.0]
+    _add_terrain(spec, world, physics.contact_timeconst_s)
     for i, ob in enumerate(world.obstacles):
         g = spec.worldbody.add_geom()
         g.name = f"obstacle_{i}"
@@ -81,7 +81,7 @@ def build_spec(
         g.pos = list(ob.pos)
         g.quat = list(ob.quat)
         g.rgba = list(ob.rgba)
-        _world_geom(g, world.friction, OBSTACLE_GEOM_GROUP, physics.contact_timeconst)
+        _world_geom(g, world.friction, OBSTACLE_GEOM_GROUP, physics.contact_timeconst_s)
     if foot_friction is not None:
         set_spec_foot_friction(spec, robot, foot_friction)
     if foot_sensors:

@@ -24,18 +24,18 @@ from quadinspect.sim.world import World
 class HeightMapConfig:
     """2D grid of surface heights around the robot, aligned with its yaw."""
 
-    length: float = 1.6
+    length_m: float = 1.6
     """Extent along the robot's heading (m)."""
-    width: float = 1.0
+    width_m: float = 1.0
     """Extent across the heading (m)."""
-    resolution: float = 0.1
+    resolution_m: float = 0.1
     """Grid spacing (m); 1.6 × 1.0 at 0.1 gives 17 × 11 points."""
-    forward_offset: float = 0.0
+    forward_offset_m: float = 0.0
     """Shift of the grid centre ahead of the root (m)."""
 
     @property
     def shape(self) -> tuple[int, int]:
-        return (int(round(self.length / self.resolution)) + 1, int(round(self.width / self.resolution)) + 1)
+        return (int(round(self.length_m / self.resolution_m)) + 1, int(round(self.width_m / self.resolution_m)) + 1)
 
 
 @dataclass(kw_only=True)
@@ -50,9 +50,9 @@ class DepthConfig:
     """Horizontal field of view (deg), as an Intel RealSense D435."""
     fov_v_deg: float = 58.0
     """Vertical field of view (deg)."""
-    max_range: float = 3.0
+    max_range_m: float = 3.0
     """Distance reported for no hit (m)."""
-    position: tuple[float, float, float] = (0.30, 0.0, 0.05)
+    position_m: tuple[float, float, float] = (0.30, 0.0, 0.05)
     """Camera position in the base frame (m), at the Go2's head."""
     pitch_deg: float = 20.0
     """Downward tilt of the optical axis (deg)."""
@@ -66,9 +66,9 @@ class RayRingConfig:
 
     num_rays: int = 72
     """Rays, evenly spaced in yaw starting straight ahead, counter-clockwise."""
-    max_range: float = 5.0
+    max_range_m: float = 5.0
     """Distance reported for no hit (m)."""
-    height_offset: float = 0.0
+    height_offset_m: float = 0.0
     """Height of the ray plane above the root (m)."""
 
 
@@ -79,7 +79,7 @@ class SensorConfig:
     height_map: HeightMapConfig | None = None
     depth: DepthConfig | None = None
     rays: RayRingConfig | None = None
-    march_step: float = 0.1
+    march_step_m: float = 0.1
     """Ray-march step on the terrain (m); the crossing is refined linearly inside the step."""
 
     @staticmethod
@@ -130,8 +130,8 @@ class SensorSuite:
         hm = cfg.height_map
         if hm is not None:
             nl, nw = hm.shape
-            u = np.linspace(-hm.length / 2, hm.length / 2, nl) + hm.forward_offset
-            v = np.linspace(hm.width / 2, -hm.width / 2, nw)  # left to right
+            u = np.linspace(-hm.length_m / 2, hm.length_m / 2, nl) + hm.forward_offset_m
+            v = np.linspace(hm.width_m / 2, -hm.width_m / 2, nw)  # left to right
             self._hm_u, self._hm_v = (a.ravel().copy() for a in np.meshgrid(u, v, indexing="ij"))
             self._hm_out = np.zeros(self._hm_u.size)
         rr = cfg.rays
@@ -155,7 +155,7 @@ class SensorSuite:
             p = math.radians(dc.pitch_deg)
             rot = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
             self._depth_local = d @ rot.T  # pitched down about the camera y axis
-            self._depth_pos = np.asarray(dc.position)
+            self._depth_pos = np.asarray(dc.position_m)
             self._depth_dist = np.zeros(len(d))
             self._depth_terrain = np.zeros(len(d))
 
@@ -178,7 +178,7 @@ class SensorSuite:
             origin,
             dirs,
             max_range,
-            self.cfg.march_step,
+            self.cfg.march_step_m,
             out,
         )
         return out
@@ -216,14 +216,14 @@ class SensorSuite:
         dirs, o = self._ring_dirs, self._ring_origin
         raycast.yaw_rotate(self._ring_local, yaw, dirs)
         o[:] = root_pos
-        o[2] += rr.height_offset
-        ob = self._obstacles(o, dirs, self._ring_dist, rr.max_range)
-        np.minimum(ob, self._march(o, dirs, rr.max_range, self._ring_terrain), out=out)
+        o[2] += rr.height_offset_m
+        ob = self._obstacles(o, dirs, self._ring_dist, rr.max_range_m)
+        np.minimum(ob, self._march(o, dirs, rr.max_range_m, self._ring_terrain), out=out)
 
     def depth(self, root_pos: np.ndarray, root_rot: np.ndarray, out: np.ndarray) -> None:
         """Distance (m) along each camera ray, image ``[height, width]``, row 0 at the top."""
         dc = self.cfg.depth
         dirs = self._depth_local @ root_rot.T
         o = root_pos + root_rot @ self._depth_pos
-        ob = self._obstacles(o, dirs, self._depth_dist, dc.max_range)
-        np.minimum(ob, self._march(o, dirs, dc.max_range, self._depth_terrain), out=out.reshape(-1))
+        ob = self._obstacles(o, dirs, self._depth_dist, dc.max_range_m)
+        np.minimum(ob, self._march(o, dirs, dc.max_range_m, self._depth_terrain), out=out.reshape(-1))

@@ -298,7 +298,7 @@ class ImitationEnv:
             raise QuadinspectError(f"ref_offsets_s must be positive times, got {cfg.ref_offsets_s}")
         sim_cfg = SimConfig(**{**cfg.sim.__dict__, "num_envs": cfg.num_envs, "seed": cfg.seed})
         self.sim = BatchedSim(World(), sim_cfg, robot=go2_robot())
-        self.dt = sim_cfg.physics.timestep * sim_cfg.substeps
+        self.dt = sim_cfg.physics.timestep_s * sim_cfg.substeps
         self.offsets = torch.tensor([max(1, round(o / self.dt)) for o in cfg.ref_offsets_s], dtype=torch.long)
         clips = clips if clips is not None else load_clips(cfg)
         self.ref = build_reference_table(clips, self.dt, int(self.offsets.max()) + 1, self.sim)

@@ -177,7 +177,7 @@ class NavigationEnv:
         )
         sim_cfg = SimConfig(**{**cfg.sim.__dict__, "num_envs": n, "seed": cfg.seed})
         self.sim = BatchedSim(worlds, sim_cfg, sensors=cfg.sensors)
-        self.dt = sim_cfg.physics.timestep * sim_cfg.substeps
+        self.dt = sim_cfg.physics.timestep_s * sim_cfg.substeps
         self.window = max(1, round(cfg.progress_window_s / self.dt))
         self.stand = torch.tensor(self.sim.robot.stand_pose, dtype=torch.float32)
         self.history = ProprioHistory(n, cfg.history)

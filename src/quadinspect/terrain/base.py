@@ -34,21 +34,21 @@ class RobotEnvelope:
     them. The dynamic limits (jump, climb) are conservative choices for the Go2, not measurements.
     """
 
-    width: float = 0.33
+    width_m: float = 0.33
     """Overall width (m): hips and thighs, y extent ±0.164 m."""
-    length: float = 0.71
+    length_m: float = 0.71
     """Overall length (m) standing (x extent -0.37 … +0.34 m, head to rear feet)."""
-    stand_top: float = 0.366
+    stand_top_m: float = 0.366
     """Highest collision point (m) above flat ground in the stand pose (0, 0.9, -1.8)."""
-    crouch_top: float = 0.19
+    crouch_top_m: float = 0.19
     """Highest collision point (m) in the deepest crouch (0, 1.4, -2.72), feet on the ground."""
-    max_jump_height: float = 0.25
+    max_jump_height_m: float = 0.25
     """Tallest bar (m) the Go2 is expected to jump over."""
-    max_jump_length: float = 0.5
+    max_jump_length_m: float = 0.5
     """Widest gap (m) the Go2 is expected to leap across (about 0.7 × its length)."""
     max_climb_deg: float = 30.0
     """Steepest local ground slope (degrees) it is expected to climb."""
-    step_over_height: float = 0.06
+    step_over_height_m: float = 0.06
     """Obstacles lower than this (m) are stepped over in a normal trot (swing clearance)."""
     min_contact_friction: float = 0.4
     """Lowest foot–ground friction coefficient: ``sim.scene`` gives the feet contact priority, so foot
@@ -215,8 +215,8 @@ def make_heightfield(heights: np.ndarray, resolution: float, origin: tuple[float
 def footprint_ground(world: World, x: float, y: float, yaw: float = 0.0) -> float:
     """Highest ground (m) under the robot's footprint centred at (x, y): spawning above it keeps every
     foot out of the terrain."""
-    u = np.linspace(-GO2.length / 2, GO2.length / 2, 9)
-    v = np.linspace(-GO2.width / 2, GO2.width / 2, 5)
+    u = np.linspace(-GO2.length_m / 2, GO2.length_m / 2, 9)
+    v = np.linspace(-GO2.width_m / 2, GO2.width_m / 2, 5)
     uu, vv = np.meshgrid(u, v)
     c, s = np.cos(yaw), np.sin(yaw)
     return float(np.max(world.ground_height(x + c * uu - s * vv, y + s * uu + c * vv)))
@@ -283,7 +283,7 @@ def check_layout(scenario: Scenario, distance_range: tuple[float, float] = (15.0
         Check(
             name="start_target_inside_bounds_m",
             value=inside,
-            limit=GO2.length / 2,
+            limit=GO2.length_m / 2,
             op=">=",
             why="robot fits inside the walkable area at start and target",
         ),

@@ -193,7 +193,7 @@ def passability(sc: Scenario) -> Passability:
     # Distance (m) from each free cell to the nearest obstacle or corridor edge (padding = edge).
     padded = np.pad(~occ, 1, constant_values=False)
     dist = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * GRID
-    robot_free = dist > GO2.width / 2 + 0.05
+    robot_free = dist > GO2.width_m / 2 + 0.05
     labels, _ = ndimage.label(robot_free)
 
     def cell(x: float, y: float) -> tuple[int, int]:
@@ -215,7 +215,7 @@ def passability(sc: Scenario) -> Passability:
         Check(
             name="straight_line_clearance_m",
             value=line_clearance,
-            limit=GO2.width / 2,
+            limit=GO2.width_m / 2,
             op="<=",
             why="the straight line is blocked: the robot must detour",
         ),

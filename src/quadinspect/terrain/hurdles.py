@@ -187,21 +187,21 @@ def passability(sc: Scenario) -> Passability:
         Check(
             name="bar_height_max_m",
             value=max(heights, default=0.0),
-            limit=GO2.max_jump_height,
+            limit=GO2.max_jump_height_m,
             op="<=",
             why="bars are jumpable",
         ),
         Check(
             name="bar_height_min_m",
             value=min(heights, default=np.inf),
-            limit=GO2.step_over_height,
+            limit=GO2.step_over_height_m,
             op=">=",
             why="bars are not stepped over in a trot",
         ),
         Check(
             name="gap_width_max_m",
             value=max(widths, default=0.0),
-            limit=GO2.max_jump_length,
+            limit=GO2.max_jump_length_m,
             op="<=",
             why="gaps are leapable",
         ),
@@ -215,7 +215,7 @@ def passability(sc: Scenario) -> Passability:
         Check(
             name="landing_room_m",
             value=room,
-            limit=GO2.length + 0.5,
+            limit=GO2.length_m + 0.5,
             op=">=",
             why="room to land and recover between hurdles",
         ),

@@ -1,0 +1,108 @@
+"""Config fields renamed to carry their unit: the old names of saved files map to the new ones."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+import yaml
+
+import quadinspect
+from quadinspect.config_keys import RENAMED_FIELDS, upgrade_keys
+from quadinspect.errors import QuadinspectError
+from quadinspect.mission.controllers import ExpertConfig
+from quadinspect.mission.goto import GoToConfig
+from quadinspect.mission.runner import MissionConfig
+from quadinspect.motion.capture import GaitParams
+from quadinspect.motion.controller_config import ControllerConfig, GaitTiming, controller_config
+from quadinspect.robots.experts import get_robot
+from quadinspect.robots.go2 import PDConfig
+from quadinspect.sim.config import SimConfig, primitive_sim_config
+from quadinspect.sim.scene import PhysicsConfig
+from quadinspect.sim.sensors import DepthConfig, HeightMapConfig, RayRingConfig, SensorConfig
+from quadinspect.terrain.base import RobotEnvelope
+
+CLASSES = {
+    c.__name__: c
+    for c in (
+        GaitTiming,
+        ControllerConfig,
+        GaitParams,
+        SimConfig,
+        PhysicsConfig,
+        HeightMapConfig,
+        DepthConfig,
+        RayRingConfig,
+        SensorConfig,
+        MissionConfig,
+        ExpertConfig,
+        GoToConfig,
+        RobotEnvelope,
+    )
+}
+PRETRAINED_CONFIG = Path(quadinspect.__file__).parent / "pretrained" / "primitive" / "config.yaml"
+
+
+def _old_names(record: dict, cls: type) -> dict:
+    """``record`` written with the field names from before the rename (as an old file has them)."""
+    back = {new: old for old, new in RENAMED_FIELDS.get(cls.__name__, {}).items()}
+    return {back.get(k, k): v for k, v in record.items()}
+
+
+def test_every_rename_names_a_current_field_and_a_retired_one():
+    assert set(RENAMED_FIELDS) == set(CLASSES)
+    for name, renames in RENAMED_FIELDS.items():
+        fields = {f.name for f in dataclasses.fields(CLASSES[name])}
+        assert set(renames.values()) <= fields, name
+        assert not set(renames) & fields, name
+
+
+def test_old_capture_report_timing_loads():
+    timing = controller_config(get_robot("a1")).timings["walk"]
+    old = _old_names(dataclasses.asdict(timing), GaitTiming)
+    assert set(old) == {"period", "duty", "swing_height"}
+    assert GaitTiming(**upgrade_keys(old, GaitTiming)) == timing
+
+
+def test_nested_timings_of_a_controller_config_are_upgraded():
+    cfg = controller_config(get_robot("laikago"))
+    rec = dataclasses.asdict(cfg)
+    old = _old_names(rec, ControllerConfig)
+    old["timings"] = {g: _old_names(t, GaitTiming) for g, t in rec["timings"].items()}
+    assert "max_lead" in old and "period" in old["timings"]["walk"]
+    assert upgrade_keys(old, ControllerConfig) == rec
+
+
+def test_shipped_config_yaml_sim_section_loads():
+    """The committed pretrained config.yaml predates the rename; its sim section builds today's SimConfig."""
+    sim = yaml.safe_load(PRETRAINED_CONFIG.read_text())["task"]["sim"]
+    assert "max_joint_vel" in sim and "timestep" in sim["physics"]  # the file is not rewritten
+    up = upgrade_keys(sim, SimConfig)
+    cfg = SimConfig(
+        **{k: v for k, v in up.items() if k not in ("physics", "pd", "foot_friction_range")},
+        foot_friction_range=tuple(up["foot_friction_range"]),
+        physics=PhysicsConfig(**up["physics"]),
+        pd=PDConfig(**up["pd"]),
+    )
+    assert cfg == dataclasses.replace(primitive_sim_config(), num_envs=cfg.num_envs, num_workers=cfg.num_workers)
+    assert upgrade_keys(dataclasses.asdict(cfg), SimConfig) == dataclasses.asdict(cfg)  # new files unchanged
+
+
+def test_optional_nested_sensor_configs_are_upgraded():
+    rec = dataclasses.asdict(SensorConfig.all())
+    old = _old_names(rec, SensorConfig)
+    old["height_map"] = _old_names(rec["height_map"], HeightMapConfig)
+    old["depth"] = _old_names(rec["depth"], DepthConfig)
+    old["rays"] = _old_names(rec["rays"], RayRingConfig)
+    assert upgrade_keys(old, SensorConfig) == rec
+    assert upgrade_keys({"height_map": None}, SensorConfig) == {"height_map": None}
+
+
+def test_a_field_named_both_ways_is_refused():
+    with pytest.raises(QuadinspectError, match="max_lead_m"):
+        upgrade_keys({"max_lead": 0.1, "max_lead_m": 0.1}, ControllerConfig)
+
+
+def test_unknown_keys_pass_through():
+    assert upgrade_keys({"extra": 1, "period": 0.3}, GaitTiming) == {"extra": 1, "period_s": 0.3}
