@@ -16,13 +16,13 @@ from pathlib import Path
 from quadinspect.fileio import ensure_dir, write_json
 from quadinspect.plan_command import plan_command
 from quadinspect.terrain.commands import site_build_command
-from quadinspect.terrain.highway import SiteConfig
+from quadinspect.terrain.highway import SITE_SIZE_M, SiteConfig
 
 
 def pipeline_command(
     out: Path = Path("runs/pipeline"),
     seed: int = 0,
-    size: float = 120.0,
+    size: float = SITE_SIZE_M,
     controller: str = "go2-expert",
     mission_time: float = 600.0,
 ) -> int:

@@ -29,6 +29,7 @@ from quadinspect.fileio import staged_dir
 from quadinspect.mission.controllers import CONTROLLERS, make_controller
 from quadinspect.mission.io import read_json, save_npz, write_json
 from quadinspect.mission.runner import MissionConfig, run_mission
+from quadinspect.terrain.highway import SITE_SIZE_M
 from quadinspect.validate import count, non_negative, positive
 
 MISSION_FILE = "mission.json"
@@ -51,7 +52,7 @@ def inspect_command(
     controller: str = "go2-expert",
     site: Path | None = None,
     seed: int = 0,
-    size: float = 120.0,
+    size: float = SITE_SIZE_M,
     route: Path | None = None,
     model: Path | None = None,
     speed: float = 2.0,

@@ -41,7 +41,7 @@ from quadinspect.robots.spec import joint_map
 from quadinspect.rotations import yaw_of_quat
 from quadinspect.sim.scene import PhysicsConfig, build_spec
 from quadinspect.sim.sensors import SensorSuite, surface_raster
-from quadinspect.sim.world import World
+from quadinspect.sim.world import SITE_FRICTION, World
 
 FAILURES: tuple[str, ...] = ("fall", "timeout", "out_of_site", "nan_action", "controller_error", "diverged")
 """Kinds of failed attempt; each one is a reset."""
@@ -63,7 +63,7 @@ class MissionConfig:
     """Failed attempts in a row after which the target is skipped. Paper: 5."""
     speed_mps: float = 2.0
     """Desired speed sent with every command (m/s). Paper: 2."""
-    friction: float = 0.7
+    friction: float = SITE_FRICTION
     """Sliding friction of the robot's feet, which carry contact priority over the ground (-). Paper: 0.7."""
     policy_dt_s: float = 0.01
     """One policy step (s): the controller is called at 100 Hz, the PD runs every 2 ms physics step."""

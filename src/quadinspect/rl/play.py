@@ -25,6 +25,7 @@ import tyro
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import dumps_json
+from quadinspect.sim.world import SITE_FRICTION
 
 if TYPE_CHECKING:
     from quadinspect.tasks.imitation import ImitationConfig
@@ -45,8 +46,8 @@ class PlayConfig:
     """Frame width (px)."""
     height: int = 360
     """Frame height (px)."""
-    friction: float = 0.7
-    """Foot friction of the run (training samples U(0.4, 1.0))."""
+    friction: float = SITE_FRICTION
+    """Foot friction of the run (-): the site's ``SITE_FRICTION`` (training samples U(0.4, 1.0))."""
     ghost_offset: tuple[float, float, float] = (0.0, 0.7, 0.0)
     """World-frame offset (m) of the reference ghost from the reference pose; zeros overlay it on the robot."""
     ghost_alpha: float = 0.3

@@ -51,13 +51,17 @@ from quadinspect.terrain.highway_layout import (
 from quadinspect.terrain.noise import fractal_grid
 from quadinspect.terrain.site import Site, SiteComponent, grid_count
 
+SITE_SIZE_M = 120.0
+"""Default side of the highway site (m), the paper's 120 m × 120 m: ``SiteConfig.size_m`` and the
+``--size`` defaults of ``quadinspect inspect`` and ``quadinspect pipeline``."""
+
 
 @dataclass(kw_only=True)
 class SiteConfig:
     """Parameters of the procedural highway site; defaults reproduce the paper's site. ``site build``
     takes every field as a flag (``--size`` and ``--resolution`` name the first two)."""
 
-    size_m: Annotated[float, tyro.conf.arg(aliases=("--size",))] = 120.0
+    size_m: Annotated[float, tyro.conf.arg(aliases=("--size",))] = SITE_SIZE_M
     """Side of the square site (m); the cross-section is laid out at 120 m and scales with this."""
     resolution_m: Annotated[float, tyro.conf.arg(aliases=("--resolution",))] = 0.1
     """Height-map resolution (m): 0.1 m halves the trot step rate vs a plane, 0.05 m costs 25 % more."""
