@@ -81,47 +81,21 @@ def ensure_parent(path: str | Path, flag: str | None = None) -> Path:
     return parent
 
 
-def atomic_write(path: str | Path, write: Callable[[IO[bytes]], Any]) -> Path:
-    """Write ``path`` atomically: ``write(f)`` fills a binary temporary file that is then renamed."""
-    path = Path(path)
+def _write_via_temp(path: Path, prefix: str, suffix: str, fill: Callable[[str], Any]) -> Path:
+    """The one temp-file-then-rename mechanism: ``fill(tmp)`` writes a temporary file beside ``path``
+    (``prefix``…``suffix``), which gets the usual permissions, is fsynced and renamed onto ``path``; on
+    any failure the temporary file is removed."""
     if path.is_dir():
         raise QuadinspectError(f"{path}: is a directory, cannot write a file there")
     ensure_parent(path)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as e:
-        raise _oserror(path.parent, e, "create a file in this directory") from None
-    try:
-        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError as e:
-        Path(tmp).unlink(missing_ok=True)
-        raise _oserror(path, e, "write") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def atomic_path(path: str | Path, write: Callable[[Path], Any]) -> Path:
-    """Like :func:`atomic_write` for writers that want a file name: ``write(tmp)`` writes ``tmp``
-    (a path beside ``path`` with the same suffix), which is then renamed to ``path``."""
-    path = Path(path)
-    if path.is_dir():
-        raise QuadinspectError(f"{path}: is a directory, cannot write a file there")
-    ensure_parent(path)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=path.parent)
         os.close(fd)
     except OSError as e:
         raise _oserror(path.parent, e, "create a file in this directory") from None
     try:
-        write(Path(tmp))
-        os.chmod(tmp, 0o666 & ~_UMASK)
+        fill(tmp)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -132,6 +106,24 @@ def atomic_path(path: str | Path, write: Callable[[Path], Any]) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def atomic_write(path: str | Path, write: Callable[[IO[bytes]], Any]) -> Path:
+    """Write ``path`` atomically: ``write(f)`` fills a binary temporary file that is then renamed."""
+    path = Path(path)
+
+    def fill(tmp: str) -> None:
+        with open(tmp, "wb") as f:
+            write(f)
+
+    return _write_via_temp(path, f".{path.name}.", ".tmp", fill)
+
+
+def atomic_path(path: str | Path, write: Callable[[Path], Any]) -> Path:
+    """Like :func:`atomic_write` for writers that want a file name: ``write(tmp)`` writes ``tmp``
+    (a path beside ``path`` with the same suffix), which is then renamed to ``path``."""
+    path = Path(path)
+    return _write_via_temp(path, f".{path.stem}.", f".tmp{path.suffix}", lambda tmp: write(Path(tmp)))
 
 
 def write_bytes(path: str | Path, data: bytes) -> Path:

@@ -15,6 +15,14 @@ def _teacher(n: int = 5, **kw) -> MotionMatchingTeacher:
     return MotionMatchingTeacher(None, bank, n, [1, 3], 0.01, MotionMatchingConfig(**kw))
 
 
+def _env_on_clip(clip: str) -> ImitationEnv:
+    """One imitation env standing in the first frame of ``clip``."""
+    env = ImitationEnv(ImitationConfig(num_envs=1, clips=(clip,), start_uniform=False, sim=SimConfig(num_workers=0)))
+    env.forced_clip = torch.zeros(1, dtype=torch.long)
+    env._reset_envs(torch.arange(1))
+    return env
+
+
 def test_rules_pick_spins_turns_and_the_nearest_speed():
     t = _teacher(use_turn_clips=True)
     b = t.bank
@@ -53,12 +61,8 @@ def test_phase_match_finds_the_frame_of_the_current_pose():
 def test_synthetic_reference_equals_the_imitation_reference_on_the_clip_itself():
     """A robot standing exactly in a clip's frame gets the same reference from the teacher as the
     imitation task gives while tracking that clip: the teacher speaks the primitive's language."""
-    env = ImitationEnv(
-        ImitationConfig(num_envs=1, clips=("a1_walk",), start_uniform=False, sim=SimConfig(num_workers=0))
-    )
+    env = _env_on_clip("a1_walk")
     try:
-        env.forced_clip = torch.zeros(1, dtype=torch.long)
-        env._reset_envs(torch.arange(1))
         expected = env._reference_obs()[0]
         t = _teacher(1)
         t.clip[0] = t.bank.names.index("a1_walk")
@@ -93,12 +97,8 @@ def test_anchored_reference_equals_the_imitation_reference_and_runs_ahead_of_a_l
     """Anchored at a robot standing in the clip's first frame, the teacher shows what the imitation task
     shows; when the robot then stays put, the reference moves on in the world (the position error the
     primitive learned to close) until it leads by more than ``max_lead_m`` and is re-anchored."""
-    env = ImitationEnv(
-        ImitationConfig(num_envs=1, clips=("a1_run",), start_uniform=False, sim=SimConfig(num_workers=0))
-    )
+    env = _env_on_clip("a1_run")
     try:
-        env.forced_clip = torch.zeros(1, dtype=torch.long)
-        env._reset_envs(torch.arange(1))
         expected = env._reference_obs()[0]
         t = _teacher(1, max_lead_m=0.3)
         t.clip[0] = t.bank.names.index("a1_run")
