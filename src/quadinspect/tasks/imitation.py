@@ -20,6 +20,10 @@ Observation groups (TensorDict, float32; layout in :func:`observation_layout`, s
 Action ``a`` (12, canonical joint order) becomes PD targets ``base + action_scale · a`` where
 ``base`` is the current joint position (``"current"``, the paper's residual), the reference pose of the
 next frame (``"reference"``, a training-time teacher) or the stand pose (``"stand"``).
+
+The pieces live in their own modules and are importable from here too: the clip table
+(:mod:`~quadinspect.tasks.reference_table`), the clip sampler (:mod:`~quadinspect.tasks.clip_sampler`)
+and the Table I terms (:mod:`~quadinspect.tasks.imitation_rewards`).
 """
 
 from __future__ import annotations
@@ -27,24 +31,29 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Literal
 
-import numpy as np
 import torch
 from tensordict import TensorDict
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.motion.clip import Clip, load_clip
-from quadinspect.motion.kinematics import RobotKinematics
-from quadinspect.motion.library import library_dir, load_entry, load_manifest
-from quadinspect.motion.reference import ClipSampler as _ClipReference
+from quadinspect.motion.clip import Clip
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.batch import BatchedSim
 from quadinspect.sim.config import SimConfig, primitive_sim_config
 from quadinspect.sim.world import World
 from quadinspect.tasks import quat as Q
+from quadinspect.tasks.clip_sampler import ClipSampler
+from quadinspect.tasks.imitation_rewards import (
+    RewardWeights,
+    reward_end_effector,
+    reward_joint_pos,
+    reward_joint_vel,
+    reward_root_pose,
+    reward_root_vel,
+)
 from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout, read_robot_state
+from quadinspect.tasks.reference_table import ReferenceTable, build_reference_table, load_clips
 
 ActionBase = Literal["current", "reference", "stand"]
 REFERENCE_FRAME: tuple[tuple[str, int], ...] = (
@@ -61,17 +70,6 @@ PRIVILEGED: tuple[tuple[str, int], ...] = (
     ("orientation_error", 1),
 )
 REFERENCE_FRAME_DIM = sum(n for _, n in REFERENCE_FRAME)
-
-
-@dataclass(kw_only=True)
-class RewardWeights:
-    """Table I weights (paper Sec. III.B)."""
-
-    root_pose: float = 0.15
-    root_vel: float = 0.1
-    end_effector: float = 0.1
-    joint_pos: float = 0.6
-    joint_vel: float = 0.05
 
 
 @dataclass(kw_only=True)
@@ -114,135 +112,6 @@ class ImitationConfig:
     sim: SimConfig = field(default_factory=primitive_sim_config)
 
 
-@dataclass
-class ReferenceTable:
-    """All clips resampled at the policy rate, concatenated (torch, float32). Frame ``k`` of clip ``c``
-    is row ``start[c] + k``; rows past a clip's end repeat its last frame for look-ahead."""
-
-    names: list[str]
-    gaits: list[str]
-    start: torch.Tensor  # [C] long
-    length: torch.Tensor  # [C] long, frames at the policy rate
-    root_pos: torch.Tensor
-    root_quat: torch.Tensor
-    joint_pos: torch.Tensor
-    root_lin_vel: torch.Tensor  # world
-    root_ang_vel_body: torch.Tensor
-    root_ang_vel_world: torch.Tensor
-    joint_vel: torch.Tensor
-    foot_rel_heading: torch.Tensor  # [F, 4, 3] feet − root in the reference heading frame
-    foot_pos: torch.Tensor  # [F, 4, 3] feet, world frame
-    qpos0: np.ndarray  # float64 copies for resets
-    qvel0: np.ndarray
-
-    @property
-    def num_clips(self) -> int:
-        return len(self.names)
-
-
-def build_reference_table(clips: list[tuple[str, Clip]], dt: float, pad: int, sim: BatchedSim) -> ReferenceTable:
-    """Resample ``clips`` (name, clip) at the policy period ``dt`` with ``pad`` look-ahead rows each."""
-    robot = sim.robot
-    kin = RobotKinematics(robot)
-    rows: dict[str, list[np.ndarray]] = {k: [] for k in ("pos", "quat", "jp", "v", "wb", "jv", "feet", "qpos", "qvel")}
-    start, length = [], []
-    total = 0
-    for name, clip in clips:
-        ref = _ClipReference(clip, robot, kin)
-        n = int(math.floor(ref.duration / dt + 1e-9)) + 1
-        if n < 3:
-            raise QuadinspectError(f"clip {name}: {ref.duration:.3f} s is too short to imitate (needs ≥ {2 * dt} s)")
-        times = np.minimum(np.arange(n + pad) * dt, ref.duration)
-        s = ref.sample(times)
-        rows["pos"].append(s.root_pos)
-        rows["quat"].append(s.root_quat)
-        rows["jp"].append(s.joint_pos)
-        rows["v"].append(s.root_lin_vel)
-        rows["wb"].append(s.root_ang_vel)
-        rows["jv"].append(s.joint_vel)
-        rows["feet"].append(s.foot_pos)
-        rows["qpos"].append(s.qpos(sim.nq, sim.jmap.qpos, sim.jmap.root_qpos))
-        rows["qvel"].append(s.qvel(sim.nv, sim.jmap.qvel, sim.jmap.root_qvel))
-        start.append(total)
-        length.append(n)
-        total += n + pad
-    cat = {k: np.concatenate(v) for k, v in rows.items()}
-
-    def t(x: np.ndarray) -> torch.Tensor:
-        return torch.as_tensor(x, dtype=torch.float32)
-
-    quat = t(cat["quat"])
-    pos = t(cat["pos"])
-    hq = Q.heading_quat(quat)
-    feet_rel = Q.quat_rotate_inv(hq[:, None, :].expand(-1, 4, -1), t(cat["feet"]) - pos[:, None, :])
-    wb = t(cat["wb"])
-    return ReferenceTable(
-        names=[n for n, _ in clips],
-        gaits=[c.gait for _, c in clips],
-        start=torch.tensor(start, dtype=torch.long),
-        length=torch.tensor(length, dtype=torch.long),
-        root_pos=pos,
-        root_quat=quat,
-        joint_pos=t(cat["jp"]),
-        root_lin_vel=t(cat["v"]),
-        root_ang_vel_body=wb,
-        root_ang_vel_world=Q.quat_rotate(quat, wb),
-        joint_vel=t(cat["jv"]),
-        foot_rel_heading=feet_rel,
-        foot_pos=t(cat["feet"]),
-        qpos0=cat["qpos"],
-        qvel0=cat["qvel"],
-    )
-
-
-def load_clips(cfg: ImitationConfig) -> list[tuple[str, Clip]]:
-    """The (name, clip) pairs ``cfg`` asks for: library clips by name plus extra files."""
-    out: list[tuple[str, Clip]] = []
-    if cfg.clips != ("none",):
-        directory = Path(cfg.library) if cfg.library else library_dir()
-        entries = {e["name"]: e for e in load_manifest(directory)}
-        names = list(cfg.clips) or sorted(entries)
-        unknown = [n for n in names if n not in entries]
-        if unknown:
-            raise QuadinspectError(f"clips {unknown} are not in the library at {directory} (has: {sorted(entries)})")
-        out += [(n, load_entry(directory, entries[n])) for n in names]
-    for f in cfg.clip_files:
-        out.append((Path(f).stem, load_clip(f)))
-    if not out:
-        raise QuadinspectError("no clips to imitate: the library is empty and no --clip-files were given")
-    for name, clip in out:
-        if clip.robot != "go2":
-            raise QuadinspectError(f"clip {name}: robot is {clip.robot!r}; imitation needs Go2 clips (retarget first)")
-    return out
-
-
-# --- reward terms (Table I), each a pure function of batched tensors ---------------------------------------
-def reward_root_pose(p_ref: torch.Tensor, p: torch.Tensor, q_ref: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
-    """r^p = exp(−20‖p* − p‖² − 10θ²), θ = angle(R* R⁻¹)."""
-    theta = Q.quat_angle(Q.quat_mul(q_ref, Q.quat_conj(q)))
-    return torch.exp(-20.0 * (p_ref - p).square().sum(-1) - 10.0 * theta.square())
-
-
-def reward_root_vel(v_ref: torch.Tensor, v: torch.Tensor, w_ref: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """r^v = exp(−2‖v* − v‖² − 0.2‖ω* − ω‖²)."""
-    return torch.exp(-2.0 * (v_ref - v).square().sum(-1) - 0.2 * (w_ref - w).square().sum(-1))
-
-
-def reward_end_effector(x_ref: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-    """r^e = exp(−40 Σ_e ‖x*_e − x_e‖²), toes relative to the root ``[N, 4, 3]``."""
-    return torch.exp(-40.0 * (x_ref - x).square().sum((-1, -2)))
-
-
-def reward_joint_pos(q_ref: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
-    """r^jp = exp(−5 Σ_j (q*_j − q_j)²)."""
-    return torch.exp(-5.0 * (q_ref - q).square().sum(-1))
-
-
-def reward_joint_vel(qd_ref: torch.Tensor, qd: torch.Tensor) -> torch.Tensor:
-    """r^jv = exp(−0.1 Σ_j (q̇*_j − q̇_j)²)."""
-    return torch.exp(-0.1 * (qd_ref - qd).square().sum(-1))
-
-
 def observation_layout(cfg: ImitationConfig) -> dict[str, list[list]]:
     """Names and slices of every observation group: ``{group: [[name, start, stop], …]}``."""
     out: dict[str, list[list]] = {"proprio": proprio_layout(cfg.history)}
@@ -259,34 +128,6 @@ def observation_layout(cfg: ImitationConfig) -> dict[str, list[list]]:
     return out
 
 
-class ClipSampler:
-    """Chooses the clip of each new episode: weight = floor + (1 − score), score = EMA over finished
-    episodes of (reward collected / steps the episode could have lasted) — falls and poor tracking
-    both lower it."""
-
-    def __init__(self, num_clips: int, floor: float, ema: float, generator: torch.Generator):
-        self.score = torch.zeros(num_clips)
-        self.floor, self.ema, self.gen = floor, ema, generator
-
-    @property
-    def weights(self) -> torch.Tensor:
-        w = self.floor + (1.0 - self.score).clamp(min=0.0)
-        return w / w.sum()
-
-    def sample(self, n: int) -> torch.Tensor:
-        return torch.multinomial(self.weights, n, replacement=True, generator=self.gen)
-
-    def update(self, clip: torch.Tensor, score: torch.Tensor) -> None:
-        for c, s in zip(clip.tolist(), score.tolist(), strict=True):  # a handful per step
-            self.score[c] += self.ema * (s - self.score[c])
-
-    def state_dict(self) -> dict:
-        return {"score": self.score.clone()}
-
-    def load_state_dict(self, d: dict) -> None:
-        self.score.copy_(d["score"])
-
-
 class ImitationEnv:
     """The batched imitation task with rsl-rl's VecEnv interface (``get_observations``, ``step``)."""
 
@@ -301,7 +142,7 @@ class ImitationEnv:
         self.dt = sim_cfg.physics.timestep_s * sim_cfg.substeps
         self.offsets = torch.tensor([max(1, round(o / self.dt)) for o in cfg.ref_offsets_s], dtype=torch.long)
         clips = clips if clips is not None else load_clips(cfg)
-        self.ref = build_reference_table(clips, self.dt, int(self.offsets.max()) + 1, self.sim)
+        self.ref: ReferenceTable = build_reference_table(clips, self.dt, int(self.offsets.max()) + 1, self.sim)
         self.num_envs = n = cfg.num_envs
         self.num_actions = 12
         self.device = "cpu"
@@ -445,31 +286,11 @@ class ImitationEnv:
         self._read_state()
         self.frame += 1
         self.episode_length_buf += 1
-        r = self.ref
         row = self._row(self.frame)
-        hq = Q.heading_quat(self.root_quat)
-        feet_rel = Q.quat_rotate_inv(hq[:, None, :].expand(-1, 4, -1), self.foot_pos - self.root_pos[:, None, :])
+        terms = self._reward_terms(row)
         w = self.cfg.rewards
-        terms = {
-            "root_pose": reward_root_pose(r.root_pos[row], self.root_pos, r.root_quat[row], self.root_quat),
-            "root_vel": reward_root_vel(
-                r.root_lin_vel[row],
-                self.lin_vel_world,
-                r.root_ang_vel_world[row],
-                Q.quat_rotate(self.root_quat, self.ang_vel_body),
-            ),
-            "end_effector": reward_end_effector(r.foot_rel_heading[row], feet_rel),
-            "joint_pos": reward_joint_pos(r.joint_pos[row], self.joint_pos),
-            "joint_vel": reward_joint_vel(r.joint_vel[row], self.joint_vel),
-        }
         reward = sum(getattr(w, k) * v for k, v in terms.items())
-        root_err = (r.root_pos[row] - self.root_pos).norm(dim=-1)
-        ori_err = Q.quat_angle(Q.quat_mul(r.root_quat[row], Q.quat_conj(self.root_quat)))
-        fell = Q.tilt_angle(self.root_quat) > self.cfg.max_tilt_rad
-        lost = (root_err > self.cfg.max_root_error_m) | (ori_err > self.cfg.max_orientation_error_rad)
-        terminated = fell | lost | diverged
-        time_out = (self.frame >= r.length[self.clip] - 1) | (self.episode_length_buf >= self.max_episode_length)
-        time_out &= ~terminated
+        terminated, time_out, fell, root_err = self._terminations(row, diverged)
         reward = torch.where(terminated, torch.zeros_like(reward), reward)
         self.ep_reward += reward
         done = terminated | time_out
@@ -483,6 +304,45 @@ class ImitationEnv:
             "terms": terms,
             "root_err": root_err,
         }
+        self._end_episodes(done, terminated, extras)
+        self._obs = self._observe()
+        return self._obs, reward, done, extras
+
+    def _reward_terms(self, row: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The five Table I terms at reference rows ``row`` (unweighted)."""
+        r = self.ref
+        hq = Q.heading_quat(self.root_quat)
+        feet_rel = Q.quat_rotate_inv(hq[:, None, :].expand(-1, 4, -1), self.foot_pos - self.root_pos[:, None, :])
+        return {
+            "root_pose": reward_root_pose(r.root_pos[row], self.root_pos, r.root_quat[row], self.root_quat),
+            "root_vel": reward_root_vel(
+                r.root_lin_vel[row],
+                self.lin_vel_world,
+                r.root_ang_vel_world[row],
+                Q.quat_rotate(self.root_quat, self.ang_vel_body),
+            ),
+            "end_effector": reward_end_effector(r.foot_rel_heading[row], feet_rel),
+            "joint_pos": reward_joint_pos(r.joint_pos[row], self.joint_pos),
+            "joint_vel": reward_joint_vel(r.joint_vel[row], self.joint_vel),
+        }
+
+    def _terminations(
+        self, row: torch.Tensor, diverged: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Why each episode ends this step: ``terminated`` (fell, lost the reference, diverged) or a time
+        out (clip or episode over; bootstrapped). Returns (terminated, time_out, fell, root error)."""
+        r = self.ref
+        root_err = (r.root_pos[row] - self.root_pos).norm(dim=-1)
+        ori_err = Q.quat_angle(Q.quat_mul(r.root_quat[row], Q.quat_conj(self.root_quat)))
+        fell = Q.tilt_angle(self.root_quat) > self.cfg.max_tilt_rad
+        lost = (root_err > self.cfg.max_root_error_m) | (ori_err > self.cfg.max_orientation_error_rad)
+        terminated = fell | lost | diverged
+        time_out = (self.frame >= r.length[self.clip] - 1) | (self.episode_length_buf >= self.max_episode_length)
+        time_out &= ~terminated
+        return terminated, time_out, fell, root_err
+
+    def _end_episodes(self, done: torch.Tensor, terminated: torch.Tensor, extras: dict) -> None:
+        """Score the finished episodes into the sampler, note them in ``extras`` and reset their envs."""
         ids = done.nonzero().flatten()
         if len(ids):
             score = self.ep_reward[ids] / self.available[ids].clamp(min=1.0)
@@ -492,8 +352,6 @@ class ImitationEnv:
             extras["done_terminated"] = terminated[ids].clone()
             extras["done_score"] = score
             self._reset_envs(ids)
-        self._obs = self._observe()
-        return self._obs, reward, done, extras
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Apply actions (``[N, 12]``, the configured parameterisation); returns obs, reward, done, extras
