@@ -1,0 +1,71 @@
+"""Settings of ``quadinspect train primitive``: the run, the teacher's PPO and the student's DAgger."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from quadinspect.policies.vqvae import VQVAEConfig
+from quadinspect.tasks.imitation import ImitationConfig
+
+
+@dataclass(kw_only=True)
+class PPOConfig:
+    """rsl-rl PPO settings of the teacher."""
+
+    num_steps_per_env: int = 24
+    learning_rate: float = 3e-4
+    """Fixed rate: rsl-rl's adaptive schedule drove it to its 1e-5 floor within ~6 iterations here."""
+    schedule: Literal["fixed", "adaptive"] = "fixed"
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    entropy_coef: float = 0.0
+    value_loss_coef: float = 1.0
+    max_grad_norm: float = 1.0
+    desired_kl: float = 0.01
+    actor_hidden: tuple[int, ...] = (256, 256, 256)
+    critic_hidden: tuple[int, ...] = (256, 256, 256)
+    init_std: float = 0.5
+    """Initial action noise (in units of the action; × action_scale = rad)."""
+
+
+@dataclass(kw_only=True)
+class DAggerConfig:
+    """Distillation of the teacher into the VQ-VAE student."""
+
+    num_steps_per_env: int = 24
+    buffer_size: int = 400_000
+    """Samples kept (a ring; oldest overwritten)."""
+    batch_size: int = 2048
+    updates_per_iteration: int = 16
+    learning_rate: float = 1e-3
+    beta_iterations: int = 150
+    """Iterations over which β (the share of envs driven by the teacher) falls from 1 to 0."""
+
+
+@dataclass(kw_only=True)
+class PrimitiveTrainConfig:
+    """``quadinspect train primitive``: every field overridable from the command line."""
+
+    out: str = "runs/primitive/default"
+    """Run directory (config.yaml, teacher/ and student/ checkpoints, TensorBoard events)."""
+    teacher_iterations: int = 900
+    """PPO iterations of the teacher (256 envs × 24 steps ≈ 6k samples each)."""
+    student_iterations: int = 400
+    """DAgger iterations of the VQ-VAE student."""
+    save_every: int = 50
+    """Checkpoint period (iterations); a SIGINT/SIGTERM stops at the next checkpoint."""
+    keep: int = 2
+    """Checkpoints kept per stage."""
+    teacher_init: str = ""
+    """Warm start: a teacher checkpoint (``model_<iter>.pt`` or ``teacher.pt``) whose actor, critic and
+    normaliser initialise a fresh teacher run — e.g. to grow the clip set without starting over.
+    Only the network weights are taken (no optimiser, environment or RNG state)."""
+    seed: int = 0
+    task: ImitationConfig = field(default_factory=ImitationConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    dagger: DAggerConfig = field(default_factory=DAggerConfig)
+    vqvae: VQVAEConfig = field(default_factory=VQVAEConfig)

@@ -1,0 +1,307 @@
+"""Stage 2 of the primitive recipe: the VQ-VAE student, distilled from the teacher by DAgger.
+
+The student (:mod:`quadinspect.policies.vqvae`) acts reference-free (PD target = current joint position
++ 0.25·a). On its own rollouts the teacher's PD targets are converted into the student's
+parameterisation and regressed, with the commitment loss and an EMA codebook; the teacher drives a
+share β of the envs, falling from 1 to 0 over ``DAggerConfig.beta_iterations``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+
+from quadinspect.policies.vqvae import VQVAEPolicy, code_usage
+from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
+from quadinspect.rl.primitive_config import DAggerConfig, PrimitiveTrainConfig
+from quadinspect.rl.runlog import (
+    ROLLOUT_THREADS,
+    UPDATE_THREADS,
+    StopFlag,
+    checkpoint_due,
+    config_to_dict,
+    fresh_stage,
+    log_iteration,
+    progress_bar,
+    save_periodic,
+    tensorboard_writer,
+)
+from quadinspect.rl.stage import EpisodeStats, stage_finished
+from quadinspect.rl.teacher import load_teacher_actor
+from quadinspect.tasks.imitation import ImitationEnv
+
+
+class DaggerBuffer:
+    """Ring of DAgger samples ``[proprio | reference | label]`` (oldest overwritten when full)."""
+
+    def __init__(self, size: int, width: int) -> None:
+        self.size, self.width = size, width
+        self.buf = torch.zeros(size, width)
+        self.filled, self.head = 0, 0
+
+    def add(self, rows: torch.Tensor) -> None:
+        k = len(rows)
+        pos = (self.head + torch.arange(k)) % self.size
+        self.buf[pos] = rows
+        self.head = (self.head + k) % self.size
+        self.filled = min(self.filled + k, self.size)
+
+    def sample(self, batch_size: int, gen: torch.Generator) -> torch.Tensor:
+        pick = torch.randint(self.filled, (batch_size,), generator=gen)
+        return self.buf[pick]
+
+    def checkpoint(self) -> dict[str, Any]:
+        """The buffer as a checkpoint holds it (only the filled rows while it is not full)."""
+        buf = self.buf[: max(self.filled, 1)].clone() if self.filled < self.size else self.buf
+        return {"buffer": buf, "filled": self.filled, "head": self.head}
+
+    def restore(self, d: dict) -> None:
+        self.buf = _buffer_fix(d["buffer"], self.size, self.width)
+        self.filled, self.head = d["filled"], d["head"]
+
+
+def make_student(cfg: PrimitiveTrainConfig, env: ImitationEnv) -> VQVAEPolicy:
+    """A fresh VQ-VAE sized for ``env``'s observations and actions."""
+    obs = env.get_observations()
+    return VQVAEPolicy(cfg.vqvae, obs["proprio"].shape[1], obs["reference"].shape[1], env.num_actions)
+
+
+def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, stop: StopFlag) -> Path | None:
+    """DAgger of the teacher into the VQ-VAE student; returns the final checkpoint (None if stopped)."""
+    out = Path(cfg.out) / "student"
+    final = out / "student.pt"
+    if resume and stage_finished(final, cfg.student_iterations):
+        return final
+    task = dataclasses.replace(cfg.task, action_base="current", seed=cfg.seed + 1)
+    torch.manual_seed(cfg.seed + 1)
+    env = ImitationEnv(task)
+    try:
+        teacher, student, opt = _setup(cfg, teacher_path, env)
+        dc = cfg.dagger
+        buffer = DaggerBuffer(dc.buffer_size, student.proprio_dim + student.reference_dim + 12)
+        gen = torch.Generator().manual_seed(cfg.seed + 2)
+        start, t_offset, steps_offset = _start_student(student, opt, env, buffer, gen, out, resume)
+        writer = tensorboard_writer(out / "tb")
+        obs = env.get_observations()
+        stats = EpisodeStats()
+        t0 = time.time() - t_offset
+        bar = progress_bar(cfg.student_iterations, start, "student")
+        it = start
+        while it < cfg.student_iterations:
+            beta = max(0.0, 1.0 - it / max(dc.beta_iterations, 1))
+            obs, codes = _collect(student, teacher, env, obs, buffer, gen, beta, stats, dc.num_steps_per_env)
+            losses, z_e = _distill(student, opt, buffer, gen, dc)
+            reseeded = student.reseed_dead_codes(z_e.detach(), gen)
+            it += 1
+            bar.update(1)
+            used, perplexity = code_usage(torch.cat(codes), cfg.vqvae.num_codes)
+            summ = stats.summary()
+            stats.reset()
+            env_steps = steps_offset + (it - start) * dc.num_steps_per_env * env.num_envs
+            row = {
+                "iter": it,
+                "env_steps": env_steps,
+                "wall_s": time.time() - t0,
+                "beta": beta,
+                **summ,
+                **{f"loss_{k}": v for k, v in losses.items()},
+                "codes_in_use": used,
+                "perplexity": perplexity,
+                "reseeded": reseeded,
+            }
+            log_iteration(out, writer, "student", row)
+            bar.set_postfix(
+                act=f"{losses['action']:.3f}", codes=used, beta=f"{beta:.2f}", score=f"{summ['episode_score']:.3f}"
+            )
+
+            if checkpoint_due(it, cfg.student_iterations, cfg.save_every):
+                _save_student_periodic(cfg, student, opt, env, buffer, gen, out, it, row)
+                obs = env.get_observations()
+                if stop.requested:
+                    break
+        bar.close()
+        writer.close()
+        if it < cfg.student_iterations:
+            return None
+        save_checkpoint(final, primitive_payload(cfg, student, env, time.time() - t0, env_steps))
+        return final
+    finally:
+        env.close()
+
+
+def _setup(
+    cfg: PrimitiveTrainConfig, teacher_path: Path, env: ImitationEnv
+) -> tuple[torch.nn.Module, VQVAEPolicy, torch.optim.Optimizer]:
+    """The frozen teacher actor, a fresh student with the teacher's normaliser, the student's optimiser."""
+    teacher = load_teacher_actor(teacher_path, env, cfg.ppo)
+    student = make_student(cfg, env)
+    # The student reads the same observations as the teacher's actor: reuse its normaliser.
+    norm = teacher.obs_normalizer
+    student.obs_mean.copy_(norm.mean)
+    student.obs_std.copy_(norm.std + norm.eps)
+    opt = torch.optim.Adam(
+        list(student.encoder.parameters()) + list(student.decoder.parameters()), lr=cfg.dagger.learning_rate
+    )
+    return teacher, student, opt
+
+
+def _start_student(
+    student: VQVAEPolicy,
+    opt: torch.optim.Optimizer,
+    env: ImitationEnv,
+    buffer: DaggerBuffer,
+    gen: torch.Generator,
+    out: Path,
+    resume: bool,
+) -> tuple[int, float, int]:
+    """Fresh stage or the newest periodic checkpoint (weights, optimiser, environments, RNGs, buffer);
+    returns the (iteration, wall seconds, env steps) the run continues from."""
+    ckpt = newest_checkpoint(out / "checkpoints") if resume else None
+    if ckpt is None:
+        fresh_stage(out)
+        return 0, 0.0, 0
+    d = load_checkpoint(ckpt, ("student_state_dict", "env_state", "iter"))
+    student.load_state_dict(d["student_state_dict"])
+    opt.load_state_dict(d["optimizer_state_dict"])
+    env.load_state_dict(d["env_state"])
+    torch.set_rng_state(d["rng"])
+    gen.set_state(d["gen"])
+    buffer.restore(d)
+    return d["iter"], d["wall_s"], d["env_steps"]
+
+
+def _collect(
+    student: VQVAEPolicy,
+    teacher: torch.nn.Module,
+    env: ImitationEnv,
+    obs: Any,
+    buffer: DaggerBuffer,
+    gen: torch.Generator,
+    beta: float,
+    stats: EpisodeStats,
+    n_steps: int,
+) -> tuple[Any, list[torch.Tensor]]:
+    """``n_steps`` rollout steps per env, a share ``beta`` of the envs driven by the teacher (re-drawn
+    per episode), every step labelled with the teacher's action into ``buffer``. Returns the next
+    observation and the student's code indices."""
+    torch.set_num_threads(ROLLOUT_THREADS)
+    codes = []
+    n = env.num_envs
+    with torch.inference_mode():
+        teacher_driven = torch.rand(n, generator=gen) < beta
+        for _ in range(n_steps):
+            t_mean = teacher(obs)  # deterministic teacher action (residual on the reference)
+            ref_next = env.ref.joint_pos[env._row(env.frame + 1)]
+            t_targets = ref_next + env.cfg.action_scale * t_mean
+            label = env.targets_to_actions(t_targets, "current")
+            s_action, idx, _ = student(obs["proprio"], obs["reference"])
+            codes.append(idx)
+            buffer.add(torch.cat((obs["proprio"], obs["reference"], label), dim=-1))
+            s_targets = env.joint_pos + env.cfg.action_scale * s_action
+            targets = torch.where(teacher_driven[:, None], t_targets, s_targets)
+            obs, rew, done, extras = env.step_targets(targets)
+            if "done_clip" in extras:  # re-draw who drives the envs that start a new episode
+                ids = done.nonzero().flatten()
+                teacher_driven[ids] = torch.rand(len(ids), generator=gen) < beta
+            student_rew = torch.where(teacher_driven, torch.zeros_like(rew), rew)
+            stats.add(student_rew, extras)
+    return obs, codes
+
+
+def _distill(
+    student: VQVAEPolicy, opt: torch.optim.Optimizer, buffer: DaggerBuffer, gen: torch.Generator, dc: DAggerConfig
+) -> tuple[dict[str, float], torch.Tensor]:
+    """``dc.updates_per_iteration`` regression steps on buffer batches (action MSE + commitment loss,
+    EMA codebook). Returns the mean losses and the last batch's encodings (for dead-code reseeding)."""
+    torch.set_num_threads(UPDATE_THREADS)
+    P, R = student.proprio_dim, student.reference_dim
+    losses = {"action": 0.0, "commit": 0.0}
+    for _ in range(dc.updates_per_iteration):
+        b = buffer.sample(dc.batch_size, gen)
+        proprio, reference, label = b[:, :P], b[:, P : P + R], b[:, P + R :]
+        z_e = student.encode(proprio, reference)
+        z_q, idx = student.quantize(z_e)
+        pred = student.decode(z_q, proprio)
+        la = F.mse_loss(pred, label)
+        lc = student.commitment_loss(z_e, idx)
+        opt.zero_grad()
+        (la + lc).backward()
+        torch.nn.utils.clip_grad_norm_(student.parameters(), 1.0)
+        opt.step()
+        student.ema_update(z_e.detach(), idx)
+        losses["action"] += la.item() / dc.updates_per_iteration
+        losses["commit"] += lc.item() / dc.updates_per_iteration
+    return losses, z_e
+
+
+def _save_student_periodic(
+    cfg: PrimitiveTrainConfig,
+    student: VQVAEPolicy,
+    opt: torch.optim.Optimizer,
+    env: ImitationEnv,
+    buffer: DaggerBuffer,
+    gen: torch.Generator,
+    out: Path,
+    it: int,
+    row: dict,
+) -> None:
+    """A periodic checkpoint with everything an exact resume needs (buffer and both RNGs included)."""
+    snapshot = env.state_dict()
+    env.load_state_dict(snapshot)
+    save_periodic(
+        out,
+        it,
+        cfg.keep,
+        {
+            "student_state_dict": student.state_dict(),
+            "optimizer_state_dict": opt.state_dict(),
+            "iter": it,
+            "env_state": snapshot,
+            "rng": torch.get_rng_state(),
+            "gen": gen.get_state(),
+            **buffer.checkpoint(),
+            "wall_s": row["wall_s"],
+            "env_steps": row["env_steps"],
+            "config": config_to_dict(cfg),
+            "obs_layout": env.layout,
+            "sampler_weights": env.sampler.weights.tolist(),
+            "clip_names": env.ref.names,
+        },
+    )
+
+
+def primitive_payload(
+    cfg: PrimitiveTrainConfig, student: VQVAEPolicy, env: ImitationEnv, wall_s: float, env_steps: int
+) -> dict:
+    """The shipped primitive checkpoint: weights + everything needed to use them without this run."""
+    return {
+        "kind": "quadinspect.primitive",
+        "student_state_dict": student.state_dict(),
+        "vqvae": config_to_dict(cfg.vqvae),
+        "task": config_to_dict(cfg.task) | {"action_base": "current"},
+        "config": config_to_dict(cfg),
+        "obs_layout": env.layout,
+        "proprio_dim": student.proprio_dim,
+        "reference_dim": student.reference_dim,
+        "joint_names": list(env.sim.robot.joint_names),
+        "stand_pose": list(env.sim.robot.stand_pose),
+        "clip_names": env.ref.names,
+        "sampler_weights": env.sampler.weights.tolist(),
+        "wall_s": wall_s,
+        "env_steps": env_steps,
+        "iter": cfg.student_iterations,
+    }
+
+
+def _buffer_fix(buf: torch.Tensor, size: int, width: int) -> torch.Tensor:
+    """A saved buffer (only its filled rows) back at full ring size."""
+    if len(buf) == size:
+        return buf
+    out = torch.zeros(size, width)
+    out[: len(buf)] = buf
+    return out
