@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from quadinspect.fileio import ensure_dir, write_json
 from quadinspect.plan_command import plan_command
@@ -36,35 +38,50 @@ def pipeline_command(
         controller: Controller of the mission (see 'quadinspect inspect --help').
         mission_time: Simulated seconds of the mission (0 = the whole route; ≈ 1/7 of it in wall time here).
     """
+    _check_args(size, controller, mission_time)
+    ensure_dir(out, "--out")
+    t0 = time.perf_counter()
+    site_dir, route_dir, mission_dir = out / "site", out / "route", out / "mission"
+    rc, stages = _run_stages(site_dir, route_dir, mission_dir, seed, size, controller, mission_time)
+    summary = {"seed": seed, "size_m": size, "stages": stages, "ok": rc == 0}
+    if rc == 0:
+        summary |= _results(site_dir, route_dir, mission_dir, controller)
+    write_json(out / "pipeline.json", summary, indent=2)
+    print(f"pipeline {'done' if rc == 0 else 'FAILED'} in {time.perf_counter() - t0:.1f} s → {out / 'pipeline.json'}")
+    return rc
+
+
+def _check_args(size: float, controller: str, mission_time: float) -> None:
+    """Fail on bad flags before the stages run, not after the site and route."""
     from quadinspect.errors import QuadinspectError
     from quadinspect.mission.controllers import CONTROLLERS
     from quadinspect.terrain.commands import min_procedural_size
     from quadinspect.validate import non_negative
 
     non_negative(mission_time, "--mission-time", "s")
-    if controller not in CONTROLLERS:  # fail before the stages run, not after the site and route
+    if controller not in CONTROLLERS:
         known = ", ".join(CONTROLLERS)
         raise QuadinspectError(f"--controller: unknown controller {controller!r}; choose one of {known}")
     if not size >= min_procedural_size(0.1):
         raise QuadinspectError(f"--size must be ≥ {min_procedural_size(0.1):g} m for the procedural site, got {size:g}")
-    ensure_dir(out, "--out")
-    stages = []
-    t0 = time.perf_counter()
-    site_dir, route_dir = out / "site", out / "route"
-    rc = site_build_command(out=site_dir, site=SiteConfig(seed=seed, size_m=size))
-    stages.append({"stage": "site", "dir": str(site_dir), "rc": rc, "elapsed_s": round(time.perf_counter() - t0, 2)})
-    if rc == 0:
-        t1 = time.perf_counter()
-        rc = plan_command(site=site_dir, out=route_dir)
-        stages.append(
-            {"stage": "plan", "dir": str(route_dir), "rc": rc, "elapsed_s": round(time.perf_counter() - t1, 2)}
-        )
-    if rc == 0:
+
+
+def _timed(stage: str, where: Path, run: Callable[[], int]) -> tuple[int, dict[str, Any]]:
+    """Run one stage; its return code and its pipeline.json entry."""
+    t = time.perf_counter()
+    rc = run()
+    return rc, {"stage": stage, "dir": str(where), "rc": rc, "elapsed_s": round(time.perf_counter() - t, 2)}
+
+
+def _run_stages(
+    site_dir: Path, route_dir: Path, mission_dir: Path, seed: int, size: float, controller: str, mission_time: float
+) -> tuple[int, list[dict[str, Any]]]:
+    """Site, route and mission in order, each only when the one before succeeded; the last return code."""
+
+    def mission() -> int:
         from quadinspect.mission.commands import inspect_command
 
-        t2 = time.perf_counter()
-        mission_dir = out / "mission"
-        rc = inspect_command(
+        return inspect_command(
             out=mission_dir,
             controller=controller,
             site=site_dir,
@@ -73,22 +90,31 @@ def pipeline_command(
             max_time=mission_time if mission_time > 0 else None,
             progress=False,
         )
-        stages.append(
-            {"stage": "mission", "dir": str(mission_dir), "rc": rc, "elapsed_s": round(time.perf_counter() - t2, 2)}
-        )
-    summary = {"seed": seed, "size_m": size, "stages": stages, "ok": rc == 0}
-    if rc == 0:
-        site = json.loads((site_dir / "site.json").read_text())
-        route = json.loads((route_dir / "route.json").read_text())
-        summary |= {
-            "area_m2": site["area_m2"],
-            "elevation_range_m": [site["elevation_min_m"], site["elevation_max_m"]],
-            "num_waypoints": route["num_waypoints"],
-            "planned_length_m": route["planned_length_m"],
-            "figures": [str(site_dir / "site.png"), str(route_dir / "route.png")],
-        }
-        mission = json.loads((out / "mission" / "mission.json").read_text())
-        summary["mission"] = {"controller": controller, **mission["metrics"]}
-    write_json(out / "pipeline.json", summary, indent=2)
-    print(f"pipeline {'done' if rc == 0 else 'FAILED'} in {time.perf_counter() - t0:.1f} s → {out / 'pipeline.json'}")
-    return rc
+
+    runs = [
+        ("site", site_dir, lambda: site_build_command(out=site_dir, site=SiteConfig(seed=seed, size_m=size))),
+        ("plan", route_dir, lambda: plan_command(site=site_dir, out=route_dir)),
+        ("mission", mission_dir, mission),
+    ]
+    rc, stages = 0, []
+    for stage, where, run in runs:
+        rc, entry = _timed(stage, where, run)
+        stages.append(entry)
+        if rc != 0:
+            break
+    return rc, stages
+
+
+def _results(site_dir: Path, route_dir: Path, mission_dir: Path, controller: str) -> dict[str, Any]:
+    """The headline numbers of the stages' files for pipeline.json."""
+    site = json.loads((site_dir / "site.json").read_text())
+    route = json.loads((route_dir / "route.json").read_text())
+    mission = json.loads((mission_dir / "mission.json").read_text())
+    return {
+        "area_m2": site["area_m2"],
+        "elevation_range_m": [site["elevation_min_m"], site["elevation_max_m"]],
+        "num_waypoints": route["num_waypoints"],
+        "planned_length_m": route["planned_length_m"],
+        "figures": [str(site_dir / "site.png"), str(route_dir / "route.png")],
+        "mission": {"controller": controller, **mission["metrics"]},
+    }

@@ -77,43 +77,10 @@ def inspect_command(
         video: render the first VIDEO seconds plus 2 s around each of the first 10 resets to mission.mp4 (0: none).
         progress: show a progress bar.
     """
-    if controller not in CONTROLLERS:
-        raise QuadinspectError(
-            f"--controller: unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}"
-        )
-    if model is not None and controller != "max":
-        raise QuadinspectError(f"--model {model}: only the max controller takes a model file, not {controller!r}")
     out = Path(out)
-    positive(speed, "--speed", "m/s")
-    non_negative(video, "--video", "s")
-    if max_time is not None:
-        positive(max_time, "--max-time", "s")
-    if max_waypoints is not None:
-        count(max_waypoints, "--max-waypoints", 1)
-    if out.exists() and not out.is_dir():
-        raise QuadinspectError(f"--out {out}: exists and is not a directory")
-    if site is None:
-        from quadinspect.terrain.commands import min_procedural_size
-        from quadinspect.terrain.highway import SiteConfig, build_site
-        from quadinspect.terrain.site import save_site
-
-        smallest = min_procedural_size(SiteConfig().resolution_m)
-        if not size >= smallest:
-            raise QuadinspectError(f"--size must be ≥ {smallest:g} m for the procedural highway site, got {size:g}")
-        built = build_site(SiteConfig(size_m=size, seed=seed))
-        site = out / "site"
-        with staged_dir(site, None) as stage:
-            save_site(built, stage)
-    if site.is_file() and site.suffix != ".json":
-        raise QuadinspectError(f"--site {site}: expected a site directory or its site.json, got a file")
-    site_dir = site.parent if site.suffix == ".json" else site
-    if route is None:
-        from quadinspect.plan_command import plan_command
-
-        route_dir = out / "route"
-        if plan_command(site=site_dir, out=route_dir) != 0:
-            raise QuadinspectError(f"planning the route of {site_dir} failed")
-        route = route_dir / "route.json"
+    _check_args(out, controller, model, speed, video, max_time, max_waypoints)
+    site_dir = _site_dir(out, site, seed, size)
+    route = _route_file(out, site_dir, route)
     waypoints = _route_waypoints(route)
     from quadinspect.terrain.site import load_site
 
@@ -128,7 +95,71 @@ def inspect_command(
         "command": "quadinspect inspect " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["inspect"] else None,
         "trajectory_file": TRAJECTORY_FILE,
     }
-    save_npz(out / TRAJECTORY_FILE, **result.trajectory)
+    _write_outputs(out, result.trajectory, rec, video)
+    _print_summary(controller, rec, out)
+    return 0
+
+
+def _check_args(
+    out: Path,
+    controller: str,
+    model: Path | None,
+    speed: float,
+    video: float,
+    max_time: float | None,
+    max_waypoints: int | None,
+) -> None:
+    """Refuse bad flags before anything is built."""
+    if controller not in CONTROLLERS:
+        raise QuadinspectError(
+            f"--controller: unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}"
+        )
+    if model is not None and controller != "max":
+        raise QuadinspectError(f"--model {model}: only the max controller takes a model file, not {controller!r}")
+    positive(speed, "--speed", "m/s")
+    non_negative(video, "--video", "s")
+    if max_time is not None:
+        positive(max_time, "--max-time", "s")
+    if max_waypoints is not None:
+        count(max_waypoints, "--max-waypoints", 1)
+    if out.exists() and not out.is_dir():
+        raise QuadinspectError(f"--out {out}: exists and is not a directory")
+
+
+def _site_dir(out: Path, site: Path | None, seed: int, size: float) -> Path:
+    """The site directory: ``site`` (a directory or its site.json), or one built into ``out/site``."""
+    if site is None:
+        from quadinspect.terrain.commands import min_procedural_size
+        from quadinspect.terrain.highway import SiteConfig, build_site
+        from quadinspect.terrain.site import save_site
+
+        smallest = min_procedural_size(SiteConfig().resolution_m)
+        if not size >= smallest:
+            raise QuadinspectError(f"--size must be ≥ {smallest:g} m for the procedural highway site, got {size:g}")
+        built = build_site(SiteConfig(size_m=size, seed=seed))
+        site = out / "site"
+        with staged_dir(site, None) as stage:
+            save_site(built, stage)
+    if site.is_file() and site.suffix != ".json":
+        raise QuadinspectError(f"--site {site}: expected a site directory or its site.json, got a file")
+    return site.parent if site.suffix == ".json" else site
+
+
+def _route_file(out: Path, site_dir: Path, route: Path | None) -> Path:
+    """The route.json: ``route``, or one planned for the site into ``out/route``."""
+    if route is not None:
+        return route
+    from quadinspect.plan_command import plan_command
+
+    route_dir = out / "route"
+    if plan_command(site=site_dir, out=route_dir) != 0:
+        raise QuadinspectError(f"planning the route of {site_dir} failed")
+    return route_dir / "route.json"
+
+
+def _write_outputs(out: Path, trajectory: dict[str, np.ndarray], rec: dict, video: float) -> None:
+    """trajectory.npz, mission.json, the figures and, with ``video`` > 0, mission.mp4."""
+    save_npz(out / TRAJECTORY_FILE, **trajectory)
     from quadinspect.report.mission import FIGURES, plot_mission
 
     rec["figures"] = list(FIGURES.values())
@@ -138,6 +169,9 @@ def inspect_command(
         from quadinspect.report.mission_video import VideoConfig, render_video
 
         render_video(out, VideoConfig(seconds=video))
+
+
+def _print_summary(controller: str, rec: dict, out: Path) -> None:
     m = rec["metrics"]
     c = rec["counts"]
     print(
@@ -146,4 +180,3 @@ def inspect_command(
         f"({m['avg_speed_mps']:.2f} m/s); area {m['area_coverage']:.1f}%, hazards {m['hazard_detection_rate']:.0f}%; "
         f"wall {m['wall_time_s']:.1f} s (RTF {m['real_time_factor']:.2f}). Wrote {out / MISSION_FILE}."
     )
-    return 0
