@@ -82,34 +82,40 @@ def boustrophedon(grid: np.ndarray, start: tuple[int, int], *, skip_blocked: boo
     it gives the same path as the literal algorithm.
     """
     visited, x, y = _validated_map(grid, start)
-    h, w = visited.shape
+    step = _skip_blocked_step if skip_blocked else _literal_step
     path: list[tuple[int, int]] = []
-    d = 1
-    while True:
+    state: tuple[int, int, int] | None = (x, y, 1)
+    while state is not None:
+        x, y, d = state
         path.append((x, y))
         visited[y, x] = True
-        if skip_blocked:
-            nxt = _next_free_along(visited[:, x], y, d)
-            if nxt is not None:
-                y = nxt
-                continue
-            d = -d
-            entry = _next_column_entry(visited, x + 1, d)
-            if entry is None:
-                break
-            x, y = entry
-            continue
-        yn = y + d
-        if 0 <= yn < h and not visited[yn, x]:
-            y = yn
-            continue
-        d = -d
-        xn = x + 1
-        if 0 <= xn < w and not visited[y, xn]:
-            x = xn
-        else:
-            break
+        state = step(visited, x, y, d)
     return path
+
+
+def _literal_step(visited: np.ndarray, x: int, y: int, d: int) -> tuple[int, int, int] | None:
+    """Algorithm 1's move from ``(x, y)`` walking in ``d``: on along y, else flip ``d`` and step +x,
+    else None (stop). Returns the next cell and direction."""
+    h, w = visited.shape
+    yn = y + d
+    if 0 <= yn < h and not visited[yn, x]:
+        return x, yn, d
+    xn = x + 1
+    if 0 <= xn < w and not visited[y, xn]:
+        return xn, y, -d
+    return None
+
+
+def _skip_blocked_step(visited: np.ndarray, x: int, y: int, d: int) -> tuple[int, int, int] | None:
+    """The ``skip_blocked`` move: the next free cell ahead in the column, else the entry of the next
+    column with a free cell walking in ``-d``, else None (stop)."""
+    nxt = _next_free_along(visited[:, x], y, d)
+    if nxt is not None:
+        return x, nxt, d
+    entry = _next_column_entry(visited, x + 1, -d)
+    if entry is None:
+        return None
+    return entry[0], entry[1], -d
 
 
 def _next_free_along(column: np.ndarray, y: int, d: int) -> int | None:
