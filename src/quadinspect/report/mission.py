@@ -60,16 +60,31 @@ def plot_mission(run: Path) -> list[Path]:
     """Write the four figures into ``run``; returns their paths."""
     run = Path(run)
     rec, traj = load_mission(run)
-    wp, pos, t, seg = traj["waypoints"], traj["pos"], traj["t"], traj["segment"]
-    crit = traj["critical"].astype(int)
-    wps = rec.get("waypoints", [])
-    bounds = _bounds(rec, wp, pos)
-    title = f"{rec.get('controller') or rec.get('robot')}: "
-    m = rec["metrics"]
-    title += f"coverage {m['coverage_rate']:.1f}%, {m['resets']} resets, "
-    title += f"{m['path_length_m']:.0f} m in {m['total_time_s']:.0f} s"
+    bounds = _bounds(rec, traj["waypoints"], traj["pos"])
+    draw = {
+        "path": lambda: _path_figure(rec, traj, bounds),
+        "position_time": lambda: _position_time_figure(rec, traj),
+        "speed": lambda: _speed_figure(rec, traj),
+        "coverage": lambda: _coverage_figure(rec, traj, bounds),
+    }
     out = []
+    for key, figure in draw.items():  # one open figure at a time
+        out.append(run / FIGURES[key])
+        _save(figure(), out[-1])
+    return out
 
+
+def _title(rec: dict) -> str:
+    m = rec["metrics"]
+    title = f"{rec.get('controller') or rec.get('robot')}: "
+    title += f"coverage {m['coverage_rate']:.1f}%, {m['resets']} resets, "
+    return title + f"{m['path_length_m']:.0f} m in {m['total_time_s']:.0f} s"
+
+
+def _path_figure(rec: dict, traj: dict[str, np.ndarray], bounds: tuple[float, ...]):
+    """Planned route vs walked path, reached/skipped points, critical points and resets (Fig. 15a)."""
+    wp, pos, seg = traj["waypoints"], traj["pos"], traj["segment"]
+    wps = rec.get("waypoints", [])
     fig, ax = plt.subplots(figsize=(7.5, 7))
     ax.plot(wp[:, 0], wp[:, 1], "--", color="0.6", lw=1, label="planned route")
     for k, p in enumerate(split_segments(pos[:, :2], seg)):
@@ -79,80 +94,78 @@ def plot_mission(run: Path) -> list[Path]:
     ax.scatter(*wp[reached].T, s=8, color="tab:green", zorder=3, label="reached")
     if skipped.any():
         ax.scatter(*wp[skipped].T, s=40, marker="x", color="tab:red", zorder=4, label="skipped")
+    crit = traj["critical"].astype(int)
     if len(crit):
-        det = np.array([bool(wps[i].get("hazard_detected")) for i in crit]) if wps else np.zeros(len(crit), bool)
-        # Points a truncated mission never got to are not "missed": drawn apart, in grey.
-        todo = np.array([wps[i].get("outcome") == "not_attempted" for i in crit]) if wps else np.zeros(len(crit), bool)
-        if (todo & ~det).any():
-            ax.scatter(
-                *wp[crit[todo & ~det]].T,
-                s=60,
-                marker="*",
-                color="white",
-                edgecolor="0.6",
-                zorder=5,
-                label="critical, not attempted",
-            )
-        det_or_todo = det | todo
-        ax.scatter(
-            *wp[crit[det]].T, s=90, marker="*", color="gold", edgecolor="k", zorder=5, label="critical, detected"
-        )
-        if (~det_or_todo).any():
-            ax.scatter(
-                *wp[crit[~det_or_todo]].T,
-                s=90,
-                marker="*",
-                color="white",
-                edgecolor="r",
-                zorder=5,
-                label="critical, missed",
-            )
+        _draw_critical(ax, wp, crit, wps)
     resets = _events(rec, "reset")
     if resets:
+        xy = np.array([e["xy"] for e in resets]).T
+        ax.scatter(*xy, s=25, marker="v", color="tab:orange", zorder=4, label=f"reset ({len(resets)})")
+    _site_axes(ax, bounds)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(_title(rec), fontsize=9)
+    ax.legend(fontsize=7, loc="upper right", framealpha=0.8)
+    return fig
+
+
+def _draw_critical(ax, wp: np.ndarray, crit: np.ndarray, wps: list[dict]) -> None:
+    """Critical points: detected (gold), missed (red edge), never got to (grey)."""
+    det = np.array([bool(wps[i].get("hazard_detected")) for i in crit]) if wps else np.zeros(len(crit), bool)
+    # Points a truncated mission never got to are not "missed": drawn apart, in grey.
+    todo = np.array([wps[i].get("outcome") == "not_attempted" for i in crit]) if wps else np.zeros(len(crit), bool)
+    star = {"marker": "*", "zorder": 5}
+    if (todo & ~det).any():
         ax.scatter(
-            *np.array([e["xy"] for e in resets]).T,
-            s=25,
-            marker="v",
-            color="tab:orange",
-            zorder=4,
-            label=f"reset ({len(resets)})",
+            *wp[crit[todo & ~det]].T, s=60, color="white", edgecolor="0.6", label="critical, not attempted", **star
         )
+    det_or_todo = det | todo
+    ax.scatter(*wp[crit[det]].T, s=90, color="gold", edgecolor="k", label="critical, detected", **star)
+    if (~det_or_todo).any():
+        ax.scatter(*wp[crit[~det_or_todo]].T, s=90, color="white", edgecolor="r", label="critical, missed", **star)
+
+
+def _site_axes(ax, bounds: tuple[float, ...]) -> None:
     ax.set_xlim(bounds[0], bounds[2])
     ax.set_ylim(bounds[1], bounds[3])
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="upper right", framealpha=0.8)
-    out.append(run / FIGURES["path"])
-    _save(fig, out[-1])
 
+
+def _position_time_figure(rec: dict, traj: dict[str, np.ndarray]):
+    """x and y of the base over time, reset times marked (Fig. 15b)."""
+    t, pos = traj["t"], traj["pos"]
     fig, ax = plt.subplots(figsize=(9, 4))
     ax.plot(t, pos[:, 0], label="x")
     ax.plot(t, pos[:, 1], label="y")
-    for e in resets:
+    for e in _events(rec, "reset"):
         ax.axvline(e["t"], color="tab:red", lw=0.5, alpha=0.35)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("position (m)")
     ax.set_title("base position over time (reset times in red)", fontsize=9)
     ax.legend()
-    out.append(run / FIGURES["position_time"])
-    _save(fig, out[-1])
+    return fig
 
+
+def _speed_figure(rec: dict, traj: dict[str, np.ndarray]):
+    """Horizontal base speed over time with the speed command and the mission average."""
+    m = rec["metrics"]
     fig, ax = plt.subplots(figsize=(9, 3.5))
     v = np.hypot(traj["lin_vel"][:, 0], traj["lin_vel"][:, 1])
-    ax.plot(t, v, lw=0.6, label="horizontal speed")
+    ax.plot(traj["t"], v, lw=0.6, label="horizontal speed")
     ax.axhline(rec.get("config", {}).get("speed_mps", 2.0), color="k", ls="--", lw=0.8, label="command")
     ax.axhline(m["avg_speed_mps"], color="tab:green", ls=":", lw=1.0, label=f"mission average {m['avg_speed_mps']:.2f}")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("speed (m/s)")
     ax.legend(fontsize=8)
-    out.append(run / FIGURES["speed"])
-    _save(fig, out[-1])
+    return fig
 
+
+def _coverage_figure(rec: dict, traj: dict[str, np.ndarray], bounds: tuple[float, ...]):
+    """Site area inside the sensor footprint of the walked path."""
+    wp, pos = traj["waypoints"], traj["pos"]
     fig, ax = plt.subplots(figsize=(7.5, 7))
     r = rec.get("config", {}).get("sensing_radius_m", 2.5)
-    area = swept_area(pos[:, :2], seg, r).intersection(shapely.box(*bounds))
+    area = swept_area(pos[:, :2], traj["segment"], r).intersection(shapely.box(*bounds))
     polys = [area] if isinstance(area, shapely.Polygon) else list(getattr(area, "geoms", []))
     for poly in polys:
         if isinstance(poly, shapely.Polygon) and not poly.is_empty:
@@ -160,13 +173,9 @@ def plot_mission(run: Path) -> list[Path]:
             for hole in poly.interiors:
                 ax.fill(*hole.xy, color="white", lw=0)
     ax.plot(wp[:, 0], wp[:, 1], "--", color="0.5", lw=0.8)
-    ax.set_xlim(bounds[0], bounds[2])
-    ax.set_ylim(bounds[1], bounds[3])
-    ax.set_aspect("equal")
-    ax.set_title(f"area within {r:g} m of the walked path: {m['area_coverage']:.1f}%", fontsize=9)
-    out.append(run / FIGURES["coverage"])
-    _save(fig, out[-1])
-    return out
+    _site_axes(ax, bounds)
+    ax.set_title(f"area within {r:g} m of the walked path: {rec['metrics']['area_coverage']:.1f}%", fontsize=9)
+    return fig
 
 
 def _bounds(rec: dict, wp: np.ndarray, pos: np.ndarray) -> tuple[float, float, float, float]:
