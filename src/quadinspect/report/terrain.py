@@ -78,11 +78,22 @@ def _profile_obstacles(world: World, xs: np.ndarray, y: float) -> list[tuple[np.
 
 def scenario_figure(sc: Scenario, path: Path) -> Path:
     """Top view (heights, obstacles, start → target) and side profile along the start–target line."""
-    w = sc.world
-    b = w.bounds
+    b = sc.world.bounds
     fig, (top, side) = plt.subplots(
         2, 1, figsize=(11, 6.5), gridspec_kw={"height_ratios": [max(b[3] - b[1], 2.0), 3.0]}, constrained_layout=True
     )
+    _scenario_top(fig, top, sc)
+    _scenario_side(side, sc)
+    try:
+        return save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
+
+
+def _scenario_top(fig, top, sc: Scenario) -> None:
+    """Heights, obstacles, ditches, the course area and the start → target arrow seen from above."""
+    w = sc.world
+    b = w.bounds
     img = _heights_image(w)
     if img is not None:
         im = top.imshow(img[0], origin="lower", extent=img[1], cmap="terrain", interpolation="nearest")
@@ -114,6 +125,13 @@ def scenario_figure(sc: Scenario, path: Path) -> Path:
         f"{sc.kind} scenario, seed {sc.seed}: {sc.distance:.1f} m to target, {len(w.obstacles)} obstacle geoms"
     )
 
+
+def _scenario_side(side, sc: Scenario) -> None:
+    """Ground and obstacle profile along the start's y, with the Go2's stand and crouch tops."""
+    w = sc.world
+    b = w.bounds
+    sx, sy, _ = sc.start_pos
+    tx, ty = sc.target
     xs = np.linspace(b[0], b[2], 2000)
     ground = w.ground_height(xs, np.full_like(xs, sy))
     floor = min(float(ground.min()), 0.0) - 0.3
@@ -133,10 +151,6 @@ def scenario_figure(sc: Scenario, path: Path) -> Path:
     side.set_xlabel("x (m) along y = 0")
     side.set_ylabel("z (m)")
     side.legend(loc="upper right", fontsize=7, ncol=3)
-    try:
-        return save_figure(fig, path, dpi=110)
-    finally:
-        plt.close(fig)
 
 
 def site_figure(site: Site, path: Path) -> Path:
