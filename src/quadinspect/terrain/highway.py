@@ -317,73 +317,70 @@ def _random_point(
     return float(rng.uniform(a * s, b * s)), float(rng.uniform(0.5, size - 0.5))
 
 
+_ROCK_RGBA = (0.5, 0.48, 0.45, 1.0)
+_TREE_RGBA = (0.35, 0.25, 0.15, 1.0)
+_BUSH_RGBA = (0.2, 0.5, 0.2, 1.0)
+
+
+def _item_record(kind: str, name: str, x: float, y: float, z: float, r: float, **extra) -> dict:
+    """Component record of one scattered item of horizontal radius ``r`` (m) centred at (x, y, z)."""
+    return {
+        "type": kind,
+        "name": name,
+        "position": [round(x, 3), round(y, 3), round(z, 3)],
+        "extent": [round(x - r, 3), round(y - r, 3), round(x + r, 3), round(y + r, 3)],
+        **extra,
+    }
+
+
+def _place_rock(world: World, rng: np.random.Generator, point: tuple[float, float], name: str) -> dict:
+    """A tilted box at ``point``, sunk into the ground; appends its geom, returns its record."""
+    x, y = point
+    half = (float(rng.uniform(0.15, 0.6)), float(rng.uniform(0.15, 0.6)), float(rng.uniform(0.1, 0.4)))
+    r = float(np.hypot(half[0], half[1]))
+    z = _ground_min(world, x, y, r) + 0.6 * half[2]  # sunk by 40 % of its height: rests, never floats
+    quat = _tilted_quat(rng, np.radians(15))
+    world.obstacles.append(Obstacle(kind="box", pos=(x, y, z), size=half, quat=quat, component="rock", rgba=_ROCK_RGBA))
+    return _item_record("rock", name, x, y, z, r, size_m=[round(2 * v, 3) for v in half])
+
+
+def _place_tree(world: World, rng: np.random.Generator, point: tuple[float, float], name: str) -> dict:
+    """An upright cylinder at ``point`` standing 5 cm deep; appends its geom, returns its record."""
+    x, y = point
+    radius, half_len = float(rng.uniform(0.08, 0.25)), float(rng.uniform(1.0, 2.5))
+    z = _ground_min(world, x, y, radius) + half_len - 0.05
+    size = (radius, half_len)
+    world.obstacles.append(Obstacle(kind="cylinder", pos=(x, y, z), size=size, component="vegetation", rgba=_TREE_RGBA))
+    return _item_record("vegetation", name, x, y, z, radius, form="tree", height_m=round(2 * half_len, 3))
+
+
+def _place_bush(world: World, rng: np.random.Generator, point: tuple[float, float], name: str) -> dict:
+    """A yawed box at ``point`` standing 5 cm deep; appends its geom, returns its record."""
+    x, y = point
+    half = (float(rng.uniform(0.3, 0.8)), float(rng.uniform(0.3, 0.8)), float(rng.uniform(0.2, 0.5)))
+    r = float(np.hypot(half[0], half[1]))
+    z = _ground_min(world, x, y, r) + half[2] - 0.05
+    quat = yaw_quat(float(rng.uniform(0, np.pi)))
+    world.obstacles.append(
+        Obstacle(kind="box", pos=(x, y, z), size=half, quat=quat, component="vegetation", rgba=_BUSH_RGBA)
+    )
+    return _item_record("vegetation", name, x, y, z, r, form="bush", height_m=round(2 * half[2], 3))
+
+
 def _add_rocks_and_vegetation(world: World, s: float, cfg: SiteConfig, rng: np.random.Generator) -> list[dict]:
     """Scatter rocks (tilted boxes, partly sunk), trees (upright cylinders) and bushes (boxes) on unpaved
-    ground and a few fallen rocks on the carriageway. Appends geoms; returns one component per item."""
-    size = cfg.size_m
-    area = s * s
+    ground and a few fallen rocks on the carriageway. Appends geoms; returns one component per item.
+
+    The draws happen in this order (each item's point, then its shape), which fixes every seed's site."""
+    size, area = cfg.size_m, s * s
+    kinds = (
+        (cfg.rocks, _NATURAL, _place_rock, "rock"),
+        (cfg.fallen_rocks, _CARRIAGEWAY, _place_rock, "fallen rock"),
+        (cfg.trees, _NATURAL, _place_tree, "tree"),
+        (cfg.bushes, _NATURAL, _place_bush, "bush"),
+    )
     out = []
-
-    def record(kind: str, name: str, x: float, y: float, z: float, r: float, **extra) -> None:
-        out.append(
-            {
-                "type": kind,
-                "name": name,
-                "position": [round(x, 3), round(y, 3), round(z, 3)],
-                "extent": [round(x - r, 3), round(y - r, 3), round(x + r, 3), round(y + r, 3)],
-                **extra,
-            }
-        )
-
-    def place_rock(i: int, zones: tuple[tuple[float, float], ...], label: str) -> None:
-        x, y = _random_point(rng, zones, s, size)
-        half = (float(rng.uniform(0.15, 0.6)), float(rng.uniform(0.15, 0.6)), float(rng.uniform(0.1, 0.4)))
-        r = float(np.hypot(half[0], half[1]))
-        z = _ground_min(world, x, y, r) + 0.6 * half[2]  # sunk by 40 % of its height: rests, never floats
-        world.obstacles.append(
-            Obstacle(
-                kind="box",
-                pos=(x, y, z),
-                size=half,
-                quat=_tilted_quat(rng, np.radians(15)),
-                component="rock",
-                rgba=(0.5, 0.48, 0.45, 1.0),
-            )
-        )
-        record("rock", f"{label} {i}", x, y, z, r, size_m=[round(2 * v, 3) for v in half])
-
-    for i in range(_scaled_count(cfg.rocks, area)):
-        place_rock(i, _NATURAL, "rock")
-    for i in range(_scaled_count(cfg.fallen_rocks, area)):
-        place_rock(i, _CARRIAGEWAY, "fallen rock")
-    for i in range(_scaled_count(cfg.trees, area)):
-        x, y = _random_point(rng, _NATURAL, s, size)
-        radius, half_len = float(rng.uniform(0.08, 0.25)), float(rng.uniform(1.0, 2.5))
-        z = _ground_min(world, x, y, radius) + half_len - 0.05
-        world.obstacles.append(
-            Obstacle(
-                kind="cylinder",
-                pos=(x, y, z),
-                size=(radius, half_len),
-                component="vegetation",
-                rgba=(0.35, 0.25, 0.15, 1.0),
-            )
-        )
-        record("vegetation", f"tree {i}", x, y, z, radius, form="tree", height_m=round(2 * half_len, 3))
-    for i in range(_scaled_count(cfg.bushes, area)):
-        x, y = _random_point(rng, _NATURAL, s, size)
-        half = (float(rng.uniform(0.3, 0.8)), float(rng.uniform(0.3, 0.8)), float(rng.uniform(0.2, 0.5)))
-        r = float(np.hypot(half[0], half[1]))
-        z = _ground_min(world, x, y, r) + half[2] - 0.05
-        world.obstacles.append(
-            Obstacle(
-                kind="box",
-                pos=(x, y, z),
-                size=half,
-                quat=yaw_quat(float(rng.uniform(0, np.pi))),
-                component="vegetation",
-                rgba=(0.2, 0.5, 0.2, 1.0),
-            )
-        )
-        record("vegetation", f"bush {i}", x, y, z, r, form="bush", height_m=round(2 * half[2], 3))
+    for count, zones, place, label in kinds:
+        for i in range(_scaled_count(count, area)):
+            out.append(place(world, rng, _random_point(rng, zones, s, size), f"{label} {i}"))
     return out
