@@ -135,9 +135,27 @@ def generate(p: HolesParams, seed: int = 0) -> Scenario:
     return finish(kind="holes", seed=seed, world=world, distance=p.course.distance_m, params=params_record(p))
 
 
-def passability(sc: Scenario) -> Passability:
-    """Check from the built geometry that every rail can be crept under but not walked or jumped over,
-    that posts leave room between them and that the robot can stand up between rails."""
+@dataclass(frozen=True)
+class _RailLayout:
+    """What the passability check measures on the built guardrails (m)."""
+
+    clearance: float
+    """Lowest gap under a rail."""
+    rail_top: float
+    """Lowest rail top."""
+    xs: np.ndarray
+    """Rail positions along the course, sorted."""
+    free_between: float
+    """Shortest free stretch between consecutive rails (inf with one rail)."""
+    opening: float
+    """Free width between the posts either side of the centreline, at the first rail."""
+    centre_clear: float
+    """Distance from the centreline to the nearest post's side."""
+    span: float
+    """How far the rails stop short of the corridor edges (negative: they reach past them)."""
+
+
+def _rail_layout(sc: Scenario) -> _RailLayout:
     rails = [o for o in sc.world.obstacles if o.component == "guardrail_rail"]
     posts = [o for o in sc.world.obstacles if o.component == "guardrail_post"]
     clearance = min(o.pos[2] - o.size[2] for o in rails)
@@ -152,65 +170,91 @@ def passability(sc: Scenario) -> Passability:
     centre_clear = float(np.min(np.abs(post_y))) - post_w / 2 if len(post_y) else np.inf
     b = sc.world.bounds
     span = min(min(o.pos[1] - o.size[1] for o in rails) - b[1], b[3] - max(o.pos[1] + o.size[1] for o in rails))
-    checks = check_layout(sc) + [
+    return _RailLayout(
+        clearance=clearance,
+        rail_top=rail_top,
+        xs=xs,
+        free_between=free_between,
+        opening=opening,
+        centre_clear=centre_clear,
+        span=span,
+    )
+
+
+def passability(sc: Scenario) -> Passability:
+    """Check from the built geometry that every rail can be crept under but not walked or jumped over,
+    that posts leave room between them and that the robot can stand up between rails."""
+    r = _rail_layout(sc)
+    return Passability(checks=check_layout(sc) + _rail_checks(r) + _course_checks(r, sc))
+
+
+def _rail_checks(r: _RailLayout) -> list[Check]:
+    """Creep under, not over: clearance between crouch and stand height, top out of jumping reach."""
+    return [
         Check(
             name="clearance_over_crouch_m",
-            value=clearance,
+            value=r.clearance,
             limit=GO2.crouch_top_m + 0.05,
             op=">=",
             why="the crouching robot fits under the rail",
         ),
         Check(
             name="clearance_under_stand_m",
-            value=clearance,
+            value=r.clearance,
             limit=GO2.stand_top_m - 0.03,
             op="<=",
             why="the standing robot does not: it must creep",
         ),
         Check(
             name="rail_top_over_jump_m",
-            value=rail_top,
+            value=r.rail_top,
             limit=GO2.max_jump_height_m + 0.2,
             op=">=",
             why="the rail cannot be jumped or climbed over",
         ),
         Check(
             name="room_between_rails_m",
-            value=free_between,
+            value=r.free_between,
             limit=GO2.length_m + 0.5,
             op=">=",
             why="room to stand up between rails",
         ),
+    ]
+
+
+def _course_checks(r: _RailLayout, sc: Scenario) -> list[Check]:
+    """The way through: an opening on the course between posts, rails across the corridor, clear
+    of the start and the target."""
+    return [
         Check(
             name="centre_opening_m",
-            value=float(opening),
+            value=float(r.opening),
             limit=GO2.width_m + 0.2,
             op=">=",
             why="the opening between the posts on the course is wider than the robot",
         ),
         Check(
             name="centreline_post_clearance_m",
-            value=centre_clear,
+            value=r.centre_clear,
             limit=GO2.width_m / 2 + 0.1,
             op=">=",
             why="no post on the straight course",
         ),
         Check(
-            name="rails_span_corridor_m", value=-span, limit=0.0, op=">=", why="rails reach past both corridor edges"
+            name="rails_span_corridor_m", value=-r.span, limit=0.0, op=">=", why="rails reach past both corridor edges"
         ),
         Check(
             name="first_rail_from_start_m",
-            value=float(xs[0]) - sc.start_pos[0],
+            value=float(r.xs[0]) - sc.start_pos[0],
             limit=1.5,
             op=">=",
             why="robot starts clear of the first rail",
         ),
         Check(
             name="last_rail_to_target_m",
-            value=sc.target[0] - float(xs[-1]),
+            value=sc.target[0] - float(r.xs[-1]),
             limit=1.5,
             op=">=",
             why="target lies clear of the last rail",
         ),
     ]
-    return Passability(checks=checks)
