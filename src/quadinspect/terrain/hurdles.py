@@ -164,9 +164,24 @@ def centreline_gaps(world: World, x0: float, x1: float, step: float = 0.01) -> l
     return runs
 
 
-def passability(sc: Scenario) -> Passability:
-    """Check from the built geometry: every bar is jumpable but not steppable, every gap leapable but
-    wider than a step, each hurdle leaves landing room before the next, and they span the corridor."""
+@dataclass(frozen=True)
+class _HurdleLayout:
+    """What the passability check measures on the built hurdles (m)."""
+
+    bars: list[Obstacle]
+    gaps: list[tuple[float, float]]
+    """(x_start, x_end) of each ditch on the centreline."""
+    spans: list[tuple[float, float]]
+    """(x_start, x_end) of every hurdle, bars and gaps, in course order."""
+    heights: list[float]
+    """Bar heights."""
+    widths: list[float]
+    """Gap widths on the centreline."""
+    room: float
+    """Shortest free stretch between consecutive hurdles (inf with one)."""
+
+
+def _hurdle_layout(sc: Scenario) -> _HurdleLayout:
     bars = [o for o in sc.world.obstacles if o.component == "hurdle_bar"]
     b = sc.world.bounds
     gaps = centreline_gaps(sc.world, b[0], b[2])
@@ -175,46 +190,66 @@ def passability(sc: Scenario) -> Passability:
     heights = [2 * o.size[2] for o in bars]
     widths = [g1 - g0 for g0, g1 in gaps]
     room = min((spans[i + 1][0] - spans[i][1] for i in range(len(spans) - 1)), default=np.inf)
-    n_expected = len(sc.params["kinds"])
-    checks = check_layout(sc) + [
+    return _HurdleLayout(bars=bars, gaps=gaps, spans=spans, heights=heights, widths=widths, room=room)
+
+
+def passability(sc: Scenario) -> Passability:
+    """Check from the built geometry: every bar is jumpable but not steppable, every gap leapable but
+    wider than a step, each hurdle leaves landing room before the next, and they span the corridor."""
+    h = _hurdle_layout(sc)
+    checks = check_layout(sc) + _size_checks(h, len(sc.params["kinds"])) + _spacing_checks(h, sc)
+    return Passability(checks=checks + _corridor_checks(h, sc))
+
+
+def _size_checks(h: _HurdleLayout, n_expected: int) -> list[Check]:
+    """Every hurdle present; bars between a trot's step-over and the jump height, gaps between a
+    foot placement and the leap length."""
+    return [
         Check(
             name="hurdles_found",
-            value=len(spans),
+            value=len(h.spans),
             limit=n_expected,
             op=">=",
             why="every hurdle is present in the geometry",
         ),
         Check(
             name="bar_height_max_m",
-            value=max(heights, default=0.0),
+            value=max(h.heights, default=0.0),
             limit=GO2.max_jump_height_m,
             op="<=",
             why="bars are jumpable",
         ),
         Check(
             name="bar_height_min_m",
-            value=min(heights, default=np.inf),
+            value=min(h.heights, default=np.inf),
             limit=GO2.step_over_height_m,
             op=">=",
             why="bars are not stepped over in a trot",
         ),
         Check(
             name="gap_width_max_m",
-            value=max(widths, default=0.0),
+            value=max(h.widths, default=0.0),
             limit=GO2.max_jump_length_m,
             op="<=",
             why="gaps are leapable",
         ),
         Check(
             name="gap_width_min_m",
-            value=min(widths, default=np.inf),
+            value=min(h.widths, default=np.inf),
             limit=0.1,
             op=">=",
             why="gaps are wider than a foot placement",
         ),
+    ]
+
+
+def _spacing_checks(h: _HurdleLayout, sc: Scenario) -> list[Check]:
+    """Landing room between hurdles and clear of the start and the target."""
+    spans = h.spans
+    return [
         Check(
             name="landing_room_m",
-            value=room,
+            value=h.room,
             limit=GO2.length_m + 0.5,
             op=">=",
             why="room to land and recover between hurdles",
@@ -234,16 +269,23 @@ def passability(sc: Scenario) -> Passability:
             why="target lies clear of the last hurdle",
         ),
     ]
-    if bars:
+
+
+def _corridor_checks(h: _HurdleLayout, sc: Scenario) -> list[Check]:
+    """Bars and ditches reach across the whole corridor (checked only for the kinds present)."""
+    b = sc.world.bounds
+    checks = []
+    if h.bars:
+        bars = h.bars
         span = min(min(o.pos[1] - o.size[1] for o in bars) - b[1], b[3] - max(o.pos[1] + o.size[1] for o in bars))
         checks.append(
             Check(
                 name="bars_span_corridor_m", value=-span, limit=0.0, op=">=", why="bars reach past both corridor edges"
             )
         )
-    if gaps:
+    if h.gaps:
         ys = np.array([b[1], b[3]])
-        gx = np.array([(g0 + g1) / 2 for g0, g1 in gaps])
+        gx = np.array([(g0 + g1) / 2 for g0, g1 in h.gaps])
         depth_edges = sc.world.ground_height(np.repeat(gx, 2), np.tile(ys, len(gx)))
         checks.append(
             Check(
@@ -254,4 +296,4 @@ def passability(sc: Scenario) -> Passability:
                 why="ditches reach both corridor edges",
             )
         )
-    return Passability(checks=checks)
+    return checks
