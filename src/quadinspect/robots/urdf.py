@@ -72,6 +72,21 @@ def load_urdf_spec(
     ``joint_ranges`` overrides (or adds) joint limits by joint name (rad).
     """
     path = Path(path)
+    spec = _parse(path)
+    root = spec.worldbody.first_body()
+    if root is None:
+        raise QuadinspectError(f"{path}: URDF has no links")
+    root.add_freejoint()
+    _keep_collision_geoms(spec)
+    by_name = _joints_by_name(spec, path, joints, joint_ranges or {})
+    for name in joints:
+        _add_pd_actuator(spec, by_name[name], actuator)
+    return spec
+
+
+def _parse(path: Path) -> mujoco.MjSpec:
+    """The URDF (repaired if needed) as an MjSpec with the compiler settings that fix MuJoCo's URDF
+    import (see the module docstring) and mesh files resolved against the URDF's folder."""
     if not path.is_file():
         raise QuadinspectError(f"{path}: URDF file not found")
     text = path.read_text()
@@ -89,12 +104,11 @@ def load_urdf_spec(
     for mesh in spec.meshes:  # resolve against the URDF's folder whatever the working directory
         if mesh.file and not Path(mesh.file).is_absolute():
             mesh.file = str(path.parent / mesh.file)
+    return spec
 
-    root = spec.worldbody.first_body()
-    if root is None:
-        raise QuadinspectError(f"{path}: URDF has no links")
-    root.add_freejoint()
 
+def _keep_collision_geoms(spec: mujoco.MjSpec) -> None:
+    """Drop visual-only geoms and the meshes nothing uses; robot geoms collide with the world only."""
     for geom in list(spec.geoms):
         if geom.contype == 0 and geom.conaffinity == 0:  # visual-only
             spec.delete(geom)
@@ -106,29 +120,36 @@ def load_urdf_spec(
         geom.contype, geom.conaffinity = ROBOT_CONTYPE, ROBOT_CONAFFINITY
         geom.group = ROBOT_GEOM_GROUP
 
+
+def _joints_by_name(
+    spec: mujoco.MjSpec, path: Path, joints: Sequence[str], joint_ranges: Mapping[str, tuple[float, float]]
+) -> dict[str, mujoco.MjsJoint]:
+    """The spec's named joints, after checking ``joints`` exist and applying ``joint_ranges`` (rad)."""
     by_name = {j.name: j for j in spec.joints if j.name}
     missing = [n for n in joints if n not in by_name]
     if missing:
         raise QuadinspectError(f"{path}: joints {missing} not found (file has {sorted(by_name)})")
-    for name, (lo, hi) in (joint_ranges or {}).items():
+    for name, (lo, hi) in joint_ranges.items():
         if name not in by_name:
             raise QuadinspectError(f"{path}: joint range given for unknown joint {name!r}")
         by_name[name].range = [lo, hi]
         by_name[name].limited = mujoco.mjtLimited.mjLIMITED_TRUE
-    for name in joints:
-        j = by_name[name]
-        j.armature = actuator.armature
-        effort = float(j.actfrcrange[1]) if j.actfrcrange[1] > 0 else actuator.default_effort
-        act = spec.add_actuator()
-        act.name = name
-        act.target = name
-        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
-        act.set_to_position(kp=actuator.kp, kv=actuator.kd)
-        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
-        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.forcerange = [-effort, effort]
-        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE  # the actuator clamps; avoid a second clamp
-    return spec
+    return by_name
+
+
+def _add_pd_actuator(spec: mujoco.MjSpec, j: mujoco.MjsJoint, actuator: ActuatorConfig) -> None:
+    """A position actuator on joint ``j`` with ``actuator``'s gains, clamped to the URDF effort."""
+    j.armature = actuator.armature
+    effort = float(j.actfrcrange[1]) if j.actfrcrange[1] > 0 else actuator.default_effort
+    act = spec.add_actuator()
+    act.name = j.name
+    act.target = j.name
+    act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+    act.set_to_position(kp=actuator.kp, kv=actuator.kd)
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.forcerange = [-effort, effort]
+    j.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE  # the actuator clamps; avoid a second clamp
 
 
 def urdf_total_mass(path: str | Path) -> float:
