@@ -35,13 +35,7 @@ Per control step (every ``decimation`` physics steps: 250 Hz by default; the PD 
    physics step in C); feed-forward torque and desired velocity ride on the setpoint:
    ``ctrl = q_des + (τ_ff + kd · q̇_des) / kp``.
 
-Jumping is event-driven (a phase-timed pronk fell on every robot): LAND (crouch to 0.88 h0, at
-least 0.25 s, until all feet are down and the trunk is level) → PUSH (feed-forward thrust
-``m (g + a)`` with ``a`` sized for a take-off speed √(2 g · 0.12 h0) over the crouch stroke, joint
-targets following the body, total angular momentum damped) until the base is back at h0 or the feet
-leave → FLIGHT (legs held, eased back to the nominal footprint plus a Raibert term) until two feet
-touch → LAND. What made Laikago fall in the first sketch was not the push size alone: pushing to
-full leg extension spun its knees up, and that leg angular momentum pitched the trunk at lift-off.
+Jumping is event-driven (LAND → PUSH → FLIGHT → LAND): :mod:`quadinspect.motion.hop`.
 """
 
 from __future__ import annotations
@@ -60,15 +54,15 @@ from quadinspect.motion.controller_config import (
     G,
     GaitCommand,
     controller_config,
-    inertia_and_feet,
+    nominal_footprint,
 )
 from quadinspect.motion.controller_state import BodyState, ControllerState, ControlPlan
 from quadinspect.motion.foot_paths import flight_feet, landing_points, rotz, swing_path
 from quadinspect.motion.hop import HopState, advance_hop, hop_support
 from quadinspect.motion.leg_ik import LegKinematics, solve_leg_ik
+from quadinspect.motion.readout import RobotReadout
 from quadinspect.motion.wrench import distribute_wrench, rotation_error
 from quadinspect.robots.spec import JointMap, RobotSpec, joint_map
-from quadinspect.rotations import yaw_of_quat
 
 
 def release_ctrl_limits(model: mujoco.MjModel, jmap: JointMap) -> None:
@@ -102,7 +96,6 @@ class LocomotionController:
         self.model, self.data, self.robot = model, data, robot
         self.jm = jm = jmap or joint_map(model, robot, prefix)
         self.cfg = config or controller_config(robot, model, prefix)
-        self._vadr = jm.qvel.reshape(4, 3)
         self._check_actuators()
         self._kp = model.actuator_gainprm[jm.actuator, 0].reshape(4, 3).copy()
         self._kd = -model.actuator_biasprm[jm.actuator, 2].reshape(4, 3).copy()
@@ -113,9 +106,8 @@ class LocomotionController:
         self._qhi = np.where(lim, rng[:, 1] - margin, np.inf).reshape(4, 3)
         self._offset = np.asarray(robot.foot_offset, dtype=np.float64)
         self._fk = LegKinematics(model, jm, self._offset)
-        self._jacp = np.zeros((3, model.nv))
-        self._jw = np.zeros((4, 3, 3))  # world-frame leg Jacobians on the real data
-        self._nominal = self._nominal_feet()
+        self._io = RobotReadout(model, data, jm, self._offset)
+        self._nominal = nominal_footprint(model, robot, jm, self._fk.data)
         self._inertia = np.asarray(self.cfg.inertia_kg_m2)
         self.command = GaitCommand()
         self.state = ControllerState()
@@ -136,19 +128,6 @@ class LocomotionController:
                 "torque; call release_ctrl_limits(model, jmap) on the model first"
             )
 
-    def _nominal_feet(self) -> np.ndarray:
-        """Footprint centred under the COM, stand-pose widths kept: the nominal feet (base frame)."""
-        model, robot, ik = self.model, self.robot, self._fk.data
-        _, feet = inertia_and_feet(model, robot, self.jm)
-        mujoco.mj_forward(model, ik)
-        ik.qpos[self.jm.qpos] = robot.stand_pose
-        mujoco.mj_kinematics(model, ik)
-        mujoco.mj_comPos(model, ik)
-        com_b = ik.subtree_com[self.jm.root_body].copy()
-        nominal = feet.copy()
-        nominal[:, :2] += com_b[:2] - feet[:, :2].mean(axis=0)
-        return nominal
-
     # ------------------------------------------------------------------ public API
     def set_command(self, command: GaitCommand) -> None:
         """Change the command; switching into or out of ``jump`` restarts the hop cycle."""
@@ -165,8 +144,8 @@ class LocomotionController:
         mujoco.mj_forward(self.model, d)
         self.state = ControllerState()
         self._p_ref = d.qpos[jm.root_qpos : jm.root_qpos + 2].copy()
-        self._yaw_ref = self._yaw()
-        self._foothold = self._feet_world()
+        self._yaw_ref = self._io.yaw()
+        self._foothold = self._io.feet_world()
         self._liftoff = self._foothold.copy()
         self._takeoff_b = self._nominal.copy()
         self._q_des = d.qpos[jm.qpos].reshape(4, 3).copy()
@@ -180,36 +159,8 @@ class LocomotionController:
         self._calls += 1
         self.data.ctrl[self.jm.actuator] = self._ctrl
 
-    # ------------------------------------------------------------------ measurements
-    def _yaw(self) -> float:
-        return yaw_of_quat(self.data.qpos[self.jm.root_quat_index])
-
-    def _body(self) -> BodyState:
-        d, jm = self.data, self.jm
-        R = d.xmat[jm.root_body].reshape(3, 3)
-        w_b = d.qvel[jm.root_ang_vel_index]  # body frame angular velocity
-        return BodyState(
-            p=d.qpos[jm.root_pos_index],
-            R=R,
-            v=d.qvel[jm.root_lin_vel_index],  # world frame linear velocity of the free joint
-            w=R @ w_b,
-            yaw=self._yaw(),
-        )
-
-    def _feet_world(self) -> np.ndarray:
-        d, fb = self.data, self.jm.foot_body
-        return d.xpos[fb] + d.xmat[fb].reshape(4, 3, 3) @ self._offset
-
-    def _contacts(self) -> np.ndarray:
-        d = self.data
-        n = d.ncon
-        if n == 0:
-            return np.zeros(4, dtype=bool)
-        bodies = self.model.geom_bodyid[d.contact.geom[:n]]
-        return np.isin(self.jm.foot_body, bodies)
-
     def _take_footholds(self, legs: np.ndarray) -> None:
-        feet = self._feet_world()
+        feet = self._io.feet_world()
         ground_feet = self._ground + self.cfg.foot_radius_m
         self._foothold[legs] = feet[legs]
         # A foot scheduled to stance while still in the air is pressed onto the ground estimate.
@@ -222,8 +173,8 @@ class LocomotionController:
         dt = self.model.opt.timestep * cfg.decimation
         st = self.state
         st.t += dt
-        st.contact = self._contacts()
-        body = self._body()
+        st.contact = self._io.contacts()
+        body = self._io.body()
         plan = self._plan(body, dt)  # steps 1 and 2
         targets_w, vel_w = self._foot_targets(body, plan)  # steps 3 and 4: where each foot goes
         qd_des, R_des = self._joint_targets(body, plan, targets_w, vel_w)  # step 5
@@ -298,7 +249,7 @@ class LocomotionController:
         if touchdown.any():
             self._take_footholds(touchdown)
         if liftoff.any():
-            self._liftoff[liftoff] = self._feet_world()[liftoff]
+            self._liftoff[liftoff] = self._io.feet_world()[liftoff]
         st.stance = stance
         if stance.any():
             self._ground = float(np.mean(self._foothold[stance, 2])) - self.cfg.foot_radius_m
@@ -376,8 +327,8 @@ class LocomotionController:
         alpha = wa * wa * rot_err - 2.0 * wa * (w_eff - np.array([0.0, 0.0, plan.wz_cmd]))
         torque = R @ (self._inertia * (R.T @ alpha))
         f = self._distribute(stance, force, torque, p)
-        self._world_jacobians(stance)
-        tau[stance] = -np.einsum("lij,li->lj", self._jw[stance], f)
+        jw = self._io.update_leg_jacobians(stance)
+        tau[stance] = -np.einsum("lij,li->lj", jw[stance], f)
         return tau
 
     def _swing_targets(self, sw, s, timing, p, v, v_ref, yaw, wz, targets_w, vel_w) -> None:
@@ -397,14 +348,14 @@ class LocomotionController:
         ramp = min(1.0, (self.state.t - self.state.hop.since) / 0.1)
         cfg = self.cfg
         targets_w[sw] = flight_feet(
-            self._takeoff_b[sw], self._nominal[sw], p, v, self._yaw(), ramp, cfg.raibert_gain_s, cfg.hop_retract
+            self._takeoff_b[sw], self._nominal[sw], p, v, self._io.yaw(), ramp, cfg.raibert_gain_s, cfg.hop_retract
         )
         vel_w[sw] = 0.0
 
     def _hop_schedule(self, st: ControllerState, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
         height = float(p[2]) - self._ground
         if advance_hop(st.hop, st.t, self.cfg, height, st.contact, self._settled):
-            self._takeoff_b = (self._feet_world() - p) @ rotz(self._yaw())
+            self._takeoff_b = (self._io.feet_world() - p) @ rotz(self._io.yaw())
         stance, h, thrust = hop_support(st.hop.mode, self.cfg, height)
         return stance, np.zeros(4), h, thrust
 
@@ -420,16 +371,9 @@ class LocomotionController:
     def _distribute(self, stance: np.ndarray, force: np.ndarray, torque: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Stance foot forces (world) realising ``force`` and ``torque`` about the COM."""
         com = self.data.subtree_com[self.jm.root_body]
-        feet = self._feet_world()[stance]
+        feet = self._io.feet_world()[stance]
         fz_max = 4.0 * self.cfg.mass_kg * G
         return distribute_wrench(feet, com, force, torque, max_normal=fz_max, friction=self.cfg.friction)
-
-    def _world_jacobians(self, legs: np.ndarray) -> None:
-        d, jm = self.data, self.jm
-        feet = self._feet_world()
-        for leg in np.flatnonzero(legs):
-            mujoco.mj_jac(self.model, d, self._jacp, None, feet[leg], int(jm.foot_body[leg]))
-            self._jw[leg] = self._jacp[:, self._vadr[leg]]
 
     def _solve_ik(self, targets_b: np.ndarray) -> None:
         """Damped Newton steps from the previous solution toward the base-frame foot targets."""

@@ -145,6 +145,22 @@ def inertia_and_feet(model: mujoco.MjModel, robot: RobotSpec, jm: JointMap) -> t
     return inertia, feet
 
 
+def nominal_footprint(model: mujoco.MjModel, robot: RobotSpec, jm: JointMap, scratch: mujoco.MjData) -> np.ndarray:
+    """[4, 3] nominal feet (base frame): the stand-pose footprint, widths kept, centred under the COM.
+
+    ``scratch`` is a MjData of ``model`` whose base sits at the origin (the leg-IK data); it is left at
+    the stand pose."""
+    _, feet = inertia_and_feet(model, robot, jm)
+    mujoco.mj_forward(model, scratch)
+    scratch.qpos[jm.qpos] = robot.stand_pose
+    mujoco.mj_kinematics(model, scratch)
+    mujoco.mj_comPos(model, scratch)
+    com_b = scratch.subtree_com[jm.root_body].copy()
+    nominal = feet.copy()
+    nominal[:, :2] += com_b[:2] - feet[:, :2].mean(axis=0)
+    return nominal
+
+
 def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, prefix: str = "") -> ControllerConfig:
     """Default configuration for ``robot``: every field a formula of its mass, inertia and h0
     (``prefix``: name prefix of the robot inside a larger ``model``)."""

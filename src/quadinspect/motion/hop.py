@@ -1,7 +1,13 @@
 """The event-driven jump of :mod:`quadinspect.motion.controller`: LAND → PUSH → FLIGHT → LAND.
 
 A phase-timed pronk fell on every robot; events (time crouched, settled stance, take-off height,
-feet leaving or touching) drive the modes instead. Pure functions over the hop state.
+feet leaving or touching) drive the modes instead: LAND (crouch to 0.88 h0, at least 0.25 s, until
+all feet are down and the trunk is level) → PUSH (feed-forward thrust ``m (g + a)`` with ``a`` sized
+for a take-off speed √(2 g · 0.12 h0) over the crouch stroke, joint targets following the body, total
+angular momentum damped) until the base is back at h0 or the feet leave → FLIGHT (legs held, eased
+back to the nominal footprint plus a Raibert term) until two feet touch → LAND. What made Laikago
+fall in the first sketch was not the push size alone: pushing to full leg extension spun its knees
+up, and that leg angular momentum pitched the trunk at lift-off. Pure functions over the hop state.
 """
 
 from __future__ import annotations
