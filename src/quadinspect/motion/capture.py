@@ -25,6 +25,8 @@ from tqdm import tqdm
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import ensure_dir, write_json
+from quadinspect.motion.capture_report import SPEED_TOLERANCE as SPEED_TOLERANCE  # re-exported
+from quadinspect.motion.capture_report import capture_report, capture_summary_line
 from quadinspect.motion.clip import GAITS, Clip, GaitName
 from quadinspect.motion.controller import LocomotionController, release_ctrl_limits
 from quadinspect.motion.controller_config import (
@@ -35,12 +37,9 @@ from quadinspect.motion.controller_config import (
     default_command,
 )
 from quadinspect.robots.experts import check_model_flag, get_robot
-from quadinspect.robots.spec import RobotSpec, joint_map, keypoint_positions
+from quadinspect.robots.spec import JointMap, RobotSpec, joint_map, keypoint_positions
 from quadinspect.sim.scene import build_model
 from quadinspect.sim.world import World
-
-SPEED_TOLERANCE = 0.15
-"""Measured speed (or yaw rate) must be within this fraction of the command (issue 3)."""
 
 
 @dataclass(kw_only=True)
@@ -178,6 +177,32 @@ def run_capture(
     controller = LocomotionController(model, data, robot, ctrl_cfg, jmap=jm)
     controller.set_command(replace(cmd, gait=gait))
 
+    rec = _record(controller, cfg, cmd, f"capture {robot.name} {label}", progress)
+    clip = _recording_clip(model, robot, jm, rec, cfg, label)
+    report = capture_report(robot, gait, cmd, rec.qpos, rec.vel, rec.contact, rec.dt, rec.fell_at, cfg)
+    report["gait"], report["schedule"] = label, gait
+    report["timing"] = asdict(ctrl_cfg.timings[gait])
+    report["hops"] = controller.state.hop.hops if gait == "jump" else 0
+    report["config"] = asdict(cfg)
+    return CaptureResult(clip=clip, report=report)
+
+
+@dataclass
+class _Recording:
+    """What a capture logged at every physics step of the recorded part (period ``dt``)."""
+
+    qpos: np.ndarray  # [n, 7 + 12] root pose and joint angles
+    vel: np.ndarray  # [n, 6] root linear velocity (world) and angular velocity (body)
+    contact: np.ndarray  # [n, 4] the controller's foot contacts
+    dt: float
+    fell_at: float | None
+
+
+def _record(
+    controller: LocomotionController, cfg: CaptureConfig, cmd: GaitCommand, desc: str, progress: bool
+) -> _Recording:
+    """Run the settling, then log every physics step of the recorded part (until a fall)."""
+    model, data, robot, jm = controller.model, controller.data, controller.robot, controller.jm
     dt = model.opt.timestep
     n_settle = int(round(cfg.settle_s / dt))
     n_rec = int(math.ceil(cfg.duration_s / dt))
@@ -189,7 +214,7 @@ def run_capture(
     bar = tqdm(
         total=round(cfg.settle_s + cfg.duration_s, 1),
         unit="sim s",
-        desc=f"capture {robot.name} {label}",
+        desc=desc,
         disable=not progress or None,
         leave=False,
     )
@@ -213,17 +238,23 @@ def run_capture(
         if i % steps_per_tick == 0:
             bar.update(round(steps_per_tick * dt, 3))
     bar.close()
-
     n = max(n_done, 2)
     if n_done < 2:  # fell during the settling phase: keep the last two states so a clip exists
         qpos_log[0, :7] = qpos_log[1, :7] = data.qpos[root_q : root_q + 7]
         qpos_log[0, 7:] = qpos_log[1, 7:] = data.qpos[jm.qpos]
-    qpos_log, vel_log, contact_log = qpos_log[:n], vel_log[:n], contact_log[:n]
+    return _Recording(qpos=qpos_log[:n], vel=vel_log[:n], contact=contact_log[:n], dt=dt, fell_at=fell_at)
+
+
+def _recording_clip(
+    model: mujoco.MjModel, robot: RobotSpec, jm: JointMap, rec: _Recording, cfg: CaptureConfig, label: str
+) -> Clip:
+    """The recording resampled onto the clip's frame times, keypoints by forward kinematics."""
+    n, dt, root_q = len(rec.qpos), rec.dt, jm.root_qpos
     t_src = np.arange(n) * dt
     t_frames = np.arange(0.0, t_src[-1] + 1e-9, 1.0 / cfg.fps)
     if len(t_frames) < 2:
         t_frames = t_src[[0, -1]]
-    res = _resample(t_src, qpos_log, t_frames)
+    res = _resample(t_src, rec.qpos, t_frames)
     quat = res[:, 3:7] / np.linalg.norm(res[:, 3:7], axis=1, keepdims=True)
     frame_idx = np.clip(np.round(t_frames / dt).astype(np.int64), 0, n - 1)
 
@@ -237,7 +268,7 @@ def run_capture(
         mujoco.mj_kinematics(model, fk)
         keypoints[f] = keypoint_positions(model, fk, robot, jm)
 
-    clip = Clip(
+    return Clip(
         fps=cfg.fps,
         root_pos=res[:, :3],
         root_quat=quat,
@@ -247,105 +278,8 @@ def run_capture(
         gait=label,
         source=f"capture:{robot.name}:{label}",
         keypoints=keypoints,
-        extra={"contact": contact_log[frame_idx]},
+        extra={"contact": rec.contact[frame_idx]},
     )
-    report = capture_report(robot, gait, cmd, qpos_log, vel_log, contact_log, dt, fell_at, cfg)
-    report["gait"], report["schedule"] = label, gait
-    report["timing"] = asdict(ctrl_cfg.timings[gait])
-    report["hops"] = controller.state.hop.hops if gait == "jump" else 0
-    report["config"] = asdict(cfg)
-    return CaptureResult(clip=clip, report=report)
-
-
-def capture_report(
-    robot: RobotSpec,
-    gait: str,
-    cmd: GaitCommand,
-    qpos_log: np.ndarray,
-    vel_log: np.ndarray,
-    contact_log: np.ndarray,
-    dt: float,
-    fell_at: float | None,
-    cfg: CaptureConfig,
-) -> dict:
-    """Summary of a recorded capture: speed (yaw frame) vs command, heights, airborne time."""
-    w, x, y, z = qpos_log[:, 3:7].T
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    c, s = np.cos(yaw), np.sin(yaw)
-    v = vel_log[:, :3]
-    vx = c * v[:, 0] + s * v[:, 1]  # world velocity in the yaw frame
-    vy = -s * v[:, 0] + c * v[:, 1]
-    # Yaw rate from the unwrapped heading (robust to roll/pitch coupling of body rates).
-    yaw_rate = float((np.unwrap(yaw)[-1] - yaw[0]) / max(dt * (len(yaw) - 1), dt))
-    mean_vx, mean_vy = float(vx.mean()), float(vy.mean())
-    cmd_xy = np.array([cmd.vx, cmd.vy])
-    speed_cmd = float(np.linalg.norm(cmd_xy))
-    along = float((mean_vx * cmd.vx + mean_vy * cmd.vy) / speed_cmd) if speed_cmd > 0 else 0.0
-    cross = float((mean_vy * cmd.vx - mean_vx * cmd.vy) / speed_cmd) if speed_cmd > 0 else 0.0
-    airborne = float((~contact_log.any(axis=1)).mean())
-    if gait == "jump":
-        primary, commanded, measured = "airborne_fraction", None, airborne
-        ratio = None
-        ok = airborne > 0.0
-    elif speed_cmd > 0:
-        primary, commanded, measured = "speed_along_command_mps", speed_cmd, along
-        ratio = along / speed_cmd
-        ok = abs(ratio - 1.0) <= SPEED_TOLERANCE
-        # No sideways drift across the command either (a crouched trot can slide off at 0.5 m/s
-        # while keeping its forward speed), and a turning walk must reach its yaw rate too.
-        ok = ok and abs(cross) <= SPEED_TOLERANCE * speed_cmd
-        if cmd.wz:
-            ok = ok and abs(yaw_rate / cmd.wz - 1.0) <= SPEED_TOLERANCE
-    else:
-        primary, commanded, measured = "yaw_rate_rps", cmd.wz, yaw_rate
-        ratio = yaw_rate / cmd.wz if cmd.wz else None
-        ok = ratio is not None and abs(ratio - 1.0) <= SPEED_TOLERANCE
-    fell = fell_at is not None
-    return {
-        "robot": robot.name,
-        "gait": gait,
-        "command": asdict(cmd),
-        "duration_s": float(dt * (len(qpos_log) - 1)),
-        "requested_duration_s": cfg.duration_s,
-        "fps": cfg.fps,
-        "seed": cfg.seed,
-        "fell": fell,
-        "fall_time_s": fell_at,
-        "primary": primary,
-        "commanded": commanded,
-        "measured": measured,
-        "ratio": ratio,
-        "within_tolerance": bool(ok and not fell),
-        "speed_along_command_mps": along,
-        "speed_across_command_mps": cross,
-        "mean_vx_mps": mean_vx,
-        "mean_vy_mps": mean_vy,
-        "yaw_rate_rps": yaw_rate,
-        "yaw_ratio": yaw_rate / cmd.wz if cmd.wz and gait != "jump" else None,
-        "height_ratio": float(qpos_log[:, 2].mean() / robot.stand_height),
-        "root_height_min_m": float(qpos_log[:, 2].min()),
-        "root_height_max_m": float(qpos_log[:, 2].max()),
-        "airborne_fraction": airborne,
-    }
-
-
-def _summary(report: dict) -> str:
-    r = report
-    if r.get("schedule", r["gait"]) == "jump":
-        what = f"airborne {100 * r['airborne_fraction']:.0f}% of the time, {r['hops']} hops"
-    elif r["primary"] == "yaw_rate_rps":
-        what = f"yaw rate {r['measured']:+.2f} rad/s (command {r['commanded']:+.2f}, ratio {r['ratio']:.2f})"
-    else:
-        c = r["command"]
-        what = (
-            f"vx {r['mean_vx_mps']:+.2f} m/s, vy {r['mean_vy_mps']:+.2f} m/s "
-            f"(command {c['vx']:+.2f}, {c['vy']:+.2f}; speed ratio {r['ratio']:.2f})"
-        )
-        if r.get("yaw_ratio") is not None:
-            what += f", yaw rate {r['yaw_rate_rps']:+.2f} rad/s (ratio {r['yaw_ratio']:.2f})"
-    state = f"FELL at {r['fall_time_s']:.2f} s" if r["fell"] else "upright"
-    z = f"root z {r['root_height_min_m']:.3f}..{r['root_height_max_m']:.3f} m"
-    return f"{r['robot']} {r['gait']}: {r['duration_s']:.1f} s, {what}, {z}, {state}"
 
 
 def capture_command(
@@ -387,5 +321,5 @@ def capture_command(
     result.clip.save(out / f"{stem}.npz")
     report = dict(result.report, clip=str(out / f"{stem}.npz"))
     write_json(out / f"{stem}.json", report, indent=2)
-    print(_summary(report))
+    print(capture_summary_line(report))
     return 1 if report["fell"] else 0

@@ -167,8 +167,6 @@ def retarget_command(
         target: Target robot.
         ik: Retargeting IK settings.
     """
-    from tqdm import tqdm
-
     from quadinspect.motion.retarget import check_config
 
     if not clips:
@@ -179,7 +177,6 @@ def retarget_command(
     if dup:
         raise QuadinspectError(f"clips {dup} are given more than once (by name); each names one library entry")
     loaded = [load_clip(p) for p in clips]  # fail on a bad file before any work
-    target_spec = _robot(target, None)
     out = Path(out)
     command = shlex.join(
         ["quadinspect", "motions", "retarget", *map(str, clips), "--out", str(out)]
@@ -187,6 +184,19 @@ def retarget_command(
         + (["--target", target] if target != "go2" else [])
         + _changed_flags(ik)
     )
+    rows, results = _retarget_all(clips, loaded, model, _robot(target, None), ik)
+    _write_library(out, command, ik, rows, results)
+    print(_report_table(rows))
+    print(f"wrote {len(rows)} clip(s), {out / REPORT_NAME} and {out / 'manifest.json'}")
+    return 0
+
+
+def _retarget_all(
+    clips: list[Path], loaded: list[Clip], model: Path | None, target_spec: RobotSpec, ik: RetargetConfig
+) -> tuple[list[dict[str, Any]], list[tuple[str, Clip, dict[str, Any]]]]:
+    """Retarget every clip (a failure names its file); returns the report rows and (name, clip, report)."""
+    from tqdm import tqdm
+
     rows, results = [], []
     total = sum(c.num_frames for c in loaded)
     with tqdm(total=total, unit="frame", desc="retarget", leave=False, disable=None) as bar:  # None: off without a tty
@@ -199,6 +209,18 @@ def retarget_command(
             name = Path(path).stem
             rows.append({"name": name, "file": f"{name}.npz", "from": str(path), **report})
             results.append((name, result, report))
+    return rows, results
+
+
+def _write_library(
+    out: Path,
+    command: str,
+    ik: RetargetConfig,
+    rows: list[dict[str, Any]],
+    results: list[tuple[str, Clip, dict[str, Any]]],
+) -> None:
+    """Clips, the merged report and the merged manifest into ``out`` (an existing library keeps its
+    other clips)."""
     # The library (clips + report + manifest) changes as one: built in a fresh folder, swapped in at the end.
     with staged_dir(out, "--out") as stage:
         report_doc = merge_report(stage / REPORT_NAME, command, dataclasses.asdict(ik), rows)
@@ -209,9 +231,6 @@ def retarget_command(
             entry = manifest_entry(name, dest.name, result, report, command)
             entries.append({**entry, "sha256": file_sha256(dest)})
         update_manifest(stage, entries)
-    print(_report_table(rows))
-    print(f"wrote {len(rows)} clip(s), {out / REPORT_NAME} and {out / 'manifest.json'}")
-    return 0
 
 
 def _plot_joints(clip: Clip, path: Path) -> None:

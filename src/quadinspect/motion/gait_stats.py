@@ -106,6 +106,24 @@ def gait_statistics(
         "samples": {param: [4 lists]}, "pooled": {param: {"mean", "std", "n"}}}`` with
         ``param`` in :data:`PARAMETERS`.
     """
+    feet, contact, clearance = _checked_inputs(feet_pos, fps, ground_z, contact, foot_radius)
+    samples: dict[str, list[list[float]]] = {p: [[] for _ in LEGS] for p in PARAMETERS}
+    for leg in range(4):
+        _add_leg_samples(samples, leg, feet[:, leg], contact[:, leg], clearance[:, leg], fps)
+    return {
+        "legs": list(LEGS),
+        "fps": float(fps),
+        "num_strides": [len(x) for x in samples["stride_frequency_hz"]],
+        "per_leg": {p: [_mean(x) for x in samples[p]] for p in PARAMETERS},
+        "samples": samples,
+        "pooled": {p: _pooled([v for leg in samples[p] for v in leg]) for p in PARAMETERS},
+    }
+
+
+def _checked_inputs(
+    feet_pos: np.ndarray, fps: float, ground_z: float | np.ndarray, contact: np.ndarray | None, foot_radius: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validated feet [T, 4, 3], contact flags [T, 4] (detected when None) and foot clearance [T, 4] (m)."""
     feet = np.asarray(feet_pos, dtype=np.float64)
     if feet.ndim != 3 or feet.shape[1:] != (4, 3):
         raise QuadinspectError(f"feet_pos must have shape [T, 4, 3], got {feet.shape}")
@@ -120,42 +138,45 @@ def gait_statistics(
     if contact.shape != (t, 4):
         raise QuadinspectError(f"contact must have shape [{t}, 4], got {contact.shape}")
     clearance = feet[..., 2] - _ground(ground_z, (t, 4)) - foot_radius
+    return feet, contact, clearance
 
-    samples: dict[str, list[list[float]]] = {p: [[] for _ in LEGS] for p in PARAMETERS}
-    for leg in range(4):
-        starts, lengths, values = _runs(contact[:, leg])
-        # Swings bounded by contact on both sides.
-        for k in np.flatnonzero(~values):
-            s, n = starts[k], lengths[k]
-            if s == 0 or s + n >= t:
-                continue
-            lift, land = s - 1, s + n
-            samples["step_height_m"][leg].append(float(clearance[s : s + n, leg].max()))
-            samples["step_length_m"][leg].append(float(np.linalg.norm(feet[land, leg, :2] - feet[lift, leg, :2])))
-        # Strides: touchdown (start of a contact run after a swing) to the next touchdown.
-        touchdowns = [int(starts[k]) for k in np.flatnonzero(values) if starts[k] > 0]
-        for a, b in zip(touchdowns[:-1], touchdowns[1:], strict=True):
-            samples["stride_frequency_hz"][leg].append(float(fps / (b - a)))
-            samples["duty_factor"][leg].append(float(contact[a:b, leg].mean()))
 
-    def _mean(x: list[float]) -> float | None:
-        return float(np.mean(x)) if x else None
+def _add_leg_samples(
+    samples: dict[str, list[list[float]]],
+    leg: int,
+    feet: np.ndarray,
+    contact: np.ndarray,
+    clearance: np.ndarray,
+    fps: float,
+) -> None:
+    """Append one leg's swings (step height and length) and strides (frequency, duty) to ``samples``."""
+    t = len(feet)
+    starts, lengths, values = _runs(contact)
+    # Swings bounded by contact on both sides.
+    for k in np.flatnonzero(~values):
+        s, n = starts[k], lengths[k]
+        if s == 0 or s + n >= t:
+            continue
+        lift, land = s - 1, s + n
+        samples["step_height_m"][leg].append(float(clearance[s : s + n].max()))
+        samples["step_length_m"][leg].append(float(np.linalg.norm(feet[land, :2] - feet[lift, :2])))
+    # Strides: touchdown (start of a contact run after a swing) to the next touchdown.
+    touchdowns = [int(starts[k]) for k in np.flatnonzero(values) if starts[k] > 0]
+    for a, b in zip(touchdowns[:-1], touchdowns[1:], strict=True):
+        samples["stride_frequency_hz"][leg].append(float(fps / (b - a)))
+        samples["duty_factor"][leg].append(float(contact[a:b].mean()))
 
-    pooled = {}
-    for p in PARAMETERS:
-        allv = [v for leg in samples[p] for v in leg]
-        pooled[p] = {
-            "mean": _mean(allv),
-            "std": float(np.std(allv)) if allv else None,
-            "n": len(allv),
-        }
+
+def _mean(x: list[float]) -> float | None:
+    return float(np.mean(x)) if x else None
+
+
+def _pooled(values: list[float]) -> dict:
+    """Mean, std and count of every leg's samples of one parameter together."""
     return {
-        "legs": list(LEGS),
-        "fps": float(fps),
-        "num_strides": [len(x) for x in samples["stride_frequency_hz"]],
-        "per_leg": {p: [_mean(x) for x in samples[p]] for p in PARAMETERS},
-        "samples": samples,
-        "pooled": pooled,
+        "mean": _mean(values),
+        "std": float(np.std(values)) if values else None,
+        "n": len(values),
     }
 
 

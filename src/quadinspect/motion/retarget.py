@@ -228,30 +228,11 @@ def retarget(
     check_config(cfg)
     if clip.robot != source.name:
         raise QuadinspectError(f"clip is performed by {clip.robot!r} but the source robot given is {source.name!r}")
-    src_kin = RobotKinematics(source)
-    src_kp = clip.keypoints if clip.keypoints is not None else clip_keypoints(clip, source, src_kin)
     ik = _KeypointIK(target, cfg)
-    scale = cfg.scale if cfg.scale is not None else ik.kin.leg_length() / src_kin.leg_length()
-    root_xy0 = clip.root_pos[0, :2].copy()
-    targets = scale_keypoints(src_kp, root_xy0, scale, source.foot_radius, target.foot_radius)
-    targets[:, :4, 2] = np.maximum(targets[:, :4, 2], target.foot_radius)  # no foot target below ground
-    root_target = scale_keypoints(clip.root_pos[:, None], root_xy0, scale, source.foot_radius, target.foot_radius)[:, 0]
+    scale, targets, root_target = _keypoint_targets(clip, source, target, cfg, ik)
 
-    t_frames = clip.num_frames
-    qs = np.empty((t_frames, ik.model.nq))
-    iters = np.empty(t_frames, dtype=np.int64)
-    a = ik.kin.jmap.root_qpos
-    q = ik.kin.qpos(root_target[0], clip.root_quat[0], np.asarray(target.stand_pose))
     start = time.perf_counter()
-    for t in range(t_frames):
-        if t > 0:  # warm start: previous solution, moved with the source root, source orientation
-            q = qs[t - 1].copy()
-            q[a : a + 3] += root_target[t] - root_target[t - 1]
-            q[a + 3 : a + 7] = clip.root_quat[t]
-        cap = cfg.max_iterations * (10 if t == 0 else 1)
-        qs[t], iters[t] = ik.solve_frame(q, targets[t], clip.root_quat[t], cap)
-        if progress is not None and (t % 50 == 49 or t == t_frames - 1):
-            progress(50 if t % 50 == 49 else t % 50 + 1)
+    qs, iters = _solve_frames(ik, clip, targets, root_target, target, cfg, progress)
     solve_s = time.perf_counter() - start
 
     root_pos, root_quat, joint_pos = _postprocess(qs, ik, clip.fps, cfg, target)
@@ -269,37 +250,102 @@ def retarget(
         source=f"retarget:{source.name}:{clip.source}",
         # Derived arrays at float32 precision (µm at 10 m): they compress to half, keeping the library small.
         keypoints=kp.astype(np.float32).astype(np.float64),
-        extra={
-            "keypoint_error_m": err.astype(np.float32),
-            "source_feet": targets[:, :4].astype(np.float32),
-            "collision_top_m": top.astype(np.float32),
-        },
+        extra=_float32_extras(err, targets, top),
     )
-    count, worst = limit_violations(joint_pos, ik.kin)
-    feet_z = kp[:, :4, 2]
     report = {
         "source_robot": source.name,
         "target_robot": target.name,
         "source": clip.source,
         "gait": clip.gait,
         "fps": clip.fps,
-        "frames": t_frames,
+        "frames": clip.num_frames,
         "duration_s": clip.duration,
         "scale": scale,
-        "keypoint_error_mm": _stats_mm(err),
-        "foot_error_mm": _stats_mm(err[:, :4]),
-        "hip_error_mm": _stats_mm(err[:, 4:]),
-        "joint_limit_violations": {"count": count, "max_rad": worst},
-        "foot_penetration_mm": float(max(0.0, (target.foot_radius - feet_z.min()) * 1000.0)),
-        "foot_skating_mm_s": 1000.0 * foot_skating(kp[:, :4], clip.fps, target.foot_radius, cfg.contact_height_m),
-        "source_foot_skating_mm_s": 1000.0
-        * foot_skating(targets[:, :4], clip.fps, target.foot_radius, cfg.contact_height_m),
-        "solver_frames_per_s": t_frames / max(solve_s, 1e-9),
+        **_quality(ik, kp, targets, err, joint_pos, top, clip.fps, cfg, target),
+        "solver_frames_per_s": clip.num_frames / max(solve_s, 1e-9),
         "iterations": {"mean": float(iters.mean()), "max": int(iters.max())},
         "collision_top_m": {"mean": float(top.mean()), "p95": float(np.percentile(top, 95)), "max": float(top.max())},
         **motion_summary(out),
     }
     return out, report
+
+
+def _keypoint_targets(
+    clip: Clip, source: RobotSpec, target: RobotSpec, cfg: RetargetConfig, ik: _KeypointIK
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """The source keypoints scaled to the target's size: (scale, keypoint targets [T, 8, 3] with no foot
+    below the ground, root targets [T, 3])."""
+    src_kin = RobotKinematics(source)
+    src_kp = clip.keypoints if clip.keypoints is not None else clip_keypoints(clip, source, src_kin)
+    scale = cfg.scale if cfg.scale is not None else ik.kin.leg_length() / src_kin.leg_length()
+    root_xy0 = clip.root_pos[0, :2].copy()
+    targets = scale_keypoints(src_kp, root_xy0, scale, source.foot_radius, target.foot_radius)
+    targets[:, :4, 2] = np.maximum(targets[:, :4, 2], target.foot_radius)  # no foot target below ground
+    root_target = scale_keypoints(clip.root_pos[:, None], root_xy0, scale, source.foot_radius, target.foot_radius)[:, 0]
+    return scale, targets, root_target
+
+
+def _float32_extras(err: np.ndarray, targets: np.ndarray, top: np.ndarray) -> dict[str, np.ndarray]:
+    """The per-frame diagnostics a retargeted clip carries (float32)."""
+    return {
+        "keypoint_error_m": err.astype(np.float32),
+        "source_feet": targets[:, :4].astype(np.float32),
+        "collision_top_m": top.astype(np.float32),
+    }
+
+
+def _solve_frames(
+    ik: _KeypointIK,
+    clip: Clip,
+    targets: np.ndarray,
+    root_target: np.ndarray,
+    target: RobotSpec,
+    cfg: RetargetConfig,
+    progress: Callable[[int], None] | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (1) frame by frame, each warm-started from the previous solution; returns qpos [T, nq] and
+    the solver iterations [T]."""
+    t_frames = clip.num_frames
+    qs = np.empty((t_frames, ik.model.nq))
+    iters = np.empty(t_frames, dtype=np.int64)
+    a = ik.kin.jmap.root_qpos
+    q = ik.kin.qpos(root_target[0], clip.root_quat[0], np.asarray(target.stand_pose))
+    for t in range(t_frames):
+        if t > 0:  # warm start: previous solution, moved with the source root, source orientation
+            q = qs[t - 1].copy()
+            q[a : a + 3] += root_target[t] - root_target[t - 1]
+            q[a + 3 : a + 7] = clip.root_quat[t]
+        cap = cfg.max_iterations * (10 if t == 0 else 1)
+        qs[t], iters[t] = ik.solve_frame(q, targets[t], clip.root_quat[t], cap)
+        if progress is not None and (t % 50 == 49 or t == t_frames - 1):
+            progress(50 if t % 50 == 49 else t % 50 + 1)
+    return qs, iters
+
+
+def _quality(
+    ik: _KeypointIK,
+    kp: np.ndarray,
+    targets: np.ndarray,
+    err: np.ndarray,
+    joint_pos: np.ndarray,
+    top: np.ndarray,
+    fps: float,
+    cfg: RetargetConfig,
+    target: RobotSpec,
+) -> dict:
+    """Keypoint errors, joint-limit violations, foot penetration and skating of a retargeted clip."""
+    count, worst = limit_violations(joint_pos, ik.kin)
+    feet_z = kp[:, :4, 2]
+    return {
+        "keypoint_error_mm": _stats_mm(err),
+        "foot_error_mm": _stats_mm(err[:, :4]),
+        "hip_error_mm": _stats_mm(err[:, 4:]),
+        "joint_limit_violations": {"count": count, "max_rad": worst},
+        "foot_penetration_mm": float(max(0.0, (target.foot_radius - feet_z.min()) * 1000.0)),
+        "foot_skating_mm_s": 1000.0 * foot_skating(kp[:, :4], fps, target.foot_radius, cfg.contact_height_m),
+        "source_foot_skating_mm_s": 1000.0
+        * foot_skating(targets[:, :4], fps, target.foot_radius, cfg.contact_height_m),
+    }
 
 
 def _stats_mm(err_m: np.ndarray) -> dict[str, float]:
