@@ -45,6 +45,7 @@ class DaggerBuffer:
         self.filled, self.head = 0, 0
 
     def add(self, rows: torch.Tensor) -> None:
+        """Write ``rows`` [k, width] at the head of the ring."""
         k = len(rows)
         pos = (self.head + torch.arange(k)) % self.size
         self.buf[pos] = rows
@@ -52,6 +53,7 @@ class DaggerBuffer:
         self.filled = min(self.filled + k, self.size)
 
     def sample(self, batch_size: int, gen: torch.Generator) -> torch.Tensor:
+        """``batch_size`` rows drawn uniformly (with replacement) from the filled part."""
         pick = torch.randint(self.filled, (batch_size,), generator=gen)
         return self.buf[pick]
 
@@ -61,6 +63,7 @@ class DaggerBuffer:
         return {"buffer": buf, "filled": self.filled, "head": self.head}
 
     def restore(self, d: dict) -> None:
+        """Back to the state saved by :meth:`checkpoint` (``d`` a checkpoint holding it)."""
         self.buf = _buffer_fix(d["buffer"], self.size, self.width)
         self.filled, self.head = d["filled"], d["head"]
 
