@@ -29,6 +29,7 @@ CLASSES = {
         GaitTiming,
         ControllerConfig,
         GaitParams,
+        PDConfig,
         SimConfig,
         PhysicsConfig,
         HeightMapConfig,
@@ -42,6 +43,13 @@ CLASSES = {
     )
 }
 PRETRAINED_CONFIG = Path(quadinspect.__file__).parent / "pretrained" / "primitive" / "config.yaml"
+REPO = Path(__file__).resolve().parents[1]
+COMMITTED = [  # every committed run config and checkpoint, all written before the PD gains carried units
+    PRETRAINED_CONFIG,
+    PRETRAINED_CONFIG.with_name("primitive.pt"),
+    *sorted((REPO / "checkpoints").rglob("config.yaml")),
+    *sorted((REPO / "checkpoints").rglob("*.pt")),
+]
 
 
 def _old_names(record: dict, cls: type) -> dict:
@@ -77,7 +85,7 @@ def test_nested_timings_of_a_controller_config_are_upgraded():
 def test_shipped_config_yaml_sim_section_loads():
     """The committed pretrained config.yaml predates the rename; its sim section builds today's SimConfig."""
     sim = yaml.safe_load(PRETRAINED_CONFIG.read_text())["task"]["sim"]
-    assert "max_joint_vel" in sim and "timestep" in sim["physics"]  # the file is not rewritten
+    assert "max_joint_vel" in sim and "timestep" in sim["physics"] and "kp" in sim["pd"]  # the file is not rewritten
     up = upgrade_keys(sim, SimConfig)
     cfg = SimConfig(
         **{k: v for k, v in up.items() if k not in ("physics", "pd", "foot_friction_range")},
@@ -106,3 +114,24 @@ def test_a_field_named_both_ways_is_refused():
 
 def test_unknown_keys_pass_through():
     assert upgrade_keys({"extra": 1, "period": 0.3}, GaitTiming) == {"extra": 1, "period_s": 0.3}
+
+
+def _saved_sim(path: Path) -> dict:
+    """The sim section of a committed config.yaml or of a checkpoint's saved config."""
+    if path.suffix == ".yaml":
+        return yaml.safe_load(path.read_text())["task"]["sim"]
+    from quadinspect.rl.checkpoint import load_checkpoint
+
+    d = load_checkpoint(path)
+    return (d.get("config") or {}).get("task", d.get("task", {}))["sim"]
+
+
+@pytest.mark.parametrize("path", COMMITTED, ids=lambda p: str(p.relative_to(p.parents[2])))
+def test_committed_configs_and_checkpoints_give_todays_pd_and_physics(path: Path):
+    """The committed configs and checkpoints name the PD gains kp/kd and the torque limits without
+    units; through upgrade_keys they build today's PDConfig (the paper's gains) and PhysicsConfig."""
+    sim = _saved_sim(path)
+    assert set(sim["pd"]) == {"kp", "kd", "hip_thigh_torque_limit", "calf_torque_limit"}
+    up = upgrade_keys(sim, SimConfig)
+    assert PDConfig(**up["pd"]) == PDConfig()
+    assert PhysicsConfig(**up["physics"]) == PhysicsConfig()

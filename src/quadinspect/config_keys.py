@@ -37,6 +37,13 @@ RENAMED_FIELDS: dict[str, dict[str, str]] = {
     },
     # motion/capture.py
     "GaitParams": {"speed": "speed_mps", "lateral_speed": "lateral_speed_mps", "yaw_rate": "yaw_rate_radps"},
+    # robots/go2.py
+    "PDConfig": {
+        "kp": "kp_nm_per_rad",
+        "kd": "kd_nm_s_per_rad",
+        "hip_thigh_torque_limit": "hip_thigh_torque_limit_nm",
+        "calf_torque_limit": "calf_torque_limit_nm",
+    },
     # sim/config.py, sim/scene.py, sim/sensors.py
     "SimConfig": {"max_joint_vel": "max_joint_vel_radps", "max_root_vel": "max_root_vel_mps"},
     "PhysicsConfig": {"timestep": "timestep_s", "contact_timeconst": "contact_timeconst_s"},

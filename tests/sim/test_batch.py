@@ -155,7 +155,7 @@ def test_stage_configs_carry_the_paper_frictions():
     assert skill_sim_config().foot_friction_range == (0.2, 0.7)
     assert site_sim_config().foot_friction_range == (0.7, 0.7)
     cfg = primitive_sim_config()
-    assert (cfg.substeps, cfg.physics.timestep_s, cfg.pd.kp, cfg.pd.kd) == (5, 0.002, 50.0, 0.5)
+    assert (cfg.substeps, cfg.physics.timestep_s, cfg.pd.kp_nm_per_rad, cfg.pd.kd_nm_s_per_rad) == (5, 0.002, 50.0, 0.5)
 
 
 def test_trotting_feet_barely_penetrate_the_ground():

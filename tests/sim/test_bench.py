@@ -11,7 +11,8 @@ def test_bench_sim_writes_the_json_schema(tmp_path):
     doc = json.loads(out.read_text())
     runs = doc["runs"]
     assert doc["config"]["num_envs"] == [2] and doc["config"]["sim"]["num_workers"] == 1
-    assert doc["config"]["sim"]["foot_friction_range"] == [0.7, 0.7] and doc["config"]["sim"]["pd"]["kp"] == 50.0
+    sim = doc["config"]["sim"]
+    assert sim["foot_friction_range"] == [0.7, 0.7] and sim["pd"]["kp_nm_per_rad"] == 50.0
     assert [(r["num_envs"], r["sensors"]) for r in runs] == [(2, False), (2, True)]
     for r in runs:
         assert r["policy_steps_per_s"] > 0 and r["raw_physics_steps_per_s"] > 0

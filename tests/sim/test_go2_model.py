@@ -51,7 +51,7 @@ def test_position_actuator_is_the_pd_law_with_clamp():
     d.ctrl[jm.actuator] = target
     mujoco.mj_forward(m, d)
     pd = PDConfig()
-    expected = pd.kp * (target - d.qpos[jm.qpos]) - pd.kd * d.qvel[jm.qvel]
+    expected = pd.kp_nm_per_rad * (target - d.qpos[jm.qpos]) - pd.kd_nm_s_per_rad * d.qvel[jm.qvel]
     lim = np.abs(m.actuator_forcerange[jm.actuator, 1])
     assert np.allclose(d.actuator_force[jm.actuator], np.clip(expected, -lim, lim), atol=1e-9)
     assert abs(d.actuator_force[jm.actuator[2]]) == 45.43

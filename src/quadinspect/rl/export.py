@@ -132,7 +132,7 @@ def torque_limits(pd: dict, joint_names: list[str]) -> list[float]:
 def export_metadata(net: VQVAEPolicy, meta: dict, checkpoint: Path) -> dict[str, Any]:
     """The deployment facts of a primitive checkpoint as JSON-able data."""
     task = meta["task"]
-    sim = upgrade_keys(task.get("sim", {}), SimConfig)  # checkpoints before the unit renames say "timestep"
+    sim = upgrade_keys(task.get("sim", {}), SimConfig)  # checkpoints before the unit renames say "timestep", "kp"
     pd = sim.get("pd", {})
     pd_full = {**PDConfig().__dict__, **pd}
     timestep = float(sim.get("physics", {}).get("timestep_s", PhysicsConfig().timestep_s))
@@ -155,8 +155,8 @@ def export_metadata(net: VQVAEPolicy, meta: dict, checkpoint: Path) -> dict[str,
         **sdk_index_maps(joint_names),
         "stand_pose": [float(x) for x in meta["stand_pose"]],
         "pd": {
-            "kp": float(pd_full["kp"]),
-            "kd": float(pd_full["kd"]),
+            "kp": float(pd_full["kp_nm_per_rad"]),
+            "kd": float(pd_full["kd_nm_s_per_rad"]),
             "torque_limit": torque_limits(pd_full, joint_names),
             "rate_hz": 1.0 / timestep,
             "law": "tau = clip(kp * (q_target - q) - kd * qdot, -torque_limit, torque_limit)",

@@ -31,13 +31,13 @@ from quadinspect.robots.spec import (
 class PDConfig:
     """Joint PD law, evaluated by MuJoCo at every physics step (paper Sec. III)."""
 
-    kp: float = 50.0
+    kp_nm_per_rad: float = 50.0
     """Proportional gain (N m / rad)."""
-    kd: float = 0.5
+    kd_nm_s_per_rad: float = 0.5
     """Derivative gain (N m s / rad)."""
-    hip_thigh_torque_limit: float = 23.7
+    hip_thigh_torque_limit_nm: float = 23.7
     """Torque clamp of hip and thigh motors (N m), as in the paper."""
-    calf_torque_limit: float | None = None
+    calf_torque_limit_nm: float | None = None
     """Torque clamp of calf motors (N m); None keeps the model's own motor limit (45.43)."""
 
 
@@ -87,11 +87,11 @@ def load_go2_spec(pd: PDConfig | None = None, collision: str = "locomotion") -> 
     for act in spec.actuators:
         limit = float(act.ctrlrange[1])
         if not act.name.endswith("calf"):
-            limit = pd.hip_thigh_torque_limit
-        elif pd.calf_torque_limit is not None:
-            limit = pd.calf_torque_limit
+            limit = pd.hip_thigh_torque_limit_nm
+        elif pd.calf_torque_limit_nm is not None:
+            limit = pd.calf_torque_limit_nm
         # Position actuator == PD: force = kp (ctrl - q) - kd qdot, clamped to ±limit.
-        act.set_to_position(kp=pd.kp, kv=pd.kd)
+        act.set_to_position(kp=pd.kp_nm_per_rad, kv=pd.kd_nm_s_per_rad)
         act.ctrllimited = True
         act.ctrlrange = joint_range[act.target]
         act.forcelimited = True

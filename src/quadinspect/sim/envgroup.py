@@ -22,7 +22,7 @@ def apply_pd(spec: mujoco.MjSpec, pd: PDConfig) -> None:
     """Re-apply PD gains (the robot spec builds with defaults; the sim config may override them)."""
     for act in spec.actuators:
         lim = abs(act.forcerange[1])
-        act.set_to_position(kp=pd.kp, kv=pd.kd)
+        act.set_to_position(kp=pd.kp_nm_per_rad, kv=pd.kd_nm_s_per_rad)
         act.forcelimited = True
         act.forcerange = (-lim, lim)
 
