@@ -108,37 +108,13 @@ def evaluate(
 
 
 def _run(env: ImitationEnv, policy: Policy, cfg: EvalConfig, clips: list, e: int, num_codes: int) -> tuple[dict, dict]:
+    """Track every clip once per env from frame 0 until each env's first episode ends."""
     n = env.num_envs
-    gen = torch.Generator().manual_seed(cfg.seed)
-    env.forced_clip = torch.arange(len(clips)).repeat_interleave(e)
-    lo, hi = cfg.friction_range
-    env.forced_friction = torch.linspace(lo, hi, e).repeat(len(clips)) if e > 1 else torch.full((n,), (lo + hi) / 2)
-    env._reset_envs(torch.arange(n))
-    # initial perturbation: the same joint noise on the robot (through a reset) for every policy
-    if cfg.joint_noise_rad > 0:
-        qpos = env.sim.qpos.copy()
-        qpos[:, env.sim.jmap.qpos] += (torch.randn(n, 12, generator=gen) * cfg.joint_noise_rad).double().numpy()
-        env.sim.reset(None, qpos=qpos, qvel=env.sim.qvel.copy(), foot_friction=env.forced_friction.double().numpy())
-        env._read_state()
-        env.targets = env.joint_pos.clone()
-        env.history.fill(torch.arange(n), env._proprio_frame())
-        env._obs = env._observe()
-    active = torch.ones(n, dtype=torch.bool)
-    steps = np.zeros(n)
-    acc = _Acc()
-    fell = torch.zeros(n, dtype=torch.bool)
-    ended_ok = torch.zeros(n, dtype=torch.bool)
-    tracked = torch.zeros(n)
-    codes: list[torch.Tensor] = []
-    feats: list[torch.Tensor] = []
-    feat_gait: list[np.ndarray] = []
-    feet_log: list[np.ndarray] = []
-    contact_log: list[np.ndarray] = []
-    yaw_prev = Q.yaw_of(env.root_quat)
-    ref_yaw_prev = Q.yaw_of(env.ref.root_quat[env._row(env.frame)])
+    _start_episodes(env, cfg, len(clips), e)
     length = env.ref.length[env.forced_clip]
     if cfg.max_seconds > 0:
         length = torch.clamp(length, max=int(round(cfg.max_seconds / env.dt)) + 1)
+    track = _Tracking(env)
     obs = env.get_observations()
     gaits = np.array([env.ref.gaits[c] for c in env.forced_clip.tolist()])
     t0 = time.time()
@@ -147,61 +123,120 @@ def _run(env: ImitationEnv, policy: Policy, cfg: EvalConfig, clips: list, e: int
         for _ in range(int(length.max())):
             targets, idx, feat = policy(env, obs)
             if idx is not None:
-                codes.append(idx[active])
-            if feat is not None and len(feats) * n < cfg.feature_samples * 4:
-                feats.append(feat[active])
-                feat_gait.append(gaits[active.numpy()])
+                track.codes.append(idx[track.active])
+            if feat is not None and len(track.feats) * n < cfg.feature_samples * 4:
+                track.feats.append(feat[track.active])
+                track.feat_gait.append(gaits[track.active.numpy()])
             obs, _, done, ex = env.step_targets(targets)
-            r = env.ref
-            row = r.start[env.clip] + torch.minimum(env.frame, r.length[env.clip] - 1)
-            m = active & ~done  # an env that just ended is already back at its reset state
-            hq = Q.heading_quat(env.root_quat)
-            feet_rel = Q.quat_rotate_inv(hq[:, None].expand(-1, 4, -1), env.foot_pos - env.root_pos[:, None])
-            acc.add("joint", (r.joint_pos[row] - env.joint_pos).abs().mean(-1), m)
-            acc.add("root_pos", (r.root_pos[row] - env.root_pos).norm(dim=-1), m)
-            acc.add("root_vel", (r.root_lin_vel[row] - env.lin_vel_world).norm(dim=-1), m)
-            acc.add("toe", (r.foot_rel_heading[row] - feet_rel).norm(dim=-1).mean(-1), m)
-            yaw = Q.yaw_of(env.root_quat)
-            ref_yaw = Q.yaw_of(r.root_quat[row])
-            acc.add("yaw_rate", _wrap(yaw - yaw_prev) / env.dt, m)
-            acc.add("ref_yaw_rate", _wrap(ref_yaw - ref_yaw_prev) / env.dt, m)
-            yaw_prev, ref_yaw_prev = yaw, ref_yaw
-            fwd = torch.stack((torch.cos(yaw), torch.sin(yaw)), -1)
-            ref_fwd = torch.stack((torch.cos(ref_yaw), torch.sin(ref_yaw)), -1)
-            acc.add("speed", (env.lin_vel_world[:, :2] * fwd).sum(-1), m)
-            acc.add("ref_speed", (r.root_lin_vel[row][:, :2] * ref_fwd).sum(-1), m)
-            contact = torch.from_numpy(env.sim.foot_contact.copy()).float()
-            acc.add("flight", (contact.sum(-1) == 0).float(), m)
-            feet_log.append(torch.where(active[:, None, None], env.foot_pos, torch.nan).numpy())
-            contact_log.append(torch.where(active[:, None], contact, torch.nan).numpy())
-            steps += m.numpy()
-            # episode ends: record the first one per env, then stop counting it
-            first_end = active & done
-            if first_end.any():  # frames tracked = the clip frame reached when the episode ended
-                at_done = torch.zeros(n)
-                at_done[done.nonzero().flatten()] = ex["done_frame"].float()
-                tracked = torch.where(first_end, at_done, tracked)
-            fell |= first_end & (ex["fell"] | ex["diverged"])
-            ended_ok |= first_end & ex["time_outs"]
-            active &= ~done
-            if not active.any():
+            track.step(env, done, ex)
+            if not track.active.any():
                 break
     # envs still tracking at a truncated clip's end count as completed
-    ended_ok |= active
-    tracked = torch.where(active, env.frame.float(), tracked)
+    track.ended_ok |= track.active
+    tracked = torch.where(track.active, env.frame.float(), track.tracked)
     wall = time.time() - t0
     completion = (tracked / (length - 1).float()).clamp(max=1.0)
-    completion = torch.where(ended_ok, torch.ones_like(completion), completion)
-    denom = np.maximum(steps, 1.0)
-    per_env = {k: v / denom for k, v in acc.sums.items()}
+    completion = torch.where(track.ended_ok, torch.ones_like(completion), completion)
+    clips_doc = _clips_doc(env, track, completion, clips, e)
+    all_codes = torch.cat(track.codes) if track.codes else torch.zeros(0, dtype=torch.long)
+    counts = torch.bincount(all_codes, minlength=num_codes) if len(all_codes) else torch.zeros(num_codes)
+    doc = {
+        "clips": clips_doc,
+        "codes_in_use": int((counts > 0).sum()),
+        "episodes": int(n),
+        "episodes_per_clip": e,
+        "summary": _summary(clips_doc),
+        "wall_s": wall,
+    }
+    return doc, _raw(env, track, counts)
+
+
+def _start_episodes(env: ImitationEnv, cfg: EvalConfig, num_clips: int, e: int) -> None:
+    """Every env at frame 0 of its clip (``e`` envs per clip) at its own friction, with the same seeded
+    joint noise on the robot (through a reset) for every policy."""
+    n = env.num_envs
+    gen = torch.Generator().manual_seed(cfg.seed)
+    env.forced_clip = torch.arange(num_clips).repeat_interleave(e)
+    lo, hi = cfg.friction_range
+    env.forced_friction = torch.linspace(lo, hi, e).repeat(num_clips) if e > 1 else torch.full((n,), (lo + hi) / 2)
+    env._reset_envs(torch.arange(n))
+    if cfg.joint_noise_rad > 0:
+        qpos = env.sim.qpos.copy()
+        qpos[:, env.sim.jmap.qpos] += (torch.randn(n, 12, generator=gen) * cfg.joint_noise_rad).double().numpy()
+        env.sim.reset(None, qpos=qpos, qvel=env.sim.qvel.copy(), foot_friction=env.forced_friction.double().numpy())
+        env._read_state()
+        env.targets = env.joint_pos.clone()
+        env.history.fill(torch.arange(n), env._proprio_frame())
+        env._obs = env._observe()
+
+
+class _Tracking:
+    """Per-env tracking metrics of the evaluation, summed over the steps of each env's first episode."""
+
+    def __init__(self, env: ImitationEnv) -> None:
+        n = env.num_envs
+        self.active = torch.ones(n, dtype=torch.bool)
+        self.steps = np.zeros(n)
+        self.acc = _Acc()
+        self.fell = torch.zeros(n, dtype=torch.bool)
+        self.ended_ok = torch.zeros(n, dtype=torch.bool)
+        self.tracked = torch.zeros(n)
+        self.codes: list[torch.Tensor] = []
+        self.feats: list[torch.Tensor] = []
+        self.feat_gait: list[np.ndarray] = []
+        self.feet_log: list[np.ndarray] = []
+        self.contact_log: list[np.ndarray] = []
+        self.yaw_prev = Q.yaw_of(env.root_quat)
+        self.ref_yaw_prev = Q.yaw_of(env.ref.root_quat[env._row(env.frame)])
+
+    def step(self, env: ImitationEnv, done: torch.Tensor, ex: dict) -> None:
+        """Add this step's errors (envs still in their first episode), then note the episodes that end."""
+        r, acc = env.ref, self.acc
+        row = r.start[env.clip] + torch.minimum(env.frame, r.length[env.clip] - 1)
+        m = self.active & ~done  # an env that just ended is already back at its reset state
+        hq = Q.heading_quat(env.root_quat)
+        feet_rel = Q.quat_rotate_inv(hq[:, None].expand(-1, 4, -1), env.foot_pos - env.root_pos[:, None])
+        acc.add("joint", (r.joint_pos[row] - env.joint_pos).abs().mean(-1), m)
+        acc.add("root_pos", (r.root_pos[row] - env.root_pos).norm(dim=-1), m)
+        acc.add("root_vel", (r.root_lin_vel[row] - env.lin_vel_world).norm(dim=-1), m)
+        acc.add("toe", (r.foot_rel_heading[row] - feet_rel).norm(dim=-1).mean(-1), m)
+        yaw = Q.yaw_of(env.root_quat)
+        ref_yaw = Q.yaw_of(r.root_quat[row])
+        acc.add("yaw_rate", _wrap(yaw - self.yaw_prev) / env.dt, m)
+        acc.add("ref_yaw_rate", _wrap(ref_yaw - self.ref_yaw_prev) / env.dt, m)
+        self.yaw_prev, self.ref_yaw_prev = yaw, ref_yaw
+        fwd = torch.stack((torch.cos(yaw), torch.sin(yaw)), -1)
+        ref_fwd = torch.stack((torch.cos(ref_yaw), torch.sin(ref_yaw)), -1)
+        acc.add("speed", (env.lin_vel_world[:, :2] * fwd).sum(-1), m)
+        acc.add("ref_speed", (r.root_lin_vel[row][:, :2] * ref_fwd).sum(-1), m)
+        contact = torch.from_numpy(env.sim.foot_contact.copy()).float()
+        acc.add("flight", (contact.sum(-1) == 0).float(), m)
+        self.feet_log.append(torch.where(self.active[:, None, None], env.foot_pos, torch.nan).numpy())
+        self.contact_log.append(torch.where(self.active[:, None], contact, torch.nan).numpy())
+        self.steps += m.numpy()
+        # episode ends: record the first one per env, then stop counting it
+        first_end = self.active & done
+        if first_end.any():  # frames tracked = the clip frame reached when the episode ended
+            at_done = torch.zeros(env.num_envs)
+            at_done[done.nonzero().flatten()] = ex["done_frame"].float()
+            self.tracked = torch.where(first_end, at_done, self.tracked)
+        self.fell |= first_end & (ex["fell"] | ex["diverged"])
+        self.ended_ok |= first_end & ex["time_outs"]
+        self.active &= ~done
+
+
+def _clips_doc(env: ImitationEnv, track: _Tracking, completion: torch.Tensor, clips: list, e: int) -> dict:
+    """Per clip: the means over its ``e`` episodes (``eval.json`` ``clips``)."""
+    denom = np.maximum(track.steps, 1.0)
+    per_env = {k: v / denom for k, v in track.acc.sums.items()}
     clips_doc = {}
     for c, (name, clip) in enumerate(clips):
         sl = slice(c * e, (c + 1) * e)
         clips_doc[name] = {
             "gait": clip.gait,
             "completion": float(completion[sl].mean()),
-            "success_rate": float(ended_ok[sl].float().mean()),
-            "fall_rate": float(fell[sl].float().mean()),
+            "success_rate": float(track.ended_ok[sl].float().mean()),
+            "fall_rate": float(track.fell[sl].float().mean()),
             "joint_error_rad": float(per_env["joint"][sl].mean()),
             "root_pos_error_m": float(per_env["root_pos"][sl].mean()),
             "root_vel_error_mps": float(per_env["root_vel"][sl].mean()),
@@ -213,28 +248,22 @@ def _run(env: ImitationEnv, policy: Policy, cfg: EvalConfig, clips: list, e: int
             "flight_fraction": float(per_env["flight"][sl].mean()),
             "frictions": [round(float(x), 3) for x in env.forced_friction[sl]],
         }
-    all_codes = torch.cat(codes) if codes else torch.zeros(0, dtype=torch.long)
-    counts = torch.bincount(all_codes, minlength=num_codes) if len(all_codes) else torch.zeros(num_codes)
-    doc = {
-        "clips": clips_doc,
-        "codes_in_use": int((counts > 0).sum()),
-        "episodes": int(n),
-        "episodes_per_clip": e,
-        "summary": _summary(clips_doc),
-        "wall_s": wall,
-    }
-    raw = {
+    return clips_doc
+
+
+def _raw(env: ImitationEnv, track: _Tracking, counts: torch.Tensor) -> dict:
+    """The arrays the figures are drawn from (``eval_raw.npz``)."""
+    return {
         "code_counts": counts.numpy(),
-        "features": torch.cat(feats).numpy() if feats else np.zeros((0, 1)),
-        "feature_gaits": np.concatenate(feat_gait) if feat_gait else np.zeros(0, dtype=str),
-        "feet": np.stack(feet_log, 1),  # [N, T, 4, 3]
-        "contact": np.stack(contact_log, 1),  # [N, T, 4]
+        "features": torch.cat(track.feats).numpy() if track.feats else np.zeros((0, 1)),
+        "feature_gaits": np.concatenate(track.feat_gait) if track.feat_gait else np.zeros(0, dtype=str),
+        "feet": np.stack(track.feet_log, 1),  # [N, T, 4, 3]
+        "contact": np.stack(track.contact_log, 1),  # [N, T, 4]
         "clip_of_env": env.forced_clip.numpy(),
         "ref_feet": _reference_feet(env),
         "foot_radius": env.sim.robot.foot_radius,
         "dt": env.dt,
     }
-    return doc, raw
 
 
 def _reference_feet(env: ImitationEnv) -> np.ndarray:

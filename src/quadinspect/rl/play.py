@@ -6,9 +6,8 @@ robot next to a translucent, collision-free second Go2 posed kinematically at th
 the same instant. Writes ``DIR/NAME.mp4`` (H.264 via imageio-ffmpeg), ``DIR/NAME_strip.png`` (evenly
 spaced frames side by side) and ``DIR/NAME_play.json``.
 
-Headless GL: the renderer makes its own context with EGL (Mesa's software EGL works without a GPU;
-Debian packages ``libegl1 libegl-mesa0 libgl1-mesa-dri``, see ``scripts/setup.sh``), falling back to
-OSMesa (``libosmesa6``). ``MUJOCO_GL=egl|osmesa`` picks one. Where the episode ends (fall or end of
+Headless GL: :mod:`quadinspect.rl.offscreen` (EGL, else OSMesa; ``MUJOCO_GL=egl|osmesa`` picks one).
+Where the episode ends (fall or end of
 the clip) the task resets to the clip's first frame and the video goes on; ``resets`` counts them.
 """
 
@@ -18,20 +17,23 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 import tyro
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import dumps_json
+from quadinspect.rl.offscreen import BACKENDS as BACKENDS  # re-exported: the renderer lived here
+from quadinspect.rl.offscreen import OffscreenRenderer
+from quadinspect.rl.offscreen import gl_available as gl_available
+from quadinspect.rl.offscreen import open_gl_context as open_gl_context
 from quadinspect.sim.world import SITE_FRICTION
 
 if TYPE_CHECKING:
     from quadinspect.tasks.imitation import ImitationConfig
 
 GHOST_PREFIX = "ghost/"
-BACKENDS: tuple[str, ...] = ("egl", "osmesa")
 
 
 @dataclass(kw_only=True)
@@ -67,46 +69,6 @@ class PlayConfig:
 
 
 _DEFAULTS = PlayConfig()
-
-
-# --- headless GL ----------------------------------------------------------------------------------------
-def _context_class(backend: str):
-    if backend == "egl":
-        from mujoco.egl import GLContext
-    elif backend == "osmesa":
-        from mujoco.osmesa import GLContext
-    else:
-        raise QuadinspectError(f"MUJOCO_GL={backend!r}: offscreen rendering needs 'egl' or 'osmesa'")
-    return GLContext
-
-
-def open_gl_context(width: int, height: int) -> tuple[Any, str]:
-    """A current offscreen GL context and its backend: ``$MUJOCO_GL`` if set, else EGL, else OSMesa."""
-    wanted = os.environ.get("MUJOCO_GL", "").strip().lower()
-    order = (wanted,) if wanted in BACKENDS else BACKENDS
-    errors = []
-    for backend in order:
-        try:
-            ctx = _context_class(backend)(width, height)
-            ctx.make_current()
-            return ctx, backend
-        except Exception as e:  # ImportError, OSError, EGL/OSMesa errors: try the next backend
-            errors.append(f"{backend}: {type(e).__name__}: {e}".splitlines()[0])
-    raise QuadinspectError(
-        "no headless OpenGL backend works (" + "; ".join(errors) + "); install Debian's "
-        "libegl1 libegl-mesa0 libgl1-mesa-dri (scripts/setup.sh), or libosmesa6 and run with MUJOCO_GL=osmesa "
-        "(one process cannot switch from EGL to OSMesa once OpenGL is loaded)"
-    )
-
-
-def gl_available() -> str | None:
-    """The backend that can render here (a 16×16 probe), or None."""
-    try:
-        ctx, backend = open_gl_context(16, 16)
-    except QuadinspectError:
-        return None
-    ctx.free()
-    return backend
 
 
 # --- scene ----------------------------------------------------------------------------------------------
@@ -162,48 +124,6 @@ def render_spec(ghost_alpha: float):
     spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
     spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
     return spec
-
-
-class OffscreenRenderer:
-    """MuJoCo's offscreen renderer on a context from :func:`open_gl_context` (so the backend does not
-    depend on ``MUJOCO_GL`` having been set before ``mujoco`` was first imported)."""
-
-    def __init__(self, model, width: int, height: int):
-        import mujoco
-
-        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
-        model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
-        self.ctx, self.backend = open_gl_context(width, height)
-        self.model, self.width, self.height = model, width, height
-        self.con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.con)
-        self.scene = mujoco.MjvScene(model, maxgeom=2000)
-        self.option = mujoco.MjvOption()
-        self.option.geomgroup[:] = 1  # robot geoms live in group 3, hidden by default
-        self.camera = mujoco.MjvCamera()
-        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self.rect = mujoco.MjrRect(0, 0, width, height)
-        self._buf = np.empty((height, width, 3), dtype=np.uint8)
-
-    def render(self, data) -> np.ndarray:
-        """RGB frame ``[H, W, 3]`` uint8 of ``data`` seen from :attr:`camera`."""
-        import mujoco
-
-        self.ctx.make_current()
-        mujoco.mjv_updateScene(
-            self.model, data, self.option, mujoco.MjvPerturb(), self.camera, mujoco.mjtCatBit.mjCAT_ALL, self.scene
-        )
-        mujoco.mjr_render(self.rect, self.scene, self.con)
-        mujoco.mjr_readPixels(self._buf, None, self.rect, self.con)
-        return np.flipud(self._buf).copy()
-
-    def close(self) -> None:
-        """Free the GL resources (safe to call twice)."""
-        if self.ctx is not None:
-            self.ctx.make_current()
-            self.con.free()
-            self.ctx.free()
-            self.ctx = None
 
 
 # --- the run --------------------------------------------------------------------------------------------
@@ -282,25 +202,20 @@ def play_primitive(clip: str, out: Path, checkpoint: Path | None = None, cfg: Pl
 def _run(env, net, data, model, renderer: OffscreenRenderer, maps, cfg: PlayConfig, out: Path, clip: str) -> dict:
     """Step the policy at 100 Hz, render at ``cfg.fps``; writes the mp4 and the strip."""
     import imageio.v2 as imageio
-    import mujoco
     import torch
-    from PIL import Image
     from tqdm import tqdm
 
-    jm, gm, sm = maps
     ref = env.ref
     env.forced_clip = torch.zeros(1, dtype=torch.long)
     clip_s = float(ref.length[0] - 1) * env.dt
     seconds = cfg.seconds if cfg.seconds is not None else clip_s
     n_frames = max(1, int(round(seconds * cfg.fps)))
-    offset = np.asarray(cfg.ghost_offset, dtype=np.float64)
     cam = renderer.camera
     cam.distance, cam.azimuth, cam.elevation = cfg.camera_distance, cfg.camera_azimuth, cfg.camera_elevation
     alpha = 1.0 - math.exp(-1.0 / (cfg.fps * max(cfg.camera_smoothing_s, 1e-6)))
+    offset = np.asarray(cfg.ghost_offset, dtype=np.float64)
     look: np.ndarray | None = None
-    obs = env.get_observations()
-    step, resets, falls = 0, 0, 0
-    joint_err, codes = [], []
+    run = _Playback(env, net)
     strip_at = set(np.linspace(0, n_frames - 1, min(cfg.strip_frames, n_frames)).round().astype(int).tolist())
     strip: list[np.ndarray] = []
     video = out / f"{clip}.mp4"
@@ -310,31 +225,8 @@ def _run(env, net, data, model, renderer: OffscreenRenderer, maps, cfg: PlayConf
     )
     try:
         for k in tqdm(range(n_frames), desc=f"play {clip}", unit="frame", mininterval=1.0, leave=False):
-            target = int(round(k / cfg.fps / env.dt))
-            while step < target:
-                with torch.inference_mode():
-                    action, idx, _ = net(obs["proprio"], obs["reference"])
-                obs, _, done, extras = env.step(action)
-                codes.append(int(idx[0]))
-                if bool(done[0]):
-                    resets += 1
-                    falls += int(bool(extras["terminated"][0]))
-                else:
-                    row = int(ref.start[0] + env.frame[0])
-                    joint_err.append(float((ref.joint_pos[row] - env.joint_pos[0]).abs().mean()))
-                step += 1
-            # the robot as simulated, the ghost at the reference frame of this instant (+ offset)
-            q = env.sim.qpos[0]
-            row = int(ref.start[0] + min(int(env.frame[0]), int(ref.length[0]) - 1))
-            g = ref.qpos0[row]
-            data.qpos[jm.root_qpos : jm.root_qpos + 7] = q[sm.root_qpos : sm.root_qpos + 7]
-            data.qpos[jm.qpos] = q[sm.qpos]
-            data.qpos[gm.root_qpos : gm.root_qpos + 7] = g[sm.root_qpos : sm.root_qpos + 7]
-            data.qpos[gm.root_qpos : gm.root_qpos + 3] += offset
-            data.qpos[gm.qpos] = g[sm.qpos]
-            mujoco.mj_kinematics(model, data)
-            centre = 0.5 * (data.qpos[jm.root_qpos : jm.root_qpos + 3] + data.qpos[gm.root_qpos : gm.root_qpos + 3])
-            centre[2] = 0.25
+            run.advance_to(int(round(k / cfg.fps / env.dt)))
+            centre = _pose_scene(env, data, model, maps, offset)
             look = centre.copy() if look is None else look + alpha * (centre - look)
             cam.lookat[:] = look
             frame = renderer.render(data)
@@ -347,11 +239,7 @@ def _run(env, net, data, model, renderer: OffscreenRenderer, maps, cfg: PlayConf
         writer.close()
         tmp_video.unlink(missing_ok=True)
     strip_path = out / f"{clip}_strip.png"
-    w, h = max(1, round(cfg.width * cfg.strip_scale)), max(1, round(cfg.height * cfg.strip_scale))
-    gap = np.full((h, 2, 3), 255, dtype=np.uint8)  # white 2 px between frames
-    tiles = [np.asarray(Image.fromarray(f).resize((w, h), Image.LANCZOS)) for f in strip]
-    img = Image.fromarray(np.concatenate([x for t in tiles for x in (t, gap)][:-1], axis=1))
-    _write_atomic(strip_path, lambda p: img.save(p, format="PNG"))
+    _write_strip(strip, cfg, strip_path)
     return {
         "clip": clip,
         "video": str(video),
@@ -360,14 +248,75 @@ def _run(env, net, data, model, renderer: OffscreenRenderer, maps, cfg: PlayConf
         "fps": cfg.fps,
         "seconds": n_frames / cfg.fps,
         "clip_seconds": clip_s,
-        "policy_steps": step,
-        "resets": resets,
-        "falls_or_lost": falls,
-        "mean_joint_error_rad": float(np.mean(joint_err)) if joint_err else None,
-        "codes_used": len(set(codes)),
+        "policy_steps": run.step,
+        "resets": run.resets,
+        "falls_or_lost": run.falls,
+        "mean_joint_error_rad": float(np.mean(run.joint_err)) if run.joint_err else None,
+        "codes_used": len(set(run.codes)),
         "gl_backend": renderer.backend,
         "size": [cfg.width, cfg.height],
     }
+
+
+class _Playback:
+    """The primitive driving the one-env task, with the counts the summary reports."""
+
+    def __init__(self, env, net) -> None:
+        self.env, self.net = env, net
+        self.obs = env.get_observations()
+        self.step, self.resets, self.falls = 0, 0, 0
+        self.joint_err: list[float] = []
+        self.codes: list[int] = []
+
+    def advance_to(self, target: int) -> None:
+        """Policy steps until ``target`` steps have run in all (an ended episode resets and goes on)."""
+        import torch
+
+        env, ref = self.env, self.env.ref
+        while self.step < target:
+            with torch.inference_mode():
+                action, idx, _ = self.net(self.obs["proprio"], self.obs["reference"])
+            self.obs, _, done, extras = env.step(action)
+            self.codes.append(int(idx[0]))
+            if bool(done[0]):
+                self.resets += 1
+                self.falls += int(bool(extras["terminated"][0]))
+            else:
+                row = int(ref.start[0] + env.frame[0])
+                self.joint_err.append(float((ref.joint_pos[row] - env.joint_pos[0]).abs().mean()))
+            self.step += 1
+
+
+def _pose_scene(env, data, model, maps, offset: np.ndarray) -> np.ndarray:
+    """The robot as simulated and the ghost at the reference frame of this instant (+ ``offset``) into
+    ``data``; returns the point the camera follows."""
+    import mujoco
+
+    jm, gm, sm = maps
+    ref = env.ref
+    q = env.sim.qpos[0]
+    row = int(ref.start[0] + min(int(env.frame[0]), int(ref.length[0]) - 1))
+    g = ref.qpos0[row]
+    data.qpos[jm.root_qpos : jm.root_qpos + 7] = q[sm.root_qpos : sm.root_qpos + 7]
+    data.qpos[jm.qpos] = q[sm.qpos]
+    data.qpos[gm.root_qpos : gm.root_qpos + 7] = g[sm.root_qpos : sm.root_qpos + 7]
+    data.qpos[gm.root_qpos : gm.root_qpos + 3] += offset
+    data.qpos[gm.qpos] = g[sm.qpos]
+    mujoco.mj_kinematics(model, data)
+    centre = 0.5 * (data.qpos[jm.root_qpos : jm.root_qpos + 3] + data.qpos[gm.root_qpos : gm.root_qpos + 3])
+    centre[2] = 0.25
+    return centre
+
+
+def _write_strip(strip: list[np.ndarray], cfg: PlayConfig, path: Path) -> None:
+    """The strip frames side by side, scaled by ``cfg.strip_scale``, 2 px white between them (PNG)."""
+    from PIL import Image
+
+    w, h = max(1, round(cfg.width * cfg.strip_scale)), max(1, round(cfg.height * cfg.strip_scale))
+    gap = np.full((h, 2, 3), 255, dtype=np.uint8)  # white 2 px between frames
+    tiles = [np.asarray(Image.fromarray(f).resize((w, h), Image.LANCZOS)) for f in strip]
+    img = Image.fromarray(np.concatenate([x for t in tiles for x in (t, gap)][:-1], axis=1))
+    _write_atomic(path, lambda p: img.save(p, format="PNG"))
 
 
 def play_primitive_command(
