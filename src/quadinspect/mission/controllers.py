@@ -176,12 +176,19 @@ def _expert(name: str) -> ControllerFactory:
     return make
 
 
+def _skill(model_path: Path | None) -> Controller:
+    from quadinspect.mission.learned import make_skill_controller  # torch only when asked for
+
+    return make_skill_controller(model_path)
+
+
 CONTROLLERS: dict[str, ControllerFactory] = {
     "a1": _expert("a1"),
     "laikago": _expert("laikago"),
     "spirit40": _expert("spirit40"),
     "max": _expert("max"),  # user-supplied URDF: --model path/to/max.urdf
     "go2-expert": _expert("go2"),
+    "go2-skill": _skill,  # the learned Go2 skill policy: --model SKILL.pt (mission/learned.py)
 }
 """Controller name → factory. Extend with :func:`register_controller`."""
 
