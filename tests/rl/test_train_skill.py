@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 
 from quadinspect.rl.primitive import PrimitiveTrainConfig, train_primitive
-from quadinspect.rl.skill import PriorPull, SkillTrainConfig, train_skill
+from quadinspect.rl.skill import PriorPull, SkillPriorConfig, SkillTrainConfig, dagger_beta, train_skill
 from quadinspect.sim.config import SimConfig
 from quadinspect.tasks.imitation import ImitationConfig
 from quadinspect.tasks.navigation import NavigationConfig
@@ -42,6 +42,15 @@ def tiny_primitive(tmp_path_factory) -> Path:
     return out / "student" / "student.pt"
 
 
+def test_dagger_beta_falls_linearly_to_its_floor_and_stays():
+    cfg = SkillPriorConfig(beta_iterations=100, beta_min=0.3)
+    assert dagger_beta(0, cfg) == 1.0
+    assert dagger_beta(50, cfg) == pytest.approx(0.5)
+    assert dagger_beta(70, cfg) == pytest.approx(0.3)
+    assert dagger_beta(1000, cfg) == pytest.approx(0.3)
+    assert dagger_beta(1000, SkillPriorConfig(beta_min=0.0)) == 0.0
+
+
 def test_tiny_skill_run_writes_prior_and_ppo_checkpoints(tiny_primitive: Path, tmp_path: Path):
     cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), save_every=1)
     cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
@@ -53,6 +62,10 @@ def test_tiny_skill_run_writes_prior_and_ppo_checkpoints(tiny_primitive: Path, t
     prior = torch.load(tmp_path / "prior" / "prior.pt", weights_only=False)["student_state_dict"]
     skill = torch.load(tmp_path / "ppo" / "skill.pt", weights_only=False)["actor_state_dict"]
     assert prior.keys() == skill.keys()  # PPO's actor is the prior's network, fine-tuned
+    # The prior's observation normaliser learned from its rollouts (it stayed at identity once).
+    assert prior["obs_normalizer._mean"].abs().sum() > 0 and not torch.allclose(
+        prior["obs_normalizer._std"], torch.ones_like(prior["obs_normalizer._std"])
+    )
     rows = (tmp_path / "ppo" / "progress.jsonl").read_text().splitlines()
     assert len(rows) == 2 and '"prior_ce"' in rows[0]
     assert train_skill(cfg, resume=True)["skill"] == res["skill"]  # finished runs resume to their result

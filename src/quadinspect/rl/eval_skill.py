@@ -21,8 +21,8 @@ import torch
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.checkpoint import load_checkpoint
+from quadinspect.rl.codebook_env import CodebookEnv, make_skill_model, teacher_for
 from quadinspect.rl.motion_matching import MotionMatchingConfig
-from quadinspect.rl.skill import CodebookEnv, _teacher_for, make_skill_model
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
 EVAL_SEED_OFFSET = 2_000_000_000
@@ -56,7 +56,7 @@ def evaluate_skill(
     try:
         obs = env.get_observations()
         if policy == "teacher":
-            teacher = _teacher_for(env.env, primitive, cfg.teacher)
+            teacher = teacher_for(env.env, primitive, cfg.teacher)
             model = None
         else:
             if checkpoint is None:

@@ -84,7 +84,8 @@ class MotionMatchingConfig:
     """Library clips the teacher never uses, by name (besides those the primitive does not track; names
     not in the library are ignored). Laikago's run: the primitive tracks it from frame 0 (6/6), but
     entered mid-gait and steered it fell in 17 of 100 flat episodes (v* 0.9–1.3, where it is the
-    nearest-speed clip); without it 2 of 100 fell there (``quadinspect eval skill flat --policy teacher --teacher.exclude-clips``)."""
+    nearest-speed clip); without it 2 of 100 fell there
+    (``quadinspect eval skill flat --policy teacher --teacher.exclude-clips``)."""
     use_turn_clips: bool = False
     """Use the turn_left/right clips between the turn and spin bearings instead of steering the
     forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
@@ -302,7 +303,8 @@ class MotionMatchingTeacher:
             vel = Q.quat_rotate_inv(hq, Q.quat_rotate(Q.yaw_quat(turn), b.lin_vel[row]))
             up = torch.zeros_like(vel)
             up[:, 2] = 1.0
-            ang = b.ang_vel_body[row] + yaw_rate[:, None] * Q.quat_rotate_inv(Q.quat_mul(Q.yaw_quat(turn), b.quat[row]), up)
+            turned = Q.quat_mul(Q.yaw_quat(turn), b.quat[row])
+            ang = b.ang_vel_body[row] + yaw_rate[:, None] * Q.quat_rotate_inv(turned, up)
             parts += [rel, Q.rot6d(orient), b.joint_pos[row], vel, ang]
         return torch.cat(parts, dim=-1)
 
@@ -334,9 +336,7 @@ class MotionMatchingTeacher:
         the batch's mean nearest-code distance — neighbouring codes that decode to nearly the same action
         share the label instead of one of them being "right"."""
         proprio = obs["proprio"]
-        ref = self.advance(
-            obs["command"], proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat
-        )
+        ref = self.advance(obs["command"], proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat)
         z_e = self.net.encode(proprio, ref)
         _, idx = self.net.quantize(z_e)
         d = torch.cdist(z_e, self.net.codebook).square()

@@ -1,0 +1,129 @@
+"""The skill level's environment side: codes in, joint targets out, and the teacher's labels.
+
+:class:`CodebookEnv` is the rsl-rl ``VecEnv`` whose action is one code index per env, decoded by the
+frozen primitive; :class:`TeacherLabels` adds the motion-matching teacher's code of every step as an
+observation group (for PPO's pull toward the prior); :func:`teacher_for` builds that teacher over the
+clips the primitive tracks.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+
+from quadinspect.errors import QuadinspectError
+from quadinspect.policies.primitive import FrozenPrimitive, load_vqvae, shipped_primitive_path
+from quadinspect.policies.skill import CategoricalDistribution, SkillModel
+from quadinspect.rl.motion_matching import (
+    MotionMatchingConfig,
+    MotionMatchingTeacher,
+    build_clip_bank,
+    untracked_clips,
+)
+from quadinspect.tasks.imitation import ImitationConfig, load_clips
+from quadinspect.tasks.navigation import NavigationEnv
+
+ACTOR_GROUPS = ["proprio", "command", "height_map", "depth", "rays"]
+CRITIC_GROUPS = [*ACTOR_GROUPS, "privileged"]
+
+
+class CodebookEnv:
+    """rsl-rl VecEnv over a :class:`NavigationEnv` whose action is one code index per env ``[N, 1]``."""
+
+    def __init__(self, env: NavigationEnv, primitive: FrozenPrimitive):
+        if primitive.proprio_dim != env.history.buf.shape[1] * env.history.buf.shape[2]:
+            raise QuadinspectError(
+                f"the primitive reads {primitive.proprio_dim} proprioceptive values; the task builds"
+                f" {env.history.buf.shape[1] * env.history.buf.shape[2]} (history {env.cfg.history})"
+            )
+        self.env, self.primitive = env, primitive
+        self.num_envs, self.num_actions, self.device = env.num_envs, 1, "cpu"
+        self.cfg = env.cfg
+        self.max_episode_length = env.max_episode_length
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        return self.env.episode_length_buf
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self.env.episode_length_buf = value
+
+    def get_observations(self) -> TensorDict:
+        return self.env.get_observations()
+
+    def decode(self, codes: torch.Tensor) -> torch.Tensor:
+        """PD targets of code indices ``[N]`` in the current state."""
+        return self.primitive.joint_targets(codes, self.env.history.flat(), self.env.joint_pos)
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        codes = actions.reshape(-1).round().long().clamp(0, self.primitive.num_codes - 1)
+        obs, rew, done, extras = self.env.step_targets(self.decode(codes))
+        extras["codes"] = codes
+        return obs, rew, done, extras
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def make_skill_model(obs: TensorDict, critic: bool = False) -> SkillModel:
+    """The skill network (actor: logits over the 256 codes) or its critic (one value)."""
+    groups = {"actor": ACTOR_GROUPS, "critic": CRITIC_GROUPS}
+    if critic:
+        return SkillModel(obs, groups, "critic", 1)
+    return SkillModel(
+        obs, groups, "actor", 1, distribution_cfg={"class_name": CategoricalDistribution, "num_codes": 256}
+    )
+
+
+def teacher_for(
+    env: NavigationEnv, primitive_path: str | None, cfg: MotionMatchingConfig | None = None
+) -> MotionMatchingTeacher:
+    """The motion-matching teacher over the library clips the primitive tracks (see
+    :func:`~quadinspect.rl.motion_matching.untracked_clips`)."""
+    cfg = cfg or MotionMatchingConfig()
+    net, meta = load_vqvae(primitive_path)
+    offsets = [max(1, round(o / env.dt)) for o in meta["task"]["ref_offsets_s"]]
+    path = Path(primitive_path) if primitive_path else shipped_primitive_path()
+    skip = untracked_clips(path.parent / "eval.json", cfg.min_primitive_success) | set(cfg.exclude_clips)
+    bank = build_clip_bank(load_clips(ImitationConfig()), env.sim.robot, env.dt, exclude=skip)
+    return MotionMatchingTeacher(net, bank, env.num_envs, offsets, env.dt, cfg)
+
+
+class TeacherLabels:
+    """Adds the teacher's code of every step to the observations (group ``teacher_code``, ``[N, 1]``)."""
+
+    def __init__(self, env: CodebookEnv, teacher: MotionMatchingTeacher):
+        self.env, self.teacher = env, teacher
+        self.num_envs, self.num_actions, self.device = env.num_envs, env.num_actions, env.device
+        self.cfg, self.max_episode_length = env.cfg, env.max_episode_length
+        self._obs = self._label(env.get_observations())
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        return self.env.episode_length_buf
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self.env.episode_length_buf = value
+
+    def _label(self, obs: TensorDict) -> TensorDict:
+        e = self.env.env
+        code = self.teacher.act(obs, e)
+        obs["teacher_code"] = code[:, None].float()
+        return obs
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def step(self, actions: torch.Tensor):
+        obs, rew, done, extras = self.env.step(actions)
+        if "done_ids" in extras:
+            self.teacher.reset(extras["done_ids"])
+        self._obs = self._label(obs)
+        return self._obs, rew, done, extras
+
+    def close(self) -> None:
+        self.env.close()

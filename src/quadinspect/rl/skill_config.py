@@ -1,0 +1,77 @@
+"""Configuration of skill training (``quadinspect train skill NAME``): the DAgger prior and PPO stages."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from quadinspect.rl.motion_matching import MotionMatchingConfig
+from quadinspect.tasks.navigation import NavigationConfig
+
+
+@dataclass(kw_only=True)
+class SkillPriorConfig:
+    """DAgger of the motion-matching teacher into the skill network."""
+
+    iterations: int = 300
+    num_steps_per_env: int = 24
+    learning_rate: float = 1e-3
+    epochs: int = 4
+    """Passes per iteration: each draws as many windows as there are envs from the replay and fits them
+    in ``num_mini_batches`` mini-batches (with ``replay_rollouts`` = 1: the rollout just collected)."""
+    num_mini_batches: int = 4
+    replay_rollouts: int = 16
+    """Rollouts kept for the update (dataset aggregation, :mod:`quadinspect.rl.sequence_replay`);
+    1 = on-policy DAgger, the rollout fit and dropped."""
+    beta_iterations: int = 100
+    """β (share of envs the teacher drives) falls linearly from 1 to ``beta_min`` over these iterations."""
+    beta_min: float = 0.5
+    """Floor of β: teacher-driven envs keep walking states in every batch. Without one (β → 0, no replay)
+    the prior forgot them: the committed 225-iteration prior, run on teacher-driven flat episodes, picked
+    the teacher's code 2% of the time and codes whose decoded action lay farther from the teacher's
+    (1.91) than a random code's does (0.77, action units; measured by
+    ``benchmarks/skill/prior_diagnosis.py``)."""
+    label_temperature: float = 0.1
+    """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × mean nearest-code distance; 0 = the teacher's
+    code as a hard label. Measured on flat ground (256 envs): hard labels reached agreement 0.12 after 30
+    iterations; factor 1.0 made the labels nearly uniform (≈ 5.4 nats) and reached 0.16 after 75; 0.1
+    reached 0.29 after 250 — but that prior still does not walk to the target (0 of 30 held-out trials,
+    argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
+    teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
+
+
+@dataclass(kw_only=True)
+class SkillPPOConfig:
+    """Stage 2: recurrent PPO over the codebook (rsl-rl), starting from the prior."""
+
+    iterations: int = 2000
+    num_steps_per_env: int = 24
+    learning_rate: float = 3e-4
+    """Fixed: rsl-rl's adaptive schedule collapsed to its floor in the primitive spike."""
+    num_learning_epochs: int = 4
+    num_mini_batches: int = 4
+    entropy_coef: float = 0.003
+    gamma: float = 0.99
+    lam: float = 0.95
+    prior_coef: float = 0.5
+    """Initial weight of the cross-entropy pull toward the teacher's code."""
+    prior_decay_iterations: int = 500
+    """The pull falls linearly to zero over these iterations."""
+
+
+@dataclass(kw_only=True)
+class SkillTrainConfig:
+    """``quadinspect train skill NAME``."""
+
+    out: str = ""
+    """Run directory; empty = runs/skill/<scenario>."""
+    primitive: str = ""
+    """Frozen primitive checkpoint; empty = the shipped one."""
+    save_every: int = 25
+    keep: int = 2
+    seed: int = 0
+    task: NavigationConfig = field(default_factory=NavigationConfig)
+    prior: SkillPriorConfig = field(default_factory=SkillPriorConfig)
+    ppo: SkillPPOConfig = field(default_factory=SkillPPOConfig)
+    stage: Literal["prior", "ppo", "all"] = "all"
+    """Which stages to run: the DAgger prior, PPO (from the prior when one exists), or both."""

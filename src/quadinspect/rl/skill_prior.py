@@ -1,0 +1,256 @@
+"""Stage 1 of skill training: DAgger of the motion-matching teacher into the skill network.
+
+The skill network runs in the scenario and learns by cross-entropy to pick the teacher's code (soft
+labels over neighbouring codes, :meth:`~quadinspect.rl.motion_matching.MotionMatchingTeacher.act_soft`);
+the teacher drives a share β of the envs (:func:`dagger_beta`), so the student learns on the states its
+own choices lead to while teacher-driven envs keep walking states in every batch. The last rollouts are
+kept (:class:`~quadinspect.rl.sequence_replay.SequenceReplay`) and every update mixes them.
+
+Why DAgger is ours: rsl-rl's ``Distillation`` regresses continuous actions (MSE/Huber) from a
+policy-shaped teacher; here the label is a code index from a scripted, stateful teacher and the loss
+is a cross-entropy through a recurrent student.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+
+from quadinspect.policies.primitive import load_primitive
+from quadinspect.policies.skill import SkillModel
+from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
+from quadinspect.rl.codebook_env import CodebookEnv, make_skill_model, teacher_for
+from quadinspect.rl.motion_matching import MotionMatchingTeacher
+from quadinspect.rl.runlog import (
+    ROLLOUT_THREADS,
+    UPDATE_THREADS,
+    StopFlag,
+    checkpoint_due,
+    config_to_dict,
+    fresh_stage,
+    log_iteration,
+    progress_bar,
+    save_periodic,
+    tensorboard_writer,
+)
+from quadinspect.rl.sequence_replay import SequenceReplay
+from quadinspect.rl.skill_config import SkillPriorConfig, SkillTrainConfig
+from quadinspect.tasks.navigation import NavigationEnv
+
+
+def dagger_beta(iteration: int, cfg: SkillPriorConfig) -> float:
+    """Share of envs the teacher drives at ``iteration``: 1 → ``beta_min`` linearly over ``beta_iterations``."""
+    return max(cfg.beta_min, 1.0 - iteration / max(cfg.beta_iterations, 1))
+
+
+@dataclass
+class _Prior:
+    """Everything one prior stage holds while it runs."""
+
+    env: CodebookEnv
+    teacher: MotionMatchingTeacher
+    student: SkillModel
+    opt: torch.optim.Optimizer
+    gen: torch.Generator
+    replay: SequenceReplay
+    cfg: SkillPriorConfig
+
+
+def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
+    """One rollout of ``num_steps_per_env`` steps into the replay; returns the last observations and stats."""
+    pc, env, n = p.cfg, p.env, p.env.num_envs
+    torch.set_num_threads(ROLLOUT_THREADS)
+    h0 = p.student.get_hidden_state()
+    h0 = tuple(h.clone() for h in h0) if h0 is not None else None
+    seq_obs, seq_label, seq_done = [], [], []
+    st = {"success": 0, "fell": 0, "done": 0, "agree": 0.0, "agree_t": 0.0, "agree_s": 0.0, "v_err": 0.0}
+    with torch.inference_mode():
+        driven = torch.rand(n, generator=p.gen) < beta
+        for _ in range(pc.num_steps_per_env):
+            label, soft = p.teacher.act_soft(obs, env.env, max(pc.label_temperature, 1e-6))
+            s_code = p.student(obs, stochastic_output=False).reshape(-1).long()
+            hit = (s_code == label).float()
+            st["agree"] += float(hit.mean())
+            st["agree_t"] += float(hit[driven].sum()) / max(int(driven.sum()), 1)
+            st["agree_s"] += float(hit[~driven].sum()) / max(int((~driven).sum()), 1)
+            # The normaliser learns here, as PPO's does later (it stayed at identity once, so PPO's first
+            # updates moved every input the prior had been fit on).
+            p.student.update_normalization(obs)
+            seq_obs.append(obs.clone())
+            seq_label.append(soft if pc.label_temperature > 0 else label)
+            obs, _, done, ex = env.step(torch.where(driven, label, s_code)[:, None].float())
+            seq_done.append(done.clone())
+            p.student.reset(done)
+            if "done_ids" in ex:
+                _count_student_episodes(st, ex, ~driven[ex["done_ids"]])
+                p.teacher.reset(ex["done_ids"])
+                driven[ex["done_ids"]] = torch.rand(len(ex["done_ids"]), generator=p.gen) < beta
+    rnn = p.student.rnn.rnn
+    p.replay.add(seq_obs, seq_label, seq_done, h0, (rnn.num_layers, rnn.hidden_size))
+    return obs, {k: v / pc.num_steps_per_env if k.startswith("agree") else v for k, v in st.items()}
+
+
+def _count_student_episodes(st: dict, ex: dict, own: torch.Tensor) -> None:
+    """Tally the episodes that just ended in student-driven envs."""
+    st["done"] += int(own.sum())
+    st["success"] += int((ex["done_success"] & own).sum())
+    st["fell"] += int((ex["done_fell"] & own).sum())
+    st["v_err"] += float(((ex["done_v_bar"] - ex["done_v_cmd"]).abs() * own).sum())
+
+
+def _update(p: _Prior) -> float:
+    """``epochs`` passes of cross-entropy over windows drawn from the replay; returns the mean loss."""
+    torch.set_num_threads(UPDATE_THREADS)
+    pc, total = p.cfg, 0.0
+    for _ in range(pc.epochs):
+        for chunk in p.replay.sample(p.env.num_envs, p.gen).chunk(pc.num_mini_batches):
+            loss = _sequence_loss(p.student, *p.replay.batch(chunk))
+            p.opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(p.student.parameters(), 1.0)
+            p.opt.step()
+            total += loss.item() / (pc.epochs * pc.num_mini_batches)
+    return total
+
+
+def _sequence_loss(
+    student: SkillModel,
+    obs: dict[str, torch.Tensor],
+    label: torch.Tensor,
+    done: torch.Tensor,
+    h0: tuple[torch.Tensor, ...],
+) -> torch.Tensor:
+    """Cross-entropy over a batch of windows (``[T, B, …]``), replaying the LSTM from each window's stored
+    initial state and zeroing it where an episode ended (truncated BPTT over the window). Perception and
+    the FC layer see all T·B steps in one call; only the LSTM steps through time."""
+    steps, batch = done.shape
+    feats = student._features({k: v.flatten(0, 1) for k, v in obs.items()}).reshape(steps, batch, -1)
+    h = tuple(x.clone() for x in h0)
+    keep = (~done).float()[:, None, :, None]
+    outs = []
+    for t in range(steps):
+        out, h = student.rnn.rnn(feats[t : t + 1], h)
+        outs.append(out[0])
+        h = tuple(x * keep[t] for x in h)
+    logits = student.head(torch.cat(outs))
+    return F.cross_entropy(logits, label.flatten(0, 1))  # hard indices or soft label distributions
+
+
+def _row(it: int, env_steps: int, wall_s: float, beta: float, loss: float, st: dict, times: dict) -> dict:
+    """The progress row of one iteration."""
+    done = max(st["done"], 1)
+    return {
+        "iter": it,
+        "env_steps": env_steps,
+        "wall_s": wall_s,
+        "beta": beta,
+        "loss": loss,
+        "agreement": st["agree"],
+        "agreement_teacher_driven": st["agree_t"],
+        "agreement_student_driven": st["agree_s"],
+        "student_episodes": st["done"],
+        "student_success_rate": st["success"] / done,
+        "student_fall_rate": st["fell"] / done,
+        "student_speed_error_mps": st["v_err"] / done,
+        **times,
+    }
+
+
+def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int, float, int]:
+    """Build the env, teacher and student; resume networks and optimiser from the newest checkpoint
+    (episodes and the replay restart). Returns (state, start iteration, wall offset, env-step offset)."""
+    pc = cfg.prior
+    torch.manual_seed(cfg.seed)
+    env = CodebookEnv(
+        NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed)), load_primitive(cfg.primitive or None)
+    )
+    try:
+        teacher = teacher_for(env.env, cfg.primitive or None, pc.teacher)
+        student = make_skill_model(env.get_observations())
+    except BaseException:
+        env.close()
+        raise
+    opt = torch.optim.Adam(student.parameters(), lr=pc.learning_rate)
+    p = _Prior(
+        env, teacher, student, opt, torch.Generator().manual_seed(cfg.seed + 7), SequenceReplay(pc.replay_rollouts), pc
+    )
+    ckpt = newest_checkpoint(out / "checkpoints") if resume else None
+    if ckpt is None:
+        fresh_stage(out)
+        return p, 0, 0.0, 0
+    d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
+    student.load_state_dict(d["student_state_dict"])
+    opt.load_state_dict(d["optimizer_state_dict"])
+    for g in opt.param_groups:  # a resumed run may change the learning rate from the command line
+        g["lr"] = pc.learning_rate
+    return p, d["iter"], d["wall_s"], d["env_steps"]
+
+
+def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | None:
+    """Stage 1 (see the module docstring); returns the final prior checkpoint, None when stopped early."""
+    out = Path(cfg.out or f"runs/skill/{cfg.task.scenario}") / "prior"
+    final = out / "prior.pt"
+    if resume and final.is_file():
+        return final
+    pc = cfg.prior
+    p, start, t_offset, steps_offset = _start(cfg, out, resume)
+    stop = StopFlag()
+    try:
+        writer = tensorboard_writer(out / "tb")
+        obs, n = p.env.get_observations(), p.env.num_envs
+        t0 = time.time() - t_offset
+        bar = progress_bar(pc.iterations, start, "skill prior")
+        it = start
+        while it < pc.iterations:
+            beta = dagger_beta(it, pc)
+            t_roll = time.time()
+            obs, st = _rollout(p, obs, beta)
+            t_upd = time.time()
+            loss = _update(p)
+            times = {"rollout_s": t_upd - t_roll, "update_s": time.time() - t_upd}
+            it += 1
+            bar.update(1)
+            env_steps = steps_offset + (it - start) * pc.num_steps_per_env * n
+            row = _row(it, env_steps, time.time() - t0, beta, loss, st, times)
+            log_iteration(out, writer, "prior", row)
+            bar.set_postfix(loss=f"{loss:.3f}", agree=f"{st['agree']:.2f}", beta=f"{beta:.2f}")
+            if checkpoint_due(it, pc.iterations, cfg.save_every):
+                save_periodic(out, it, cfg.keep, _payload(p, cfg, it, row["wall_s"], env_steps))
+                if stop.requested:
+                    break
+        bar.close()
+        writer.close()
+        if it < pc.iterations:
+            return None
+        save_checkpoint(
+            final,
+            {
+                "kind": "quadinspect.skill_prior",
+                "student_state_dict": p.student.state_dict(),
+                "config": config_to_dict(cfg),
+                "obs_layout": p.env.env.layout,
+                "iter": it,
+            },
+        )
+        return final
+    finally:
+        stop.restore()
+        p.env.close()
+
+
+def _payload(p: _Prior, cfg: SkillTrainConfig, it: int, wall_s: float, env_steps: int) -> dict:
+    """A periodic checkpoint's contents."""
+    return {
+        "student_state_dict": p.student.state_dict(),
+        "optimizer_state_dict": p.opt.state_dict(),
+        "iter": it,
+        "wall_s": wall_s,
+        "env_steps": env_steps,
+        "config": config_to_dict(cfg),
+        "obs_layout": p.env.env.layout,
+    }
