@@ -113,8 +113,6 @@ def test_observation_equals_the_navigation_tasks_for_the_same_state(controller, 
             "rays": np.zeros(ctrl.sensors.rays.num_rays, np.float32),
         }
         seen: list[dict[str, torch.Tensor]] = []
-        build = ctrl.observation
-        ctrl.observation = lambda o, c: seen.append(build(o, c)) or seen[-1]  # record what act() builds
         ctrl.reset(MissionSim(model=None, data=None, robot=ctrl.robot, jmap=jm, world=world, policy_dt_s=env.dt))
         r, rv = jm.root_qpos, jm.root_qvel
         moved, agree = 0.0, 0
@@ -140,10 +138,12 @@ def test_observation_equals_the_navigation_tasks_for_the_same_state(controller, 
             cmd = Command(target_xy=env.target_xy[0].double().numpy(), speed=float(env.v_cmd[0]))
             expected = env.get_observations()
             targets = ctrl.act(ob, cmd)
-            mine = seen[-1]
+            mine = {g: torch.from_numpy(v) for g, v in ctrl.last_observation.items()}  # what the ONNX step built
+            seen.append(mine)
             for g in ACTOR_GROUPS:
                 assert mine[g].shape == expected[g].shape, g
-                assert torch.allclose(mine[g], expected[g], rtol=0, atol=1e-6), (g, k)
+                # equal up to float32 rounding (ONNX Runtime's kernels vs torch's)
+                assert torch.allclose(mine[g], expected[g], rtol=1e-6, atol=1e-6), (g, k)
             # The ONNX step picks the torch network's code (same LSTM history) and decodes it into the
             # targets the training wrapper decodes for the same state.
             with torch.inference_mode():
@@ -158,7 +158,6 @@ def test_observation_equals_the_navigation_tasks_for_the_same_state(controller, 
         assert len(seen) == 60 and (seen[-1]["proprio"] - seen[0]["proprio"]).abs().max() > 0.05, moved
         assert agree == 60
     finally:
-        ctrl.observation = build
         env.close()
 
 
@@ -180,4 +179,4 @@ def test_short_mission_on_a_30m_site_runs_with_the_skill_policy(controller) -> N
     assert rec["counts"]["controller_error"] == 0 and rec["counts"]["nan_action"] == 0, rec["first_controller_error"]
     assert rec["timing"]["sensors_s"] > 0 and rec["timing"]["controller_s"] > 0
     t = controller.timing()
-    assert t["calls"] >= 300 and set(t["per_call_ms"]) == {"observation", "network", "decode"}
+    assert t["calls"] >= 300 and set(t["per_call_ms"]) == {"inputs", "network", "decode"}

@@ -17,18 +17,20 @@ observation normaliser) takes the most likely code (``sample=True`` draws one in
 LSTM state from step to step; a respawn clears it (a new episode). The frozen primitive of the
 checkpoint (:func:`quadinspect.policies.primitive.load_primitive`) decodes the code with s^p into PD
 targets. One robot is a batch of one, where torch's per-operator overhead is the cost (≈ 2.5 ms of
-CPU per step for this small net, single-threaded under ``inference_mode``), so by default the network
-and the decoder run as one ONNX Runtime call (≈ 0.26 ms), exported in memory from the same torch
-modules when the controller is built; ``backend="torch"`` runs the torch modules themselves (the
-reference, and the way to sample codes). The two agree to ~1e-6 in the targets.
+CPU per step for the network alone, single-threaded under ``inference_mode``), so by default the
+whole step — :func:`observation_step` (the s^p history and the command), the network and the
+decoder — runs as one ONNX Runtime call (≈ 0.3 ms), traced from the same torch modules and
+functions when the controller is built; ``backend="torch"`` runs them in torch (the reference, and
+the way to sample codes). The two agree to float32 rounding (~1e-6).
 
-:meth:`SkillController.timing` says where the controller's time goes (observation, network, decode).
+:meth:`SkillController.timing` says where the controller's time goes (inputs, network, decode).
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +44,22 @@ from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.sensors import DepthConfig, HeightMapConfig, RayRingConfig, SensorConfig
 
 SKILL_CONTROLLER = "go2-skill"
+EXTERO: tuple[str, ...] = ("height_map", "depth", "rays")
+STATE_INPUTS: tuple[str, ...] = (
+    "root_pos",
+    "root_quat",
+    "lin_vel",
+    "ang_vel",
+    "joint_pos",
+    "joint_vel",
+    "ground_z",
+    "last_targets",
+    "history",
+    "fresh",
+    "target_xy",
+    "speed",
+)
+"""Inputs of :func:`observation_step` (float32, batch of one)."""
 BACKENDS: tuple[str, ...] = ("onnx", "torch")
 """How the network runs: ONNX Runtime (default, fast) or torch (the reference; needed to sample codes)."""
 
@@ -81,6 +99,7 @@ class SkillController:
         sample: bool = False,
         backend: str = "onnx",
         threads: int = 1,
+        clock: Callable[[], float] = time.perf_counter,
     ):
         from quadinspect.policies.checkpoint import load_checkpoint
         from quadinspect.policies.primitive import load_primitive
@@ -136,120 +155,110 @@ class SkillController:
         self.sample = sample
         self.backend = backend
         self.threads = threads
-        self._session = _onnx_step(self.model, self.primitive, self._dims, threads) if backend == "onnx" else None
-        self._h = np.zeros((1, 1, self.model.rnn.rnn.hidden_size), dtype=np.float32)
-        self._c = np.zeros_like(self._h)
+        self.clock = clock
         self.stand = torch.tensor(self.robot.stand_pose, dtype=torch.float32)
+        hidden = self.model.rnn.rnn.hidden_size
+        self._session = _onnx_step(self, threads) if backend == "onnx" else None
+        self._h = np.zeros((1, 1, hidden), dtype=np.float32)
+        self._c = np.zeros_like(self._h)
+        self._hist = np.zeros((1, self.history_len, self._dims["proprio"] // self.history_len), dtype=np.float32)
+        self._last_targets = self.stand.numpy()[None].copy()
+        self._fresh = np.ones(1, dtype=np.float32)
         self._sim: MissionSim | None = None
-        self._history = None
-        self._last_targets = self.stand[None].clone()
-        self._fresh = True
-        self._joint_pos = self.stand[None].clone()
         self.last_code = -1
-        self._t = {"observation": 0.0, "network": 0.0, "decode": 0.0}
+        self.last_observation: dict[str, np.ndarray] = {}
+        """The actor's observation groups ``[1, dim]`` float32 of the last :meth:`act` (for tests, logs)."""
+        self._t = {"inputs": 0.0, "network": 0.0, "decode": 0.0}
         self._calls = 0
 
     # --- the controller protocol ------------------------------------------------------------------------
     def reset(self, sim: MissionSim) -> None:
-        from quadinspect.tasks.proprio import ProprioHistory
-
         self._sim = sim
-        self._history = ProprioHistory(1, self.history_len)
-        self._fresh = True
+        self._fresh[:] = 1.0  # the next step fills the history with its frame (an episode start)
         self.model.reset()  # zero LSTM state: a respawn starts a new episode
         self._h[:] = 0.0
         self._c[:] = 0.0
 
-    def observation(self, obs: Observation, command: Command) -> dict[str, torch.Tensor]:
-        """The actor's observation groups ``{name: [1, dim] float32}`` for this state and command, as
-        ``NavigationEnv`` builds them; advances the proprioceptive history (call once per step)."""
-        from quadinspect.tasks import quat as Q
-        from quadinspect.tasks.proprio import proprio_frame
-
-        assert self._sim is not None and self._history is not None, "reset() before act()"
-        pos = torch.from_numpy(np.asarray(obs.root_pos, dtype=np.float64)).float()[None]
-        quat = torch.from_numpy(np.asarray(obs.root_quat, dtype=np.float64)).float()[None]
-        joint_pos = torch.from_numpy(np.asarray(obs.joint_pos, dtype=np.float64)).float()[None]
+    def _inputs(self, obs: Observation, command: Command) -> dict[str, np.ndarray]:
+        """float32 ``[1, …]`` arrays of the state, command and sensors (the casts torch's ``.float()`` does)."""
+        assert self._sim is not None, "reset() before act()"
+        f32 = np.float32
         ground = self._sim.world.ground_height(np.array(float(obs.root_pos[0])), np.array(float(obs.root_pos[1])))
-        ground_z = torch.tensor([float(ground)], dtype=torch.float64).float()
-        self._joint_pos = joint_pos
-        targets = joint_pos if self._fresh else self._last_targets
-        frame = proprio_frame(
-            pos[:, 2] - ground_z,
-            quat,
-            joint_pos,
-            torch.from_numpy(np.asarray(obs.lin_vel, dtype=np.float64)).float()[None],
-            torch.from_numpy(np.asarray(obs.ang_vel, dtype=np.float64)).float()[None],
-            torch.from_numpy(np.asarray(obs.joint_vel, dtype=np.float64)).float()[None],
-            targets,
-            self.stand,
-        )
-        if self._fresh:
-            self._history.fill(torch.zeros(1, dtype=torch.long), frame)
-            self._fresh = False
-        else:
-            self._history.push(frame)
-        rel = torch.zeros(1, 3)
-        rel[:, :2] = torch.from_numpy(np.asarray(command.target_xy, dtype=np.float64)).float()[None] - pos[:, :2]
-        local = Q.quat_rotate_inv(Q.heading_quat(quat), rel)
-        speed = torch.tensor([float(command.speed)], dtype=torch.float64).float()
-        out = {
-            "proprio": self._history.flat(),
-            "command": torch.stack((local[:, 0], local[:, 1], speed), dim=-1),
+        x = {
+            "root_pos": np.asarray(obs.root_pos, f32)[None],
+            "root_quat": np.asarray(obs.root_quat, f32)[None],
+            "lin_vel": np.asarray(obs.lin_vel, f32)[None],
+            "ang_vel": np.asarray(obs.ang_vel, f32)[None],
+            "joint_pos": np.asarray(obs.joint_pos, f32)[None],
+            "joint_vel": np.asarray(obs.joint_vel, f32)[None],
+            "ground_z": np.array([float(ground)], f32),
+            "last_targets": self._last_targets,
+            "history": self._hist,
+            "fresh": self._fresh,
+            "target_xy": np.asarray(command.target_xy, f32)[None],
+            "speed": np.array([float(command.speed)], f32),
         }
-        for g in ("height_map", "depth", "rays"):
+        for g in EXTERO:
             a = obs.sensors.get(g)
             if a is None:
                 raise QuadinspectError(f"{SKILL_CONTROLLER}: the runner gave no {g!r} reading")
-            out[g] = torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32)).reshape(1, -1)
-        return out
+            x[g] = np.asarray(a, f32).reshape(1, -1)
+        return x
 
     def act(self, obs: Observation, command: Command) -> np.ndarray:
-        nthreads = torch.get_num_threads()
-        if nthreads != self.threads:
-            torch.set_num_threads(self.threads)
-        try:
-            with torch.inference_mode():
-                t0 = time.perf_counter()
-                o = self.observation(obs, command)
-                t1 = time.perf_counter()
-                if self._session is not None:
-                    feed = {g: o[g].numpy() for g in self.groups}
-                    feed |= {"joint_pos": self._joint_pos.numpy(), "h": self._h, "c": self._c}
-                    code_np, targets_np, self._h, self._c = self._session.run(None, feed)
-                    t2 = time.perf_counter()
-                    code = int(code_np[0])
-                    targets = torch.from_numpy(targets_np)
-                else:
-                    code_t = self.model(o, stochastic_output=self.sample).reshape(-1).long()
-                    t2 = time.perf_counter()
-                    code = int(code_t[0])
-                    targets = self.primitive.joint_targets(code_t, o["proprio"], self._joint_pos)
-                t3 = time.perf_counter()
-        finally:
+        clock = self.clock
+        t0 = clock()
+        x = self._inputs(obs, command)
+        t1 = clock()
+        if self._session is not None:
+            code, targets, self._h, self._c, hist, proprio, cmd = self._session.run(
+                None, x | {"h": self._h, "c": self._c}
+            )
+            t2 = t3 = clock()
+        else:
+            nthreads = torch.get_num_threads()
             if nthreads != self.threads:
-                torch.set_num_threads(nthreads)
-        self._t["observation"] += t1 - t0
+                torch.set_num_threads(self.threads)
+            try:
+                with torch.inference_mode():
+                    t = {k: torch.from_numpy(v) for k, v in x.items()}
+                    proprio_t, cmd_t, hist_t = observation_step(self.stand, **{k: t[k] for k in STATE_INPUTS})
+                    o = {"proprio": proprio_t, "command": cmd_t, **{g: t[g] for g in EXTERO}}
+                    code_t = self.model(o, stochastic_output=self.sample).reshape(-1).long()
+                    t2 = clock()
+                    targets_t = self.primitive.joint_targets(code_t, proprio_t, t["joint_pos"])
+                    t3 = clock()
+            finally:
+                if nthreads != self.threads:
+                    torch.set_num_threads(nthreads)
+            code, targets, hist = code_t.numpy(), targets_t.numpy(), hist_t.numpy()
+            proprio, cmd = proprio_t.numpy(), cmd_t.numpy()
+        self._hist = hist
+        self._last_targets = targets
+        self._fresh = np.zeros(1, dtype=np.float32)
+        self.last_code = int(code[0])
+        self.last_observation = {"proprio": proprio, "command": cmd, **{g: x[g] for g in EXTERO}}
+        self._t["inputs"] += t1 - t0
         self._t["network"] += t2 - t1
         self._t["decode"] += t3 - t2
         self._calls += 1
-        self.last_code = code
-        self._last_targets = targets
-        return targets[0].double().numpy()
+        return targets[0].astype(np.float64)
 
     # --- accounting --------------------------------------------------------------------------------------
     def timing(self) -> dict[str, Any]:
-        """Wall time inside :meth:`act` so far: total seconds and ms per call, per part."""
+        """Time inside :meth:`act` so far (``clock``: wall by default): seconds and ms per call, per part."""
         n = max(self._calls, 1)
         return {
             "calls": self._calls,
             "backend": self.backend,
             "threads": self.threads,
-            "parts": "observation: s^p, command, sensor copies (torch); "
+            "parts": "inputs: float32 state, command and sensor arrays and the terrain height under the base "
+            "(numpy); "
             + (
-                "network: skill net + primitive decoder in one ONNX Runtime call; decode: result copy"
+                "network: one ONNX Runtime call = observation (s^p history, command) + skill net + primitive "
+                "decoder; decode: 0 (inside network)"
                 if self._session is not None
-                else "network: skill net; decode: primitive decoder"
+                else "network: observation_step + skill net (torch); decode: primitive decoder (torch)"
             ),
             **{f"{k}_s": round(v, 3) for k, v in self._t.items()},
             "per_call_ms": {k: round(1000.0 * v / n, 4) for k, v in self._t.items()},
@@ -269,42 +278,66 @@ class SkillController:
         }
 
 
-def _onnx_step(model: torch.nn.Module, primitive, dims: dict[str, int], threads: int):
-    """An ONNX Runtime session of one policy step: observation groups, LSTM state (h, c) and joint
-    positions in; the most likely code, the PD targets and the new LSTM state out. Built from the same
-    modules as the torch path (the network's features, LSTM and head; the primitive's public
-    ``joint_targets`` on the code vector), exported in memory: ≈ 10× less per-call overhead than torch
-    for a batch of one (benchmarks/missions/README.md)."""
+def _onnx_step(ctrl: SkillController, threads: int):
+    """An ONNX Runtime session of one whole policy step: :func:`observation_step`, the skill network
+    (its features, LSTM and head; the most likely code) and the primitive's public ``joint_targets`` on
+    that code's vector, traced from the very torch modules and functions the torch backend runs and
+    exported in memory. Inputs: :meth:`SkillController._inputs` + LSTM state ``h``, ``c``; outputs:
+    code, targets, ``h``, ``c``, the new history and the ``proprio`` and ``command`` groups.
+    One call costs ≈ 10× less than torch's per-operator overhead for a batch of one."""
     import io
     import warnings
 
     import onnxruntime as ort
+
+    model, primitive, stand = ctrl.model, ctrl.primitive, ctrl.stand
+    names = [*STATE_INPUTS, *EXTERO]
 
     class Step(torch.nn.Module):
         def __init__(self) -> None:
             super().__init__()
             self.m = model
             self.register_buffer("codebook", primitive.codebook)
+            self.register_buffer("stand", stand.clone())
 
-        def forward(self, proprio, command, height_map, depth, rays, h, c, joint_pos):
-            obs = {"proprio": proprio, "command": command, "height_map": height_map, "depth": depth, "rays": rays}
-            out, (h2, c2) = self.m.rnn.rnn(self.m._features(obs).unsqueeze(0), (h, c))
+        def forward(self, *args):
+            x = dict(zip([*names, "h", "c"], args, strict=True))
+            proprio, command, history = observation_step(self.stand, **{k: x[k] for k in STATE_INPUTS})
+            obs = {"proprio": proprio, "command": command, **{g: x[g] for g in EXTERO}}
+            out, (h2, c2) = self.m.rnn.rnn(self.m._features(obs).unsqueeze(0), (x["h"], x["c"]))
             code = self.m.distribution.deterministic_output(self.m.head(out.squeeze(0))).reshape(-1).long()
-            return code, primitive.joint_targets(self.codebook[code], proprio, joint_pos), h2, c2
+            targets = primitive.joint_targets(self.codebook[code], proprio, x["joint_pos"])
+            return code, targets, h2, c2, history, proprio, command
 
     hidden = model.rnn.rnn.hidden_size
-    names = ["proprio", "command", "height_map", "depth", "rays"]
-    example = tuple(torch.zeros(1, dims[g]) for g in names)
-    example += (torch.zeros(1, 1, hidden), torch.zeros(1, 1, hidden), torch.zeros(1, 12))
+    frame = ctrl._dims["proprio"] // ctrl.history_len
+    shapes = {
+        "root_pos": (1, 3),
+        "root_quat": (1, 4),
+        "lin_vel": (1, 3),
+        "ang_vel": (1, 3),
+        "joint_pos": (1, 12),
+        "joint_vel": (1, 12),
+        "ground_z": (1,),
+        "last_targets": (1, 12),
+        "history": (1, ctrl.history_len, frame),
+        "fresh": (1,),
+        "target_xy": (1, 2),
+        "speed": (1,),
+        **{g: (1, ctrl._dims[g]) for g in EXTERO},
+        "h": (1, 1, hidden),
+        "c": (1, 1, hidden),
+    }
+    example = tuple(torch.zeros(shapes[k]) for k in [*names, "h", "c"])
     buf = io.BytesIO()
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")
         torch.onnx.export(
             Step().eval(),
             example,
             buf,
-            input_names=[*names, "h", "c", "joint_pos"],
-            output_names=["code", "targets", "h_out", "c_out"],
+            input_names=[*names, "h", "c"],
+            output_names=["code", "targets", "h_out", "c_out", "history_out", "proprio", "command"],
             dynamo=False,
             opset_version=17,
         )
@@ -313,6 +346,45 @@ def _onnx_step(model: torch.nn.Module, primitive, dims: dict[str, int], threads:
     so.inter_op_num_threads = 1
     so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     return ort.InferenceSession(buf.getvalue(), so, providers=["CPUExecutionProvider"])
+
+
+def observation_step(
+    stand: torch.Tensor,
+    *,
+    root_pos: torch.Tensor,
+    root_quat: torch.Tensor,
+    lin_vel: torch.Tensor,
+    ang_vel: torch.Tensor,
+    joint_pos: torch.Tensor,
+    joint_vel: torch.Tensor,
+    ground_z: torch.Tensor,
+    last_targets: torch.Tensor,
+    history: torch.Tensor,
+    fresh: torch.Tensor,
+    target_xy: torch.Tensor,
+    speed: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``proprio`` ``[1, H·46]``, ``command`` ``[1, 3]`` and the new history ``[1, H, 46]`` of one step,
+    as ``NavigationEnv`` builds them: the frame of this state (PD targets of the last step; on a
+    ``fresh`` start the joint angles, and every history slot gets the frame, as at an episode start),
+    pushed into the history; the target in the heading frame and the speed. Pure (no state), so that
+    the torch backend and the traced ONNX step compute the same thing."""
+    from quadinspect.tasks import quat as Q
+    from quadinspect.tasks.proprio import ProprioHistory, proprio_frame
+
+    start = fresh > 0.5
+    targets = torch.where(start[:, None], joint_pos, last_targets)
+    frame = proprio_frame(root_pos[:, 2] - ground_z, root_quat, joint_pos, lin_vel, ang_vel, joint_vel, targets, stand)
+    pushed = ProprioHistory(1, history.shape[1])
+    pushed.buf = history.clone()
+    pushed.push(frame)
+    filled = ProprioHistory(1, history.shape[1])
+    filled.fill(torch.zeros(1, dtype=torch.long), frame)
+    new = torch.where(start[:, None, None], filled.buf, pushed.buf)
+    rel = torch.cat((target_xy - root_pos[:, :2], torch.zeros_like(target_xy[:, :1])), dim=-1)
+    local = Q.quat_rotate_inv(Q.heading_quat(root_quat), rel)
+    command = torch.stack((local[:, 0], local[:, 1], speed), dim=-1)
+    return new.flatten(1), command, new
 
 
 def make_skill_controller(model_path: Path | None) -> SkillController:
@@ -325,4 +397,10 @@ def make_skill_controller(model_path: Path | None) -> SkillController:
     return SkillController(Path(model_path))
 
 
-__all__ = ["SKILL_CONTROLLER", "SkillController", "make_skill_controller", "sensor_config_from_record"]
+__all__ = [
+    "SKILL_CONTROLLER",
+    "SkillController",
+    "make_skill_controller",
+    "observation_step",
+    "sensor_config_from_record",
+]
