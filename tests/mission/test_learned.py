@@ -91,7 +91,7 @@ def test_loads_the_checkpoint_with_its_own_sensors(controller) -> None:
 def test_observation_equals_the_navigation_tasks_for_the_same_state(controller, scenario: str) -> None:
     """Drive a NavigationEnv with the controller's own targets; at every step the controller's
     observation, built from the env's simulator state through the mission interface, equals the env's."""
-    from quadinspect.rl.skill import ACTOR_GROUPS, CodebookEnv
+    from quadinspect.rl.codebook_env import ACTOR_GROUPS, CodebookEnv
     from quadinspect.sim.config import skill_sim_config
     from quadinspect.sim.sensors import SensorSuite
     from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv

@@ -12,7 +12,7 @@ Every policy step (10 ms) the controller builds the observation the skill networ
   the checkpoint's own sensor configuration (the depth image refreshes at its 20 Hz, the phase of the
   refresh is the runner's).
 
-The network (:func:`quadinspect.rl.skill.make_skill_model`, the checkpoint's actor weights and
+The network (:func:`quadinspect.rl.codebook_env.make_skill_model`, the checkpoint's actor weights and
 observation normaliser) takes the most likely code (``sample=True`` draws one instead) and keeps its
 LSTM state from step to step; a respawn clears it (a new episode). The frozen primitive of the
 checkpoint (:func:`quadinspect.policies.primitive.load_primitive`) decodes the code with s^p into PD
@@ -103,7 +103,7 @@ class SkillController:
     ):
         from quadinspect.policies.checkpoint import load_checkpoint
         from quadinspect.policies.primitive import load_primitive
-        from quadinspect.rl.skill import ACTOR_GROUPS, make_skill_model
+        from quadinspect.rl.codebook_env import ACTOR_GROUPS, make_skill_model
         from quadinspect.tasks.navigation import NavigationConfig, observation_layout
 
         checkpoint = Path(checkpoint)
