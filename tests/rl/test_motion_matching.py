@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import torch
 
-from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher, build_clip_bank
+from quadinspect.rl.clip_bank import build_clip_bank
+from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.config import SimConfig
 from quadinspect.tasks.imitation import ImitationConfig, ImitationEnv, load_clips
@@ -124,7 +125,7 @@ def test_anchored_reference_equals_the_imitation_reference_and_runs_ahead_of_a_l
 def test_clips_the_primitive_does_not_track_are_left_out(tmp_path):
     import json
 
-    from quadinspect.rl.motion_matching import untracked_clips
+    from quadinspect.rl.clip_bank import untracked_clips
 
     f = tmp_path / "eval.json"
     f.write_text(json.dumps({"clips": {"a1_run": {"success_rate": 0.5}, "a1_walk": {"success_rate": 1.0}}}))

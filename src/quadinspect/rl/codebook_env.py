@@ -16,12 +16,8 @@ from tensordict import TensorDict
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import FrozenPrimitive, load_vqvae, shipped_primitive_path
 from quadinspect.policies.skill import CategoricalDistribution, SkillModel
-from quadinspect.rl.motion_matching import (
-    MotionMatchingConfig,
-    MotionMatchingTeacher,
-    build_clip_bank,
-    untracked_clips,
-)
+from quadinspect.rl.clip_bank import build_clip_bank, untracked_clips
+from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher
 from quadinspect.tasks.imitation import ImitationConfig, load_clips
 from quadinspect.tasks.navigation import NavigationEnv
 

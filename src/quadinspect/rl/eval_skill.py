@@ -56,92 +56,109 @@ def evaluate_skill(
     try:
         obs = env.get_observations()
         if policy == "teacher":
-            teacher = teacher_for(env.env, primitive, cfg.teacher)
-            model = None
+            model, teacher = None, teacher_for(env.env, primitive, cfg.teacher)
         else:
-            if checkpoint is None:
-                raise QuadinspectError("--checkpoint is required to evaluate a skill network")
-            d = load_checkpoint(checkpoint, ("actor_state_dict",) if policy == "skill" else ("student_state_dict",))
-            model = make_skill_model(obs)
-            try:
-                model.load_state_dict(d["actor_state_dict"] if "actor_state_dict" in d else d["student_state_dict"])
-            except (RuntimeError, KeyError, TypeError, AttributeError) as e:
-                first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-                raise QuadinspectError(
-                    f"{checkpoint}: its weights do not fit the skill network of this task ({first[:200]})"
-                ) from e
-            model.eval()
-        trials: list[dict] = []
-        slot_trial = list(range(n))  # trial index each env is running
-        next_trial = n
-        params = [dict(p) for p in env.env.scenario_params]
-        codes = torch.zeros(0, dtype=torch.long)
-        code_hist = torch.zeros(256, dtype=torch.long)
-        trace: list[tuple[float, float, float]] = []
+            model, teacher = _load_network(obs, checkpoint, policy), None
         t0 = time.time()
-        torch.set_num_threads(1)
-        with torch.inference_mode():
-            while len(trials) < cfg.trials:
-                if model is None:
-                    e = env.env
-                    codes = teacher.act(obs, e)
-                    act = codes[:, None].float()
-                else:
-                    act = model(obs, stochastic_output=cfg.sample)
-                    codes = act.reshape(-1).long()
-                running = torch.tensor([t < cfg.trials for t in slot_trial])
-                code_hist += torch.bincount(codes[running], minlength=256)
-                obs, _, done, ex = env.step(act)
-                if cfg.trace_trial in slot_trial:
-                    k = slot_trial.index(cfg.trace_trial)
-                    trace.append(
-                        (
-                            float(env.env.episode_length_buf[k]) * env.env.dt,
-                            float(ex["v_along"][k]),
-                            float(env.env.v_cmd[k]),
-                        )
-                    )
-                if "done_ids" not in ex:
-                    continue
-                if model is not None:
-                    model.reset(done)
-                else:
-                    teacher.reset(ex["done_ids"])
-                for j, i in enumerate(ex["done_ids"].tolist()):
-                    t = slot_trial[i]
-                    if t < cfg.trials:
-                        trials.append(
-                            {
-                                "trial": t,
-                                "success": bool(ex["done_success"][j]),
-                                "fell": bool(ex["done_fell"][j]),
-                                "timeout": bool(ex["time_outs"][i]),
-                                "avg_speed_mps": float(ex["done_v_bar"][j]),
-                                "speed_cmd_mps": float(ex["done_v_cmd"][j]),
-                                "params": params[i],
-                            }
-                        )
-                    slot_trial[i] = next_trial
-                    next_trial += 1
-                    params[i] = dict(env.env.scenario_params[i])
-        trials.sort(key=lambda r: r["trial"])
-        trials = trials[: cfg.trials]
-        ok = [r for r in trials if r["success"]]
-        doc = {
-            "scenario": task.scenario,
-            "policy": policy,
-            "trials": len(trials),
-            "success_rate": len(ok) / len(trials),
-            "avg_speed_mps": float(np.mean([r["avg_speed_mps"] for r in ok])) if ok else 0.0,
-            "speed_cmd_mps": float(np.mean([r["speed_cmd_mps"] for r in ok])) if ok else 0.0,
-            "falls": sum(r["fell"] for r in trials),
-            "timeouts": sum(r["timeout"] for r in trials),
-            "codes_in_use": int((code_hist > 0).sum()),
-            "teacher": dataclasses.asdict(cfg.teacher) if policy == "teacher" else None,
-            "wall_s": time.time() - t0,
-            "per_trial": trials,
-        }
-        raw = {"code_counts": code_hist.numpy(), "trace": np.array(trace).reshape(-1, 3)}
-        return doc, raw
+        trials, code_hist, trace = _run_trials(env, obs, cfg, model, teacher)
+        doc = _document(task, cfg, policy, trials, code_hist, time.time() - t0)
+        return doc, {"code_counts": code_hist.numpy(), "trace": np.array(trace).reshape(-1, 3)}
     finally:
         env.close()
+
+
+def _load_network(obs, checkpoint: Path | None, policy: str):
+    """The skill network (``policy="skill"``: a PPO checkpoint) or the prior (a prior checkpoint), in eval mode."""
+    if checkpoint is None:
+        raise QuadinspectError("--checkpoint is required to evaluate a skill network")
+    d = load_checkpoint(checkpoint, ("actor_state_dict",) if policy == "skill" else ("student_state_dict",))
+    model = make_skill_model(obs)
+    try:
+        model.load_state_dict(d["actor_state_dict"] if "actor_state_dict" in d else d["student_state_dict"])
+    except (RuntimeError, KeyError, TypeError, AttributeError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise QuadinspectError(
+            f"{checkpoint}: its weights do not fit the skill network of this task ({first[:200]})"
+        ) from e
+    return model.eval()
+
+
+def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> tuple[list[dict], torch.Tensor, list]:
+    """Step all envs until ``cfg.trials`` episodes ended; each env starts a new trial when its episode ends.
+    Returns (per-trial records, code-use histogram, speed trace of ``cfg.trace_trial``)."""
+    n = env.num_envs
+    trials: list[dict] = []
+    slot_trial = list(range(n))  # trial index each env is running
+    next_trial = n
+    params = [dict(p) for p in env.env.scenario_params]
+    code_hist = torch.zeros(256, dtype=torch.long)
+    trace: list[tuple[float, float, float]] = []
+    torch.set_num_threads(1)
+    with torch.inference_mode():
+        while len(trials) < cfg.trials:
+            if model is None:
+                codes = teacher.act(obs, env.env)
+                act = codes[:, None].float()
+            else:
+                act = model(obs, stochastic_output=cfg.sample)
+                codes = act.reshape(-1).long()
+            running = torch.tensor([t < cfg.trials for t in slot_trial])
+            code_hist += torch.bincount(codes[running], minlength=256)
+            obs, _, done, ex = env.step(act)
+            if cfg.trace_trial in slot_trial:
+                k = slot_trial.index(cfg.trace_trial)
+                e = env.env
+                trace.append((float(e.episode_length_buf[k]) * e.dt, float(ex["v_along"][k]), float(e.v_cmd[k])))
+            if "done_ids" not in ex:
+                continue
+            if model is not None:
+                model.reset(done)
+            else:
+                teacher.reset(ex["done_ids"])
+            for j, i in enumerate(ex["done_ids"].tolist()):
+                if slot_trial[i] < cfg.trials:
+                    trials.append(_trial_record(slot_trial[i], ex, i, j, params[i]))
+                slot_trial[i] = next_trial
+                next_trial += 1
+                params[i] = dict(env.env.scenario_params[i])
+    trials.sort(key=lambda r: r["trial"])
+    return trials[: cfg.trials], code_hist, trace
+
+
+def _trial_record(trial: int, ex: dict, env_id: int, j: int, params: dict) -> dict:
+    """One ended trial: ``j`` indexes the ``done_*`` extras, ``env_id`` the per-env ones."""
+    return {
+        "trial": trial,
+        "success": bool(ex["done_success"][j]),
+        "fell": bool(ex["done_fell"][j]),
+        "timeout": bool(ex["time_outs"][env_id]),
+        "avg_speed_mps": float(ex["done_v_bar"][j]),
+        "speed_cmd_mps": float(ex["done_v_cmd"][j]),
+        "params": params,
+    }
+
+
+def _document(
+    task: NavigationConfig,
+    cfg: SkillEvalConfig,
+    policy: str,
+    trials: list[dict],
+    code_hist: torch.Tensor,
+    wall_s: float,
+) -> dict:
+    """The ``eval.json`` document (Table III's columns plus the per-trial records)."""
+    ok = [r for r in trials if r["success"]]
+    return {
+        "scenario": task.scenario,
+        "policy": policy,
+        "trials": len(trials),
+        "success_rate": len(ok) / len(trials),
+        "avg_speed_mps": float(np.mean([r["avg_speed_mps"] for r in ok])) if ok else 0.0,
+        "speed_cmd_mps": float(np.mean([r["speed_cmd_mps"] for r in ok])) if ok else 0.0,
+        "falls": sum(r["fell"] for r in trials),
+        "timeouts": sum(r["timeout"] for r in trials),
+        "codes_in_use": int((code_hist > 0).sum()),
+        "teacher": dataclasses.asdict(cfg.teacher) if policy == "teacher" else None,
+        "wall_s": wall_s,
+        "per_trial": trials,
+    }

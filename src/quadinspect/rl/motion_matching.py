@@ -22,24 +22,13 @@ from proprioception, command and perception (DAgger, :mod:`quadinspect.rl.skill`
 
 from __future__ import annotations
 
-import json
-import math
 from dataclasses import dataclass
-from pathlib import Path
 
-import numpy as np
 import torch
 
-from quadinspect.errors import QuadinspectError
-from quadinspect.motion.clip import Clip
-from quadinspect.motion.kinematics import RobotKinematics, motion_summary
-from quadinspect.motion.mirror import mirror_clip
-from quadinspect.motion.reference import ClipSampler
 from quadinspect.policies.vqvae import VQVAEPolicy
-from quadinspect.robots.spec import RobotSpec
+from quadinspect.rl.clip_bank import CATEGORIES, ClipBank
 from quadinspect.tasks import quat as Q
-
-CATEGORIES: tuple[str, ...] = ("spin_ccw", "spin_cw", "turn_left", "turn_right", "forward")
 
 
 @dataclass(kw_only=True)
@@ -89,102 +78,6 @@ class MotionMatchingConfig:
     use_turn_clips: bool = False
     """Use the turn_left/right clips between the turn and spin bearings instead of steering the
     forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
-
-
-@dataclass
-class ClipBank:
-    """Library clips at the policy rate, concatenated (torch float32), with what each one does."""
-
-    names: list[str]
-    category: list[str]
-    speed: torch.Tensor  # [C] mean forward speed (m/s)
-    start: torch.Tensor  # [C]
-    length: torch.Tensor  # [C]
-    pos: torch.Tensor
-    quat: torch.Tensor
-    yaw: torch.Tensor
-    joint_pos: torch.Tensor
-    joint_vel: torch.Tensor
-    lin_vel: torch.Tensor  # world
-    ang_vel_body: torch.Tensor
-
-
-def _category(gait: str) -> str | None:
-    return {
-        "spin": "spin_ccw",
-        "spin_mirrored": "spin_cw",
-        "turn_left": "turn_left",
-        "turn_right": "turn_right",
-        "walk": "forward",
-        "run": "forward",
-        "fast_run": "forward",
-    }.get(gait)
-
-
-def untracked_clips(eval_json: Path, min_success: float) -> set[str]:
-    """Names of the clips a primitive's ``eval.json`` reports completed in fewer than ``min_success`` of
-    their episodes (empty when the file does not exist)."""
-    if not eval_json.is_file():
-        return set()
-    try:
-        clips = json.loads(eval_json.read_text())["clips"]
-        return {name for name, c in clips.items() if float(c["success_rate"]) < min_success}
-    except (ValueError, KeyError, TypeError) as e:
-        raise QuadinspectError(f"{eval_json}: not a primitive evaluation ({e})") from e
-
-
-def build_clip_bank(
-    clips: list[tuple[str, Clip]], robot: RobotSpec, dt: float, exclude: set[str] | frozenset[str] = frozenset()
-) -> ClipBank:
-    """Resample the clips the teacher uses (spins are mirrored for clockwise turns), except ``exclude``."""
-    kin = RobotKinematics(robot)
-    chosen: list[tuple[str, Clip]] = []
-    for name, clip in clips:
-        if name in exclude:
-            continue
-        if _category(clip.gait) is not None:
-            chosen.append((name, clip))
-        if clip.gait == "spin":
-            chosen.append((name + "_mirrored", mirror_clip(clip)))
-    cats = {_category(c.gait) for _, c in chosen}
-    missing = [c for c in CATEGORIES if c not in cats]
-    if missing:
-        raise QuadinspectError(f"the motion-matching teacher needs clips of every kind; the library lacks {missing}")
-    rows: dict[str, list[np.ndarray]] = {k: [] for k in ("pos", "quat", "jp", "jv", "v", "w")}
-    start, length, speed, total = [], [], [], 0
-    for _, clip in chosen:
-        s = ClipSampler(clip, robot, kin)
-        n = int(math.floor(s.duration / dt + 1e-9)) + 1
-        st = s.sample(np.arange(n) * dt)
-        rows["pos"].append(st.root_pos)
-        rows["quat"].append(st.root_quat)
-        rows["jp"].append(st.joint_pos)
-        rows["jv"].append(st.joint_vel)
-        rows["v"].append(st.root_lin_vel)
-        rows["w"].append(st.root_ang_vel)
-        start.append(total)
-        length.append(n)
-        speed.append(motion_summary(clip)["mean_speed_mps"])
-        total += n
-
-    def t(x: list[np.ndarray]) -> torch.Tensor:
-        return torch.as_tensor(np.concatenate(x), dtype=torch.float32)
-
-    quat = t(rows["quat"])
-    return ClipBank(
-        names=[n for n, _ in chosen],
-        category=[_category(c.gait) or "" for _, c in chosen],
-        speed=torch.tensor(speed, dtype=torch.float32),
-        start=torch.tensor(start),
-        length=torch.tensor(length),
-        pos=t(rows["pos"]),
-        quat=quat,
-        yaw=Q.yaw_of(quat),
-        joint_pos=t(rows["jp"]),
-        joint_vel=t(rows["jv"]),
-        lin_vel=t(rows["v"]),
-        ang_vel_body=t(rows["w"]),
-    )
 
 
 class MotionMatchingTeacher:

@@ -326,24 +326,10 @@ class NavigationEnv:
         elapsed = self.episode_length_buf.float() * self.dt
         v_bar = (self.d0 - d) / elapsed
         arrived = d < cfg.success_radius_m
-        w = cfg.rewards
-        r_dir = reward_direction(yaw, bearing)
-        r_arrive = torch.where(arrived, reward_speed(v_bar, self.v_cmd), torch.zeros_like(d))
-        if cfg.reward_variant == "paper":
-            r_dis = reward_distance_paper(d, self.dist_hist[:, 1], self.d0)
-            r_vel = r_arrive
-        else:
-            # the window is shorter right after a reset: use what there is
-            k = torch.clamp(self.episode_length_buf, max=self.window)
-            d_back = self.dist_hist.gather(1, k[:, None]).squeeze(1)
-            r_dis = reward_distance_progress(d_back - d, self.v_cmd, k.float() * self.dt)
-            r_vel = reward_speed(v_along, self.v_cmd) + cfg.arrival_bonus_steps * r_arrive
-        fell = Q.tilt_angle(self.root_quat) > cfg.max_tilt_rad
-        b = self.bounds
-        xy = self.root_pos[:, :2]
-        # leaving the scenario's walkable area is a fall (the ground may end there)
-        fell |= (xy[:, 0] < b[:, 0]) | (xy[:, 1] < b[:, 1]) | (xy[:, 0] > b[:, 2]) | (xy[:, 1] > b[:, 3])
+        r_dir, r_dis, r_vel = self._reward_terms(d, yaw, bearing, v_along, v_bar, arrived)
+        fell = self._fell()
         terminated = fell | diverged | arrived
+        w = cfg.rewards
         reward = w.direction * r_dir + w.distance * r_dis + w.speed * r_vel
         reward = torch.where(fell | diverged, torch.zeros_like(reward), reward)
         time_out = (self.episode_length_buf >= self.time_limit) & ~terminated
@@ -367,6 +353,34 @@ class NavigationEnv:
             self._reset_envs(ids)
         self._obs = self._observe()
         return self._obs, reward, done, extras
+
+    def _reward_terms(
+        self,
+        d: torch.Tensor,
+        yaw: torch.Tensor,
+        bearing: torch.Tensor,
+        v_along: torch.Tensor,
+        v_bar: torch.Tensor,
+        arrived: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Table II's (r_dir, r_dis, r_vel) as ``cfg.reward_variant`` reads them (see the module docstring)."""
+        cfg = self.cfg
+        r_dir = reward_direction(yaw, bearing)
+        r_arrive = torch.where(arrived, reward_speed(v_bar, self.v_cmd), torch.zeros_like(d))
+        if cfg.reward_variant == "paper":
+            return r_dir, reward_distance_paper(d, self.dist_hist[:, 1], self.d0), r_arrive
+        # the window is shorter right after a reset: use what there is
+        k = torch.clamp(self.episode_length_buf, max=self.window)
+        d_back = self.dist_hist.gather(1, k[:, None]).squeeze(1)
+        r_dis = reward_distance_progress(d_back - d, self.v_cmd, k.float() * self.dt)
+        return r_dir, r_dis, reward_speed(v_along, self.v_cmd) + cfg.arrival_bonus_steps * r_arrive
+
+    def _fell(self) -> torch.Tensor:
+        """Tilted past ``max_tilt_rad``, or out of the scenario's walkable area (the ground may end there)."""
+        fell = Q.tilt_angle(self.root_quat) > self.cfg.max_tilt_rad
+        b = self.bounds
+        xy = self.root_pos[:, :2]
+        return fell | (xy[:, 0] < b[:, 0]) | (xy[:, 1] < b[:, 1]) | (xy[:, 0] > b[:, 2]) | (xy[:, 1] > b[:, 3])
 
     def close(self) -> None:
         self.sim.close()
