@@ -72,3 +72,24 @@ def test_categorical_kl_and_log_prob_are_consistent():
     d2.update(torch.zeros(1, 4))
     kl = (p * (p.log() - torch.full_like(p, 0.25).log())).sum(-1)
     assert torch.allclose(d.kl_divergence(d.params, d2.params), kl, atol=1e-6)
+
+
+def test_sharpening_divides_the_logits_and_keeps_the_most_likely_code():
+    import pytest
+
+    from quadinspect.policies.skill import sharpen_
+
+    obs = _obs()
+    groups = {"actor": ["proprio", "command", "height_map", "depth", "rays"]}
+    m = SkillModel(obs, groups, "actor", 1, distribution_cfg={"class_name": CategoricalDistribution, "num_codes": 256})
+    torch.nn.init.normal_(m.head.weight, std=0.5)
+    before = m.logits(obs, hidden_state=None)
+    m.reset()
+    sharpen_(m, 0.25)
+    after = m.logits(obs)
+    assert torch.allclose(after, before / 0.25, atol=1e-4)
+    assert torch.equal(after.argmax(-1), before.argmax(-1))
+    ent = lambda x: -(x.log_softmax(-1).exp() * x.log_softmax(-1)).sum(-1)  # noqa: E731
+    assert (ent(after) < ent(before)).all()
+    with pytest.raises(ValueError):
+        sharpen_(m, 0.0)

@@ -252,3 +252,13 @@ class SkillModel(nn.Module):
     def update_normalization(self, obs: TensorDict) -> None:
         if self.obs_normalization:
             self.obs_normalizer.update(torch.cat([obs[g] for g in self.vector_groups], dim=-1))
+
+
+def sharpen_(model: SkillModel, temperature: float) -> None:
+    """Divide the model's code logits by ``temperature`` (in place, by scaling the last layer): < 1 makes
+    sampling closer to the most likely code, > 1 flatter; the argmax is unchanged."""
+    if not temperature > 0:
+        raise ValueError(f"temperature must be > 0, got {temperature}")
+    with torch.no_grad():
+        model.head.weight.div_(temperature)
+        model.head.bias.div_(temperature)

@@ -20,6 +20,7 @@ import torch
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
+from quadinspect.policies.skill import sharpen_
 from quadinspect.rl.checkpoint import load_checkpoint
 from quadinspect.rl.codebook_env import CodebookEnv, make_skill_model, teacher_for
 from quadinspect.rl.motion_matching import MotionMatchingConfig
@@ -36,6 +37,8 @@ class SkillEvalConfig:
     seed: int = 1
     sample: bool = False
     """Sample codes from the categorical instead of taking the most likely one."""
+    temperature: float = 1.0
+    """With ``sample``: the logits are divided by this first (< 1 sharper; PPO's ``init_temperature``)."""
     trace_trial: int = 0
     """Trial whose speed is logged every step for the speed-vs-command figure."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
@@ -59,6 +62,8 @@ def evaluate_skill(
             model, teacher = None, teacher_for(env.env, primitive, cfg.teacher)
         else:
             model, teacher = _load_network(obs, checkpoint, policy), None
+            if cfg.sample and cfg.temperature != 1.0:
+                sharpen_(model, cfg.temperature)
         t0 = time.time()
         trials, code_hist, trace = _run_trials(env, obs, cfg, model, teacher)
         doc = _document(task, cfg, policy, trials, code_hist, time.time() - t0)
@@ -159,6 +164,8 @@ def _document(
         "timeouts": sum(r["timeout"] for r in trials),
         "codes_in_use": int((code_hist > 0).sum()),
         "teacher": dataclasses.asdict(cfg.teacher) if policy == "teacher" else None,
+        "sampled": cfg.sample,
+        "temperature": cfg.temperature if cfg.sample else None,
         "wall_s": wall_s,
         "per_trial": trials,
     }

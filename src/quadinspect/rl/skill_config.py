@@ -55,6 +55,9 @@ class SkillPPOConfig:
     lam: float = 0.95
     prior_coef: float = 0.5
     """Initial weight of the cross-entropy pull toward the teacher's code."""
+    init_temperature: float = 1.0
+    """A fresh run from the prior divides the prior's logits by this (:func:`~quadinspect.policies.skill.
+    sharpen_`): PPO samples its codes, and the prior's soft labels leave its distribution broad."""
     prior_decay_iterations: int = 500
     """The pull falls linearly to zero over these iterations."""
 

@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 
 from quadinspect.policies.primitive import load_primitive
-from quadinspect.policies.skill import CategoricalDistribution, SkillModel
+from quadinspect.policies.skill import CategoricalDistribution, SkillModel, sharpen_
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.codebook_env import ACTOR_GROUPS, CRITIC_GROUPS, CodebookEnv, TeacherLabels, teacher_for
 from quadinspect.rl.runlog import (
@@ -126,6 +126,7 @@ def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
         fresh_stage(out)
         if prior is not None:
             alg.get_policy().load_state_dict(load_checkpoint(prior, ("student_state_dict",))["student_state_dict"])
+            sharpen_(alg.get_policy(), pc.init_temperature)
         return base, env, alg, pull, (0, 0.0, 0)
     d = load_checkpoint(ckpt, ("actor_state_dict", "iter"))
     alg.load(d, None, strict=True)
