@@ -55,9 +55,15 @@ class SkillPPOConfig:
     lam: float = 0.95
     prior_coef: float = 0.5
     """Initial weight of the cross-entropy pull toward the teacher's code."""
-    init_temperature: float = 1.0
+    critic_warmup_iterations: int = 30
+    """A fresh run from the prior first trains only the critic for these iterations (the actor frozen):
+    from a random critic, the first PPO updates wrecked the prior (sampled, it reached 26% of 50
+    held-out flat trials; 100 PPO iterations later not one of ≈ 150 training episodes had arrived)."""
+    init_temperature: float = 0.3
     """A fresh run from the prior divides the prior's logits by this (:func:`~quadinspect.policies.skill.
-    sharpen_`): PPO samples its codes, and the prior's soft labels leave its distribution broad."""
+    sharpen_`): PPO samples its codes, and the prior's soft labels leave its distribution broad. The
+    400-iteration flat prior on 50 held-out trials: argmax 46% success (4 falls), sampled at 1.0 26% (18
+    falls), sampled at 0.3 48% (10 falls) (``eval skill --policy prior [--sample --temperature T]``)."""
     prior_decay_iterations: int = 500
     """The pull falls linearly to zero over these iterations."""
 

@@ -152,13 +152,14 @@ def _rollout(env, alg, obs, steps: int) -> tuple[object, dict]:
     return obs, st
 
 
-def _row(it: int, env_steps: int, wall_s: float, st: dict, losses: dict, coef: float) -> dict:
+def _row(it: int, env_steps: int, wall_s: float, st: dict, losses: dict, coef: float, frozen: bool) -> dict:
     """The progress row of one PPO iteration."""
     return {
         "iter": it,
         "env_steps": env_steps,
         "wall_s": wall_s,
         "reward_per_step": st["reward"],
+        "actor_frozen": frozen,
         "episodes": st["done"],
         "success_rate": st["success"] / max(st["done"], 1),
         "fall_rate": st["fell"] / max(st["done"], 1),
@@ -190,11 +191,13 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
             pull.mirror_loss_coeff = prior_coef_at(it, pc)
             obs, st = _rollout(env, alg, obs, pc.num_steps_per_env)
             torch.set_num_threads(UPDATE_THREADS)
+            warmup = prior is not None and it < pc.critic_warmup_iterations
+            alg.get_policy().requires_grad_(not warmup)
             losses = alg.update()
             it += 1
             bar.update(1)
             env_steps = steps_offset + (it - start) * pc.num_steps_per_env * n
-            row = _row(it, env_steps, time.time() - t0, st, losses, pull.mirror_loss_coeff)
+            row = _row(it, env_steps, time.time() - t0, st, losses, pull.mirror_loss_coeff, warmup)
             log_iteration(out, writer, "skill", row)
             bar.set_postfix(succ=f"{row['success_rate']:.2f}", fell=f"{row['fall_rate']:.2f}")
             if checkpoint_due(it, pc.iterations, cfg.save_every):
