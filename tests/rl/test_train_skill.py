@@ -66,14 +66,16 @@ def test_tiny_skill_run_writes_prior_and_ppo_checkpoints(tiny_primitive: Path, t
     assert prior["obs_normalizer._mean"].abs().sum() > 0 and not torch.allclose(
         prior["obs_normalizer._std"], torch.ones_like(prior["obs_normalizer._std"])
     )
-    # both PPO iterations fall in the critic warm-up: the actor's weights are the prior's
-    assert torch.equal(prior["head.weight"], skill["head.weight"]) and torch.equal(
-        prior["fc.0.weight"], skill["fc.0.weight"]
+    # both PPO iterations fall in the critic warm-up: the actor is the prior, its logits divided by T
+    t = cfg.ppo.init_temperature
+    assert torch.allclose(prior["head.weight"] / t, skill["head.weight"]) and torch.allclose(
+        prior["head.bias"] / t, skill["head.bias"]
     )
+    assert torch.equal(prior["fc.0.weight"], skill["fc.0.weight"])
     rows = (tmp_path / "ppo" / "progress.jsonl").read_text().splitlines()
     assert len(rows) == 2 and '"prior_ce"' in rows[0]
     assert train_skill(cfg, resume=True)["skill"] == res["skill"]  # finished runs resume to their result
     cfg.ppo.critic_warmup_iterations, cfg.stage = 0, "ppo"  # without warm-up PPO moves the actor at once
     train_skill(cfg)
     moved = torch.load(tmp_path / "ppo" / "skill.pt", weights_only=False)["actor_state_dict"]
-    assert not torch.equal(prior["head.weight"], moved["head.weight"])
+    assert not torch.allclose(prior["head.weight"] / t, moved["head.weight"])

@@ -25,7 +25,21 @@ ACTOR_GROUPS = ["proprio", "command", "height_map", "depth", "rays"]
 CRITIC_GROUPS = [*ACTOR_GROUPS, "privileged"]
 
 
-class CodebookEnv:
+class _WrapsEnv:
+    """A wrapper whose ``episode_length_buf`` is its inner env's (rsl-rl reads and randomises it)."""
+
+    env: object
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        return self.env.episode_length_buf
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self.env.episode_length_buf = value
+
+
+class CodebookEnv(_WrapsEnv):
     """rsl-rl VecEnv over a :class:`NavigationEnv` whose action is one code index per env ``[N, 1]``."""
 
     def __init__(self, env: NavigationEnv, primitive: FrozenPrimitive):
@@ -38,14 +52,6 @@ class CodebookEnv:
         self.num_envs, self.num_actions, self.device = env.num_envs, 1, "cpu"
         self.cfg = env.cfg
         self.max_episode_length = env.max_episode_length
-
-    @property
-    def episode_length_buf(self) -> torch.Tensor:
-        return self.env.episode_length_buf
-
-    @episode_length_buf.setter
-    def episode_length_buf(self, value: torch.Tensor) -> None:
-        self.env.episode_length_buf = value
 
     def get_observations(self) -> TensorDict:
         return self.env.get_observations()
@@ -88,7 +94,7 @@ def teacher_for(
     return MotionMatchingTeacher(net, bank, env.num_envs, offsets, env.dt, cfg)
 
 
-class TeacherLabels:
+class TeacherLabels(_WrapsEnv):
     """Adds the teacher's code of every step to the observations (group ``teacher_code``, ``[N, 1]``)."""
 
     def __init__(self, env: CodebookEnv, teacher: MotionMatchingTeacher):
@@ -96,14 +102,6 @@ class TeacherLabels:
         self.num_envs, self.num_actions, self.device = env.num_envs, env.num_actions, env.device
         self.cfg, self.max_episode_length = env.cfg, env.max_episode_length
         self._obs = self._label(env.get_observations())
-
-    @property
-    def episode_length_buf(self) -> torch.Tensor:
-        return self.env.episode_length_buf
-
-    @episode_length_buf.setter
-    def episode_length_buf(self, value: torch.Tensor) -> None:
-        self.env.episode_length_buf = value
 
     def _label(self, obs: TensorDict) -> TensorDict:
         e = self.env.env
