@@ -92,3 +92,13 @@ def test_video_renders_an_mp4(run_dir: Path) -> None:
 
     path = render_video(run_dir, VideoConfig(seconds=1.0, max_resets=1, width=160, height=120))
     assert path.stat().st_size > 1000 and path.read_bytes()[4:8] == b"ftyp"
+
+
+def test_model_flag_is_taken_by_max_and_go2_skill_and_refused_by_the_others(tmp_path) -> None:
+    from quadinspect.errors import QuadinspectError
+    from quadinspect.mission.commands import _check_args
+
+    for name in ("max", "go2-skill"):
+        _check_args(tmp_path / "o", name, tmp_path / "m.pt", 2.0, 0.0, None, None)  # accepted
+    with pytest.raises(QuadinspectError, match="takes no model file"):
+        _check_args(tmp_path / "o", "a1", tmp_path / "m.pt", 2.0, 0.0, None, None)

@@ -131,7 +131,7 @@ def test_teleporter_covers_everything_without_resets_and_walks_the_planned_lengt
 
 def test_faller_is_reset_five_times_per_target_then_skipped_at_its_last_position() -> None:
     ctrl = Faller()
-    res = run_mission(_flat_world(), WAYPOINTS, ctrl, MissionConfig(), progress=False)
+    res = run_mission(_flat_world(), WAYPOINTS, ctrl, MissionConfig(carry_past_skipped=False), progress=False)
     rec, m = res.record, res.record["metrics"]
     # The first point is reached on the spawn; each of the other three fails 5 times and is skipped.
     assert [w["outcome"] for w in rec["waypoints"]] == ["reached", "skipped", "skipped", "skipped"]
@@ -148,6 +148,25 @@ def test_faller_is_reset_five_times_per_target_then_skipped_at_its_last_position
     assert gaps.max() < 0.1
     kinds = [e["kind"] for e in rec["events"]]
     assert kinds.count("reset") == 15 and kinds.count("skip") == 3
+
+
+def test_after_a_skip_the_robot_is_carried_to_the_skipped_point() -> None:
+    res = run_mission(_flat_world(), WAYPOINTS, Faller(), MissionConfig(), progress=False)
+    rec, traj = res.record, res.trajectory
+    assert rec["metrics"]["skipped"] == 3 and rec["metrics"]["resets"] == 15
+    carried = [e for e in rec["events"] if e["kind"] == "carried"]
+    assert [e["waypoint"] for e in carried] == [1, 2, 3]
+    # the segment after each of the first two skips starts on the skipped point; within a target the
+    # respawns stay where the robot fell
+    starts = np.flatnonzero(np.diff(traj["segment"]) != 0) + 1
+    first = traj["pos"][starts, :2]
+    gaps = np.hypot(*(first - traj["pos"][starts - 1, :2]).T)
+    jumped = first[gaps > 0.1]
+    assert len(jumped) == 2
+    assert np.hypot(*(jumped - WAYPOINTS[1:3]).T).max() < 0.05
+    # carrying adds nothing to the walked path
+    walked = run_mission(_flat_world(), WAYPOINTS, Faller(), MissionConfig(carry_past_skipped=False), progress=False)
+    assert rec["metrics"]["path_length_m"] == pytest.approx(walked.record["metrics"]["path_length_m"], abs=0.5)
 
 
 def test_stand_still_times_out_after_the_step_limit() -> None:
@@ -178,7 +197,7 @@ def test_broken_controllers_become_counted_resets_and_skips(ctrl: Controller, ki
     pos = res.trajectory["pos"]
     inside = (pos[:, 0] >= b[0]) & (pos[:, 0] <= b[2])
     if kind == "out_of_site":
-        assert not inside.all() and rec["events"][-1]["kind"] == "skip"
+        assert not inside.all() and [e["kind"] for e in rec["events"][-2:]] == ["skip", "carried"]
         # Respawned inside the site: every segment start is inside.
         starts = np.flatnonzero(np.diff(res.trajectory["segment"]) != 0) + 1
         assert (pos[starts, 0] >= 1.0 - 1e-9).all()

@@ -26,7 +26,7 @@ import numpy as np
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import staged_dir
-from quadinspect.mission.controllers import CONTROLLERS, make_controller
+from quadinspect.mission.controllers import CONTROLLERS, TAKES_MODEL, make_controller
 from quadinspect.mission.io import read_json, save_npz, write_json
 from quadinspect.mission.runner import MissionConfig, run_mission
 from quadinspect.terrain.highway import SITE_SIZE_M
@@ -70,7 +70,7 @@ def inspect_command(
         seed: seed of the built site and of the critical-point draw.
         size: side of the built site (m); ignored with --site.
         route: route.json from 'quadinspect plan'; without it the site's route is planned here.
-        model: model file for controllers that need one (max: path to max.urdf).
+        model: model file for controllers that need one (max: path to max.urdf; go2-skill: a skill checkpoint).
         speed: speed command (m/s). Paper: 2.
         max_waypoints: use only the first N route points (quick runs).
         max_time: stop after this much simulated time (s).
@@ -114,8 +114,11 @@ def _check_args(
         raise QuadinspectError(
             f"--controller: unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}"
         )
-    if model is not None and controller != "max":
-        raise QuadinspectError(f"--model {model}: only the max controller takes a model file, not {controller!r}")
+    if model is not None and controller not in TAKES_MODEL:
+        raise QuadinspectError(
+            f"--model {model}: controller {controller!r} takes no model file"
+            f" (these do: {', '.join(sorted(TAKES_MODEL))})"
+        )
     positive(speed, "--speed", "m/s")
     non_negative(video, "--video", "s")
     if max_time is not None:

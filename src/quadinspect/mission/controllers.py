@@ -192,12 +192,21 @@ CONTROLLERS: dict[str, ControllerFactory] = {
 }
 """Controller name → factory. Extend with :func:`register_controller`."""
 
+TAKES_MODEL: set[str] = {"max", "go2-skill"}
+"""Controllers whose factory reads ``--model`` (the others refuse one)."""
 
-def register_controller(name: str, factory: ControllerFactory, *, replace: bool = False) -> None:
-    """Make ``factory`` available as ``--controller NAME``."""
+
+def register_controller(
+    name: str, factory: ControllerFactory, *, replace: bool = False, takes_model: bool = False
+) -> None:
+    """Make ``factory`` available as ``--controller NAME`` (``takes_model``: it reads ``--model``)."""
     if name in CONTROLLERS and not replace:
         raise QuadinspectError(f"controller {name!r} is already registered")
     CONTROLLERS[name] = factory
+    if takes_model:
+        TAKES_MODEL.add(name)
+    else:
+        TAKES_MODEL.discard(name)
 
 
 def make_controller(name: str, model_path: Path | None = None) -> Controller:

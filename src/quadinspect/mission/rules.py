@@ -29,6 +29,12 @@ class MissionConfig:
     """Policy steps allowed for one attempt at a target before it fails (timeout). Paper: 1000."""
     max_consecutive_failures: int = 5
     """Failed attempts in a row after which the target is skipped. Paper: 5."""
+    carry_past_skipped: bool = True
+    """After a skip the robot respawns at the skipped point (its nearest safe spot), as an operator would
+    carry it past the hazard, instead of where it last stood. The paper is silent; staying put trapped
+    every full 120 m baseline in the drainage ditch: the blind experts fell in at x ≈ 12.5 m, could not
+    climb its 26° banks, and failed the remaining ≈ 527 points five times each (8.5–8.9 % coverage,
+    ≈ 2680 resets). Carried respawns are events (``carried``) and add nothing to path or coverage."""
     speed_mps: float = 2.0
     """Desired speed sent with every command (m/s). Paper: 2."""
     friction: float = SITE_FRICTION

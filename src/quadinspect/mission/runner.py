@@ -14,7 +14,8 @@ Rules, each a :class:`MissionConfig` field (paper values as defaults):
   nearest safe spot when that one is steep or obstructed, :mod:`quadinspect.mission.respawn`),
   facing its target, and the step count restarts.
 * A target that fails ``max_consecutive_failures`` (5) times in a row is **skipped** (the fifth
-  failure is still a counted reset) and the next one becomes the target.
+  failure is still a counted reset) and the next one becomes the target; with ``carry_past_skipped``
+  the robot respawns at the skipped point (nearest safe spot) rather than where it stood.
 
 Because every attempt is bounded in steps and every target in attempts, a mission always ends.
 Where the time goes is measured per phase (observation, sensors, controller, physics, bookkeeping)
@@ -103,6 +104,12 @@ class _Mission:
         if self.failures >= self.cfg.max_consecutive_failures:
             self.tally.outcome[t] = "skipped"
             self.event("skip", self.last_xy, failures=self.failures)
+            if self.cfg.carry_past_skipped:
+                gap = float(np.hypot(*(self.wp[t] - self.last_xy)))
+                self.event(
+                    "carried", self.wp[t], from_xy=[round(float(v), 3) for v in self.last_xy], distance_m=round(gap, 3)
+                )
+                self.last_xy = np.asarray(self.wp[t], dtype=float).copy()
             self.target += 1
             self.failures = 0
             self.bar.update(1)

@@ -117,7 +117,8 @@ def _rules(cfg: MissionConfig) -> dict[str, str]:
         "exception, divergence",
         "reset": "every failure; respawn standing at the last position or the nearest safe spot "
         "(respawn config), facing the target; the step count restarts",
-        "skip": f"after {cfg.max_consecutive_failures} consecutive failures on one target (that failure also resets)",
+        "skip": f"after {cfg.max_consecutive_failures} consecutive failures on one target (that failure also resets)"
+        + ("; the robot respawns at the skipped point (nearest safe spot)" if cfg.carry_past_skipped else ""),
         "critical_points": f"{cfg.critical_fraction:.0%} of route points drawn with seed {cfg.seed}",
     }
 
