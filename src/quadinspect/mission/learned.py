@@ -40,26 +40,11 @@ import torch
 from quadinspect.config_keys import upgrade_keys
 from quadinspect.errors import QuadinspectError
 from quadinspect.mission.controllers import Command, MissionSim, Observation
+from quadinspect.mission.learned_step import EXTERO, STATE_INPUTS, observation_step, onnx_step
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.sensors import DepthConfig, HeightMapConfig, RayRingConfig, SensorConfig
 
 SKILL_CONTROLLER = "go2-skill"
-EXTERO: tuple[str, ...] = ("height_map", "depth", "rays")
-STATE_INPUTS: tuple[str, ...] = (
-    "root_pos",
-    "root_quat",
-    "lin_vel",
-    "ang_vel",
-    "joint_pos",
-    "joint_vel",
-    "ground_z",
-    "last_targets",
-    "history",
-    "fresh",
-    "target_xy",
-    "speed",
-)
-"""Inputs of :func:`observation_step` (float32, batch of one)."""
 BACKENDS: tuple[str, ...] = ("onnx", "torch")
 """How the network runs: ONNX Runtime (default, fast) or torch (the reference; needed to sample codes)."""
 
@@ -101,29 +86,11 @@ class SkillController:
         threads: int = 1,
         clock: Callable[[], float] = time.perf_counter,
     ):
-        from quadinspect.policies.checkpoint import load_checkpoint
         from quadinspect.policies.primitive import load_primitive
-        from quadinspect.rl.codebook_env import ACTOR_GROUPS, make_skill_model
-        from quadinspect.tasks.navigation import NavigationConfig, observation_layout
+        from quadinspect.rl.codebook_env import ACTOR_GROUPS
 
         checkpoint = Path(checkpoint)
-        if not checkpoint.is_file():
-            raise QuadinspectError(f"--model {checkpoint}: no such skill checkpoint file")
-        try:
-            d = load_checkpoint(checkpoint, ("actor_state_dict", "config", "obs_layout"))
-        except QuadinspectError as e:
-            raise QuadinspectError(f"--model: {e}") from None
-        task = (d.get("config") or {}).get("task") or {}
-        self.sensors: SensorConfig = sensor_config_from_record(task.get("sensors"))
-        self.history_len = int(task.get("history", 3))
-        nav = NavigationConfig(history=self.history_len, sensors=self.sensors)
-        self.layout = observation_layout(nav)
-        saved = d["obs_layout"]
-        if not all(_same_layout(saved.get(g), self.layout[g]) for g in ACTOR_GROUPS):
-            raise QuadinspectError(
-                f"--model {checkpoint}: its observation layout differs from the navigation task's "
-                f"({', '.join(g for g in ACTOR_GROUPS if not _same_layout(saved.get(g), self.layout[g]))})"
-            )
+        d = self._read_checkpoint(checkpoint)
         self.groups = list(ACTOR_GROUPS)
         self._dims = {g: int(self.layout[g][-1][2]) for g in self.groups}
         prim_path = primitive or ((d.get("config") or {}).get("primitive") or None)
@@ -136,16 +103,7 @@ class SkillController:
                 f"--model {checkpoint}: s^p has {self._dims['proprio']} values, the primitive reads "
                 f"{self.primitive.proprio_dim}"
             )
-        template = {g: torch.zeros(1, self._dims[g]) for g in self.groups}
-        self.model = make_skill_model(template)
-        try:
-            self.model.load_state_dict(d["actor_state_dict"])
-        except (RuntimeError, KeyError, TypeError) as e:
-            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-            raise QuadinspectError(f"--model {checkpoint}: weights do not fit the skill network ({first[:200]})") from e
-        self.model.eval()
-        for p in self.model.parameters():
-            p.requires_grad_(False)
+        self.model = self._network(d, checkpoint)
         if backend not in BACKENDS:
             raise QuadinspectError(f"skill controller backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
         if backend == "onnx" and sample:
@@ -158,7 +116,7 @@ class SkillController:
         self.clock = clock
         self.stand = torch.tensor(self.robot.stand_pose, dtype=torch.float32)
         hidden = self.model.rnn.rnn.hidden_size
-        self._session = _onnx_step(self, threads) if backend == "onnx" else None
+        self._session = onnx_step(self, threads) if backend == "onnx" else None
         self._h = np.zeros((1, 1, hidden), dtype=np.float32)
         self._c = np.zeros_like(self._h)
         self._hist = np.zeros((1, self.history_len, self._dims["proprio"] // self.history_len), dtype=np.float32)
@@ -170,6 +128,46 @@ class SkillController:
         """The actor's observation groups ``[1, dim]`` float32 of the last :meth:`act` (for tests, logs)."""
         self._t = {"inputs": 0.0, "network": 0.0, "decode": 0.0}
         self._calls = 0
+
+    def _read_checkpoint(self, checkpoint: Path) -> dict:
+        """Load the checkpoint; set ``sensors``, ``history_len`` and ``layout`` from its task config and
+        refuse an observation layout that differs from the navigation task's."""
+        from quadinspect.policies.checkpoint import load_checkpoint
+        from quadinspect.rl.codebook_env import ACTOR_GROUPS
+        from quadinspect.tasks.navigation import NavigationConfig, observation_layout
+
+        if not checkpoint.is_file():
+            raise QuadinspectError(f"--model {checkpoint}: no such skill checkpoint file")
+        try:
+            d = load_checkpoint(checkpoint, ("actor_state_dict", "config", "obs_layout"))
+        except QuadinspectError as e:
+            raise QuadinspectError(f"--model: {e}") from None
+        task = (d.get("config") or {}).get("task") or {}
+        self.sensors: SensorConfig = sensor_config_from_record(task.get("sensors"))
+        self.history_len = int(task.get("history", 3))
+        self.layout = observation_layout(NavigationConfig(history=self.history_len, sensors=self.sensors))
+        saved = d["obs_layout"]
+        differ = [g for g in ACTOR_GROUPS if not _same_layout(saved.get(g), self.layout[g])]
+        if differ:
+            raise QuadinspectError(
+                f"--model {checkpoint}: its observation layout differs from the navigation task's ({', '.join(differ)})"
+            )
+        return d
+
+    def _network(self, d: dict, checkpoint: Path):
+        """The skill network with the checkpoint's actor weights, frozen, in eval mode."""
+        from quadinspect.rl.codebook_env import make_skill_model
+
+        model = make_skill_model({g: torch.zeros(1, self._dims[g]) for g in self.groups})
+        try:
+            model.load_state_dict(d["actor_state_dict"])
+        except (RuntimeError, KeyError, TypeError) as e:
+            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise QuadinspectError(f"--model {checkpoint}: weights do not fit the skill network ({first[:200]})") from e
+        model.eval()
+        for p in model.parameters():
+            p.requires_grad_(False)
+        return model
 
     # --- the controller protocol ------------------------------------------------------------------------
     def reset(self, sim: MissionSim) -> None:
@@ -276,115 +274,6 @@ class SkillController:
             "num_codes": self.primitive.num_codes,
             "note": "joint targets = joint_pos + action_scale · decode(code, s^p)",
         }
-
-
-def _onnx_step(ctrl: SkillController, threads: int):
-    """An ONNX Runtime session of one whole policy step: :func:`observation_step`, the skill network
-    (its features, LSTM and head; the most likely code) and the primitive's public ``joint_targets`` on
-    that code's vector, traced from the very torch modules and functions the torch backend runs and
-    exported in memory. Inputs: :meth:`SkillController._inputs` + LSTM state ``h``, ``c``; outputs:
-    code, targets, ``h``, ``c``, the new history and the ``proprio`` and ``command`` groups.
-    One call costs ≈ 10× less than torch's per-operator overhead for a batch of one."""
-    import io
-    import warnings
-
-    import onnxruntime as ort
-
-    model, primitive, stand = ctrl.model, ctrl.primitive, ctrl.stand
-    names = [*STATE_INPUTS, *EXTERO]
-
-    class Step(torch.nn.Module):
-        def __init__(self) -> None:
-            super().__init__()
-            self.m = model
-            self.register_buffer("codebook", primitive.codebook)
-            self.register_buffer("stand", stand.clone())
-
-        def forward(self, *args):
-            x = dict(zip([*names, "h", "c"], args, strict=True))
-            proprio, command, history = observation_step(self.stand, **{k: x[k] for k in STATE_INPUTS})
-            obs = {"proprio": proprio, "command": command, **{g: x[g] for g in EXTERO}}
-            out, (h2, c2) = self.m.rnn.rnn(self.m._features(obs).unsqueeze(0), (x["h"], x["c"]))
-            code = self.m.distribution.deterministic_output(self.m.head(out.squeeze(0))).reshape(-1).long()
-            targets = primitive.joint_targets(self.codebook[code], proprio, x["joint_pos"])
-            return code, targets, h2, c2, history, proprio, command
-
-    hidden = model.rnn.rnn.hidden_size
-    frame = ctrl._dims["proprio"] // ctrl.history_len
-    shapes = {
-        "root_pos": (1, 3),
-        "root_quat": (1, 4),
-        "lin_vel": (1, 3),
-        "ang_vel": (1, 3),
-        "joint_pos": (1, 12),
-        "joint_vel": (1, 12),
-        "ground_z": (1,),
-        "last_targets": (1, 12),
-        "history": (1, ctrl.history_len, frame),
-        "fresh": (1,),
-        "target_xy": (1, 2),
-        "speed": (1,),
-        **{g: (1, ctrl._dims[g]) for g in EXTERO},
-        "h": (1, 1, hidden),
-        "c": (1, 1, hidden),
-    }
-    example = tuple(torch.zeros(shapes[k]) for k in [*names, "h", "c"])
-    buf = io.BytesIO()
-    with warnings.catch_warnings(), torch.no_grad():
-        warnings.simplefilter("ignore")
-        torch.onnx.export(
-            Step().eval(),
-            example,
-            buf,
-            input_names=[*names, "h", "c"],
-            output_names=["code", "targets", "h_out", "c_out", "history_out", "proprio", "command"],
-            dynamo=False,
-            opset_version=17,
-        )
-    so = ort.SessionOptions()
-    so.intra_op_num_threads = threads
-    so.inter_op_num_threads = 1
-    so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    return ort.InferenceSession(buf.getvalue(), so, providers=["CPUExecutionProvider"])
-
-
-def observation_step(
-    stand: torch.Tensor,
-    *,
-    root_pos: torch.Tensor,
-    root_quat: torch.Tensor,
-    lin_vel: torch.Tensor,
-    ang_vel: torch.Tensor,
-    joint_pos: torch.Tensor,
-    joint_vel: torch.Tensor,
-    ground_z: torch.Tensor,
-    last_targets: torch.Tensor,
-    history: torch.Tensor,
-    fresh: torch.Tensor,
-    target_xy: torch.Tensor,
-    speed: torch.Tensor,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """``proprio`` ``[1, H·46]``, ``command`` ``[1, 3]`` and the new history ``[1, H, 46]`` of one step,
-    as ``NavigationEnv`` builds them: the frame of this state (PD targets of the last step; on a
-    ``fresh`` start the joint angles, and every history slot gets the frame, as at an episode start),
-    pushed into the history; the target in the heading frame and the speed. Pure (no state), so that
-    the torch backend and the traced ONNX step compute the same thing."""
-    from quadinspect.tasks import quat as Q
-    from quadinspect.tasks.proprio import ProprioHistory, proprio_frame
-
-    start = fresh > 0.5
-    targets = torch.where(start[:, None], joint_pos, last_targets)
-    frame = proprio_frame(root_pos[:, 2] - ground_z, root_quat, joint_pos, lin_vel, ang_vel, joint_vel, targets, stand)
-    pushed = ProprioHistory(1, history.shape[1])
-    pushed.buf = history.clone()
-    pushed.push(frame)
-    filled = ProprioHistory(1, history.shape[1])
-    filled.fill(torch.zeros(1, dtype=torch.long), frame)
-    new = torch.where(start[:, None, None], filled.buf, pushed.buf)
-    rel = torch.cat((target_xy - root_pos[:, :2], torch.zeros_like(target_xy[:, :1])), dim=-1)
-    local = Q.quat_rotate_inv(Q.heading_quat(root_quat), rel)
-    command = torch.stack((local[:, 0], local[:, 1], speed), dim=-1)
-    return new.flatten(1), command, new
 
 
 def make_skill_controller(model_path: Path | None) -> SkillController:
