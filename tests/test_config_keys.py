@@ -128,10 +128,14 @@ def _saved_sim(path: Path) -> dict:
 
 @pytest.mark.parametrize("path", COMMITTED, ids=lambda p: str(p.relative_to(p.parents[2])))
 def test_committed_configs_and_checkpoints_give_todays_pd_and_physics(path: Path):
-    """The committed configs and checkpoints name the PD gains kp/kd and the torque limits without
-    units; through upgrade_keys they build today's PDConfig (the paper's gains) and PhysicsConfig."""
+    """Committed configs and checkpoints name the PD gains and torque limits without units (older runs) or
+    with them (runs since the rename); through upgrade_keys both build today's PDConfig (the paper's
+    gains) and PhysicsConfig."""
     sim = _saved_sim(path)
-    assert set(sim["pd"]) == {"kp", "kd", "hip_thigh_torque_limit", "calf_torque_limit"}
+    assert set(sim["pd"]) in (
+        {"kp", "kd", "hip_thigh_torque_limit", "calf_torque_limit"},
+        {"kp_nm_per_rad", "kd_nm_s_per_rad", "hip_thigh_torque_limit_nm", "calf_torque_limit_nm"},
+    )
     up = upgrade_keys(sim, SimConfig)
     assert PDConfig(**up["pd"]) == PDConfig()
     assert PhysicsConfig(**up["physics"]) == PhysicsConfig()
