@@ -108,7 +108,7 @@ ppo:
   entropy_coef: 0.003
   gamma: 0.99
   lam: 0.95
-  prior_coef: 0.5
+  prior_coef: 0.0
   critic_warmup_iterations: 30
   init_temperature: 0.3
   prior_decay_iterations: 500
