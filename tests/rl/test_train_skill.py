@@ -9,8 +9,17 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from quadinspect.errors import QuadinspectError
 from quadinspect.rl.primitive import PrimitiveTrainConfig, train_primitive
-from quadinspect.rl.skill import PriorPull, SkillPriorConfig, SkillTrainConfig, dagger_beta, train_skill
+from quadinspect.rl.skill import (
+    PriorPull,
+    SkillPPOConfig,
+    SkillPriorConfig,
+    SkillTrainConfig,
+    dagger_beta,
+    kl_coef_at,
+    train_skill,
+)
 from quadinspect.sim.config import SimConfig
 from quadinspect.tasks.imitation import ImitationConfig
 from quadinspect.tasks.navigation import NavigationConfig
@@ -21,11 +30,36 @@ def test_prior_pull_is_the_negative_log_likelihood_of_the_teacher_codes():
     actor = SimpleNamespace(output_distribution_params=(logits,))
     labels = torch.randint(0, 256, (3, 5, 1))
     batch = SimpleNamespace(observations={"teacher_code": labels.float()}, masks=None)
-    got = PriorPull(0.5).compute_loss(actor, batch, 15)
-    assert torch.allclose(got, F.nll_loss(logits.reshape(-1, 256), labels.reshape(-1)))
+    pull = PriorPull(0.5)
+    got = pull.compute_loss(actor, batch, 15)
+    assert torch.allclose(got, 0.5 * F.nll_loss(logits.reshape(-1, 256), labels.reshape(-1)))
+    assert pull.means()["prior_ce"] == pytest.approx(2 * got.item(), rel=1e-6)
+    assert pull.means() == {"prior_ce": 0.0, "prior_kl": 0.0}  # reset by the call
     perfect = torch.full((3, 5, 256), -1e4).scatter(-1, labels, 0.0)
     actor.output_distribution_params = (perfect,)
     assert PriorPull(0.5).compute_loss(actor, batch, 15).item() == pytest.approx(0.0, abs=1e-6)
+
+
+def test_prior_kl_is_the_policys_divergence_from_the_prior():
+    logp = torch.log_softmax(torch.randn(3, 5, 8), -1)
+    prior = torch.log_softmax(torch.randn(3, 5, 8), -1)
+    actor = SimpleNamespace(output_distribution_params=(logp,))
+    batch = SimpleNamespace(observations={"prior_logp": prior}, masks=None)
+    want = torch.distributions.kl_divergence(
+        torch.distributions.Categorical(logits=logp), torch.distributions.Categorical(logits=prior)
+    ).mean()
+    assert torch.allclose(PriorPull(0.0, 2.0).compute_loss(actor, batch, 15), 2 * want)
+    same = SimpleNamespace(observations={"prior_logp": logp}, masks=None)
+    assert PriorPull(0.0, 2.0).compute_loss(actor, same, 15).item() == pytest.approx(0.0, abs=1e-6)
+    assert PriorPull(0.0, 0.0).compute_loss(actor, batch, 15).item() == 0.0  # terms at 0 are skipped
+
+
+def test_kl_weight_decays_linearly_to_its_floor_or_stays_constant():
+    cfg = SkillPPOConfig(kl_coef=1.0, kl_decay_iterations=100, kl_coef_min=0.2)
+    assert kl_coef_at(0, cfg) == 1.0
+    assert kl_coef_at(50, cfg) == pytest.approx(0.6)
+    assert kl_coef_at(500, cfg) == pytest.approx(0.2)
+    assert kl_coef_at(500, SkillPPOConfig(kl_coef=0.3)) == 0.3
 
 
 @pytest.fixture(scope="module")
@@ -79,3 +113,27 @@ def test_tiny_skill_run_writes_prior_and_ppo_checkpoints(tiny_primitive: Path, t
     train_skill(cfg)
     moved = torch.load(tmp_path / "ppo" / "skill.pt", weights_only=False)["actor_state_dict"]
     assert not torch.allclose(prior["head.weight"] / t, moved["head.weight"])
+
+
+def test_ppo_with_a_kl_term_to_the_frozen_prior(tiny_primitive: Path, tmp_path: Path):
+    import json
+
+    cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), save_every=1, stage="prior")
+    cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1
+    train_skill(cfg)
+    cfg.stage, cfg.ppo.prior_coef, cfg.ppo.kl_coef, cfg.ppo.critic_warmup_iterations = "ppo", 0.0, 0.5, 1
+    cfg.ppo.iterations, cfg.ppo.num_steps_per_env, cfg.ppo.num_mini_batches = 3, 4, 1
+    train_skill(cfg)
+    rows = [json.loads(r) for r in (tmp_path / "ppo" / "progress.jsonl").read_text().splitlines()]
+    assert [r["kl_coef"] for r in rows] == [0.5, 0.5, 0.5]
+    kls = [r["prior_kl"] for r in rows]
+    # while the actor is frozen it is the sharpened prior: only the normaliser's drift separates them
+    assert 0.0 <= kls[0] < 0.05 and all(k >= 0.0 for k in kls)
+    assert kls[-1] > 0.0  # PPO moved the actor away from the prior
+    cfg.ppo.kl_coef = 0.5
+    with pytest.raises(QuadinspectError, match="needs the prior"):
+        (tmp_path / "prior" / "prior.pt").unlink()
+        for f in (tmp_path / "ppo").rglob("*.pt"):
+            f.unlink()
+        train_skill(cfg)

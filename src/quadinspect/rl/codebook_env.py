@@ -2,8 +2,9 @@
 
 :class:`CodebookEnv` is the rsl-rl ``VecEnv`` whose action is one code index per env, decoded by the
 frozen primitive; :class:`TeacherLabels` adds the motion-matching teacher's code of every step as an
-observation group (for PPO's pull toward the prior); :func:`teacher_for` builds that teacher over the
-clips the primitive tracks.
+observation group (for PPO's pull toward the teacher) and :class:`PriorLogits` the frozen prior
+network's log-probabilities over codes (for PPO's KL term); :func:`teacher_for` builds that teacher over
+the clips the primitive tracks.
 """
 
 from __future__ import annotations
@@ -117,6 +118,35 @@ class TeacherLabels(_WrapsEnv):
         if "done_ids" in extras:
             self.teacher.reset(extras["done_ids"])
         self._obs = self._label(obs)
+        return self._obs, rew, done, extras
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class PriorLogits(_WrapsEnv):
+    """Adds a frozen skill network's log-probabilities over the codes to the observations (group
+    ``prior_logp``, ``[N, num_codes]``), its LSTM state reset with the episodes like the actor's."""
+
+    def __init__(self, env, prior: SkillModel):
+        self.env, self.prior = env, prior.eval().requires_grad_(False)
+        self.num_envs, self.num_actions, self.device = env.num_envs, env.num_actions, env.device
+        self.cfg, self.max_episode_length = env.cfg, env.max_episode_length
+        self._obs = self._label(env.get_observations(), None)
+
+    def _label(self, obs: TensorDict, done: torch.Tensor | None) -> TensorDict:
+        with torch.inference_mode():
+            if done is not None:
+                self.prior.reset(done)
+            obs["prior_logp"] = torch.log_softmax(self.prior.logits(obs), dim=-1).clone()
+        return obs
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def step(self, actions: torch.Tensor):
+        obs, rew, done, extras = self.env.step(actions)
+        self._obs = self._label(obs, done)
         return self._obs, rew, done, extras
 
     def close(self) -> None:

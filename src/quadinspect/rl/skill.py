@@ -19,13 +19,14 @@ from quadinspect.rl.codebook_env import (
     ACTOR_GROUPS,
     CRITIC_GROUPS,
     CodebookEnv,
+    PriorLogits,
     TeacherLabels,
     make_skill_model,
     teacher_for,
 )
 from quadinspect.rl.runlog import write_config
 from quadinspect.rl.skill_config import SkillPPOConfig, SkillPriorConfig, SkillTrainConfig
-from quadinspect.rl.skill_ppo import PriorPull, make_skill_ppo, prior_coef_at, train_skill_ppo
+from quadinspect.rl.skill_ppo import PriorPull, kl_coef_at, make_skill_ppo, prior_coef_at, train_skill_ppo
 from quadinspect.rl.skill_prior import dagger_beta, train_skill_prior
 
 _teacher_for = teacher_for  # the name other modules used before the split
@@ -34,12 +35,14 @@ __all__ = [
     "ACTOR_GROUPS",
     "CRITIC_GROUPS",
     "CodebookEnv",
+    "PriorLogits",
     "PriorPull",
     "SkillPPOConfig",
     "SkillPriorConfig",
     "SkillTrainConfig",
     "TeacherLabels",
     "dagger_beta",
+    "kl_coef_at",
     "make_skill_model",
     "make_skill_ppo",
     "prior_coef_at",

@@ -66,6 +66,13 @@ class SkillPPOConfig:
     falls), sampled at 0.3 48% (10 falls) (``eval skill --policy prior [--sample --temperature T]``)."""
     prior_decay_iterations: int = 500
     """The pull falls linearly to zero over these iterations."""
+    kl_coef: float = 0.0
+    """Initial weight of KL(π ‖ π_prior), the policy's divergence from the frozen prior network (sharpened
+    by ``init_temperature``, so the term starts at 0). Unlike the teacher pull it leaves π free wherever
+    the prior is unsure and only penalises mass on codes the prior rules out. 0 = off."""
+    kl_decay_iterations: int = 0
+    """The KL weight falls linearly to ``kl_coef_min`` over these iterations; 0 = constant."""
+    kl_coef_min: float = 0.0
 
 
 @dataclass(kw_only=True)

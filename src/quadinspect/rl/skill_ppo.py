@@ -2,7 +2,8 @@
 
 rsl-rl's PPO runs the skill network as actor (the categorical over codes is ours,
 :class:`~quadinspect.policies.skill.CategoricalDistribution`) and critic; a cross-entropy pull toward the
-teacher's code that decays to zero (:class:`PriorPull`) lets the reward take over from the teacher.
+teacher's code and a KL term to the frozen prior network, each decaying (:class:`PriorPull`), let the
+reward take over from the teacher.
 """
 
 from __future__ import annotations
@@ -14,10 +15,19 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 
+from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.skill import CategoricalDistribution, SkillModel, sharpen_
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
-from quadinspect.rl.codebook_env import ACTOR_GROUPS, CRITIC_GROUPS, CodebookEnv, TeacherLabels, teacher_for
+from quadinspect.rl.codebook_env import (
+    ACTOR_GROUPS,
+    CRITIC_GROUPS,
+    CodebookEnv,
+    PriorLogits,
+    TeacherLabels,
+    make_skill_model,
+    teacher_for,
+)
 from quadinspect.rl.runlog import (
     ROLLOUT_THREADS,
     UPDATE_THREADS,
@@ -35,21 +45,25 @@ from quadinspect.tasks.navigation import NavigationEnv
 
 
 class PriorPull:
-    """A cross-entropy pull of the policy toward the motion-matching teacher's code, ``coef · CE``.
+    """PPO's pull toward the prior: ``ce_coef · CE(teacher code) + kl_coef · KL(π ‖ π_prior)``.
 
     Plugged into rsl-rl's PPO through the auxiliary-loss slot its symmetry extension uses (``augment_batch``
     + ``compute_loss`` + ``mirror_loss_coeff``): PPO adds ``mirror_loss_coeff · compute_loss(...)`` to its
     loss after the actor's forward pass on each mini-batch, which is exactly where the policy's log-probs
     over codes for the batch are available. (rsl-rl refuses symmetry for recurrent policies at
     construction, so the object is attached afterwards.) The teacher's code of every step travels in the
-    rollout storage as the observation group ``teacher_code``.
+    rollout storage as the observation group ``teacher_code`` (:class:`TeacherLabels`), the frozen prior's
+    log-probabilities as ``prior_logp`` (:class:`PriorLogits`). The weights are set per iteration; a term
+    at 0 is not computed. ``means()`` returns each term's mean over the mini-batches since the last call.
     """
 
     use_data_augmentation = False
     use_mirror_loss = True
+    mirror_loss_coeff = 1.0
 
-    def __init__(self, coef: float):
-        self.mirror_loss_coeff = coef
+    def __init__(self, ce_coef: float, kl_coef: float = 0.0):
+        self.ce_coef, self.kl_coef = ce_coef, kl_coef
+        self._sums, self._n = {"prior_ce": 0.0, "prior_kl": 0.0}, 0
 
     def augment_batch(self, batch, original_batch_size: int) -> None:
         """No augmentation: the batch is used as it is."""
@@ -58,10 +72,30 @@ class PriorPull:
         from rsl_rl.utils import unpad_trajectories
 
         log_probs = actor.output_distribution_params[0]
-        label = batch.observations["teacher_code"]
-        if batch.masks is not None:
-            label = unpad_trajectories(label, batch.masks)
-        return F.nll_loss(log_probs.reshape(-1, log_probs.shape[-1]), label.reshape(-1).long())
+        log_probs = log_probs.reshape(-1, log_probs.shape[-1])
+
+        def group(name: str) -> torch.Tensor:
+            x = batch.observations[name]
+            return unpad_trajectories(x, batch.masks) if batch.masks is not None else x
+
+        loss = log_probs.new_zeros(())
+        self._n += 1
+        if self.ce_coef > 0:
+            ce = F.nll_loss(log_probs, group("teacher_code").reshape(-1).long())
+            self._sums["prior_ce"] += ce.item()
+            loss = loss + self.ce_coef * ce
+        if self.kl_coef > 0:
+            prior = group("prior_logp").reshape(log_probs.shape)
+            kl = (log_probs.exp() * (log_probs - prior)).sum(-1).mean()
+            self._sums["prior_kl"] += kl.item()
+            loss = loss + self.kl_coef * kl
+        return loss
+
+    def means(self) -> dict[str, float]:
+        """Mean of each term over the mini-batches since the last call (then reset)."""
+        out = {k: v / max(self._n, 1) for k, v in self._sums.items()}
+        self._sums, self._n = dict.fromkeys(self._sums, 0.0), 0
+        return out
 
 
 def make_skill_ppo(env, ppo: SkillPPOConfig):
@@ -100,6 +134,24 @@ def prior_coef_at(iteration: int, cfg: SkillPPOConfig) -> float:
     return cfg.prior_coef * max(0.0, 1.0 - iteration / max(cfg.prior_decay_iterations, 1))
 
 
+def kl_coef_at(iteration: int, cfg: SkillPPOConfig) -> float:
+    """Weight of KL(π ‖ π_prior): ``kl_coef`` falling linearly to ``kl_coef_min`` over ``kl_decay_iterations``
+    (constant when that is 0)."""
+    if cfg.kl_decay_iterations <= 0:
+        return cfg.kl_coef
+    f = min(1.0, iteration / cfg.kl_decay_iterations)
+    return cfg.kl_coef + f * (cfg.kl_coef_min - cfg.kl_coef)
+
+
+def _frozen_prior(obs, prior: Path, temperature: float) -> SkillModel:
+    """The prior network as PPO's fixed reference: its logits divided by ``temperature`` like the actor's
+    starting point, so KL(π ‖ π_prior) is 0 at the first update."""
+    model = make_skill_model(obs)
+    model.load_state_dict(load_checkpoint(prior, ("student_state_dict",))["student_state_dict"])
+    sharpen_(model, temperature)
+    return model
+
+
 def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
     """Env (with teacher labels while the pull is on), PPO, and the iteration/wall/step offsets of a resume;
     a fresh run starts its actor from the prior when one is given."""
@@ -109,17 +161,19 @@ def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
         NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed + 11)), load_primitive(cfg.primitive or None)
     )
     try:
-        env = (
-            TeacherLabels(base, teacher_for(base.env, cfg.primitive or None, cfg.prior.teacher))
-            if pc.prior_coef > 0
-            else base
-        )
+        env = base
+        if pc.prior_coef > 0:
+            env = TeacherLabels(env, teacher_for(base.env, cfg.primitive or None, cfg.prior.teacher))
+        if pc.kl_coef > 0:
+            if prior is None:
+                raise QuadinspectError("--ppo.kl-coef needs the prior (run --stage prior first)")
+            env = PriorLogits(env, _frozen_prior(base.get_observations(), prior, pc.init_temperature))
         alg = make_skill_ppo(env, pc)
     except BaseException:
         base.close()
         raise
-    pull = PriorPull(pc.prior_coef)
-    if pc.prior_coef > 0:
+    pull = PriorPull(pc.prior_coef, pc.kl_coef)
+    if pc.prior_coef > 0 or pc.kl_coef > 0:
         alg.symmetry = pull
     ckpt = newest_checkpoint(out / "checkpoints") if resume else None
     if ckpt is None:
@@ -152,7 +206,7 @@ def _rollout(env, alg, obs, steps: int) -> tuple[object, dict]:
     return obs, st
 
 
-def _row(it: int, env_steps: int, wall_s: float, st: dict, losses: dict, coef: float, frozen: bool) -> dict:
+def _row(it: int, env_steps: int, wall_s: float, st: dict, losses: dict, pull: PriorPull, frozen: bool) -> dict:
     """The progress row of one PPO iteration."""
     return {
         "iter": it,
@@ -164,11 +218,12 @@ def _row(it: int, env_steps: int, wall_s: float, st: dict, losses: dict, coef: f
         "success_rate": st["success"] / max(st["done"], 1),
         "fall_rate": st["fell"] / max(st["done"], 1),
         "speed_error_mps": st["v_err"] / max(st["success"], 1),
-        "prior_coef": coef,
+        "prior_coef": pull.ce_coef,
+        "kl_coef": pull.kl_coef,
         "loss_value": losses["value"],
         "loss_surrogate": losses["surrogate"],
         "code_entropy": losses["entropy"],
-        "prior_ce": losses.get("symmetry", 0.0),
+        **pull.means(),
     }
 
 
@@ -188,7 +243,7 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
         bar = progress_bar(pc.iterations, start, f"skill {cfg.task.scenario}")
         it = start
         while it < pc.iterations:
-            pull.mirror_loss_coeff = prior_coef_at(it, pc)
+            pull.ce_coef, pull.kl_coef = prior_coef_at(it, pc), kl_coef_at(it, pc)
             obs, st = _rollout(env, alg, obs, pc.num_steps_per_env)
             torch.set_num_threads(UPDATE_THREADS)
             warmup = prior is not None and it < pc.critic_warmup_iterations
@@ -197,7 +252,7 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
             it += 1
             bar.update(1)
             env_steps = steps_offset + (it - start) * pc.num_steps_per_env * n
-            row = _row(it, env_steps, time.time() - t0, st, losses, pull.mirror_loss_coeff, warmup)
+            row = _row(it, env_steps, time.time() - t0, st, losses, pull, warmup)
             log_iteration(out, writer, "skill", row)
             bar.set_postfix(succ=f"{row['success_rate']:.2f}", fell=f"{row['fall_rate']:.2f}")
             if checkpoint_due(it, pc.iterations, cfg.save_every):
