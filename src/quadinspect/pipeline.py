@@ -1,10 +1,11 @@
 """The main job on the built-in defaults: every stage that has shipped artefacts, in order.
 
-Today: build the default highway site (Sec. III.A), plan its coverage route (Algorithm 1) and run an
+Today: build the default highway site (Sec. III.A), plan its coverage route (Algorithm 1), run an
 inspection mission over it with the best controller the package ships (``go2-expert`` until the
 learned inspection policy lands; the first ``mission_time`` simulated seconds by default, the whole
-route with ``--mission-time 0``). Each stage is the same function its own ``quadinspect``
-subcommand runs, reading and writing files only.
+route with ``--mission-time 0``) and write the Table IV-style report of that mission beside the
+paper's rows. ``--quick`` does the same on a small site for a first look and the tests. Each stage is
+the same function its own ``quadinspect`` subcommand runs, reading and writing files only.
 """
 
 from __future__ import annotations
@@ -20,6 +21,11 @@ from quadinspect.plan_command import plan_command
 from quadinspect.terrain.commands import site_build_command
 from quadinspect.terrain.highway import SITE_SIZE_M, SiteConfig
 
+QUICK_SIZE_M = 30.0
+"""Site side of ``--quick`` (m)."""
+QUICK_MISSION_S = 60.0
+"""Simulated mission seconds of ``--quick``."""
+
 
 def pipeline_command(
     out: Path = Path("runs/pipeline"),
@@ -27,8 +33,9 @@ def pipeline_command(
     size: float = SITE_SIZE_M,
     controller: str = "go2-expert",
     mission_time: float = 600.0,
+    quick: bool = False,
 ) -> int:
-    """Run the shipped pipeline: highway site → coverage route → inspection mission. Writes
+    """Run the shipped pipeline: highway site → coverage route → inspection mission → report. Writes
     ``OUT/pipeline.json``.
 
     Args:
@@ -36,14 +43,18 @@ def pipeline_command(
         seed: Site seed.
         size: Site side length (m).
         controller: Controller of the mission (see 'quadinspect inspect --help').
-        mission_time: Simulated seconds of the mission (0 = the whole route; ≈ 1/7 of it in wall time here).
+        mission_time: Simulated seconds of the mission (0 = the whole route; ≈ 1/4 of it in wall time here).
+        quick: A 30 m site and a 60 s mission (where --size / --mission-time are left at their defaults).
     """
+    if quick:
+        size = QUICK_SIZE_M if size == SITE_SIZE_M else size
+        mission_time = QUICK_MISSION_S if mission_time == 600.0 else mission_time
     _check_args(size, controller, mission_time)
     ensure_dir(out, "--out")
     t0 = time.perf_counter()
     site_dir, route_dir, mission_dir = out / "site", out / "route", out / "mission"
     rc, stages = _run_stages(site_dir, route_dir, mission_dir, seed, size, controller, mission_time)
-    summary = {"seed": seed, "size_m": size, "stages": stages, "ok": rc == 0}
+    summary = {"seed": seed, "size_m": size, "mission_time_s": mission_time, "stages": stages, "ok": rc == 0}
     if rc == 0:
         summary |= _results(site_dir, route_dir, mission_dir, controller)
     write_json(out / "pipeline.json", summary, indent=2)
@@ -91,10 +102,16 @@ def _run_stages(
             progress=False,
         )
 
+    def report() -> int:
+        from quadinspect.report.table import report_command
+
+        return report_command([mission_dir], out=mission_dir.parent / "report")
+
     runs = [
         ("site", site_dir, lambda: site_build_command(out=site_dir, site=SiteConfig(seed=seed, size_m=size))),
         ("plan", route_dir, lambda: plan_command(site=site_dir, out=route_dir)),
         ("mission", mission_dir, mission),
+        ("report", mission_dir.parent / "report", report),
     ]
     rc, stages = 0, []
     for stage, where, run in runs:
@@ -116,5 +133,6 @@ def _results(site_dir: Path, route_dir: Path, mission_dir: Path, controller: str
         "num_waypoints": route["num_waypoints"],
         "planned_length_m": route["planned_length_m"],
         "figures": [str(site_dir / "site.png"), str(route_dir / "route.png")],
+        "report": str(mission_dir.parent / "report" / "table.md"),
         "mission": {"controller": controller, **mission["metrics"]},
     }
