@@ -2,8 +2,8 @@
 
 Today: build the default highway site (Sec. III.A), plan its coverage route (Algorithm 1), run an
 inspection mission over it with the best controller the package ships (``go2-expert`` until the
-learned inspection policy lands; the first ``mission_time`` simulated seconds by default, the whole
-route with ``--mission-time 0``) and write the Table IV-style report of that mission beside the
+learned inspection policy lands; the whole route by default, the first ``mission_time`` simulated
+seconds with ``--mission-time``) and write the Table IV-style report of that mission beside the
 paper's rows. ``--quick`` does the same on a small site for a first look and the tests. Each stage is
 the same function its own ``quadinspect`` subcommand runs, reading and writing files only.
 """
@@ -30,9 +30,9 @@ QUICK_MISSION_S = 60.0
 def pipeline_command(
     out: Path = Path("runs/pipeline"),
     seed: int = 0,
-    size: float = SITE_SIZE_M,
+    size: float | None = None,
     controller: str = "go2-expert",
-    mission_time: float = 600.0,
+    mission_time: float | None = None,
     quick: bool = False,
 ) -> int:
     """Run the shipped pipeline: highway site → coverage route → inspection mission → report. Writes
@@ -41,14 +41,16 @@ def pipeline_command(
     Args:
         out: Output folder (``site/``, ``route/`` and ``mission/`` are written inside).
         seed: Site seed.
-        size: Site side length (m).
+        size: Site side length (m); default 120 (30 with --quick).
         controller: Controller of the mission (see 'quadinspect inspect --help').
-        mission_time: Simulated seconds of the mission (0 = the whole route; ≈ 1/4 of it in wall time here).
-        quick: A 30 m site and a 60 s mission (where --size / --mission-time are left at their defaults).
+        mission_time: Simulated seconds of the mission; default the whole route (≈ 4300 s for
+            go2-expert, ≈ 14 min wall here), 60 s with --quick; 0 = the whole route.
+        quick: A 30 m site and a 60 s mission (unless --size / --mission-time say otherwise).
     """
-    if quick:
-        size = QUICK_SIZE_M if size == SITE_SIZE_M else size
-        mission_time = QUICK_MISSION_S if mission_time == 600.0 else mission_time
+    if size is None:
+        size = QUICK_SIZE_M if quick else SITE_SIZE_M
+    if mission_time is None:
+        mission_time = QUICK_MISSION_S if quick else 0.0
     _check_args(size, controller, mission_time)
     ensure_dir(out, "--out")
     t0 = time.perf_counter()
