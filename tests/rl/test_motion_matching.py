@@ -132,5 +132,7 @@ def test_clips_the_primitive_does_not_track_are_left_out(tmp_path):
     skip = untracked_clips(f, 0.9)
     assert skip == {"a1_run"}
     assert untracked_clips(tmp_path / "missing.json", 0.9) == set()
+    # a library clip the primitive was never evaluated on (added after it was trained) is left out too
+    assert untracked_clips(f, 0.9, ["a1_walk", "a1_run", "a1_crawl"]) == {"a1_run", "a1_crawl"}
     bank = build_clip_bank(load_clips(ImitationConfig()), go2_robot(), 0.01, exclude=skip)
     assert "a1_run" not in bank.names and "a1_walk" in bank.names

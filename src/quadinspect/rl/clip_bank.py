@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,16 +57,18 @@ def _category(gait: str) -> str | None:
     }.get(gait)
 
 
-def untracked_clips(eval_json: Path, min_success: float) -> set[str]:
+def untracked_clips(eval_json: Path, min_success: float, names: Iterable[str] = ()) -> set[str]:
     """Names of the clips a primitive's ``eval.json`` reports completed in fewer than ``min_success`` of
-    their episodes (empty when the file does not exist)."""
+    their episodes, plus those of ``names`` it does not evaluate at all (clips added to the library after
+    the primitive was trained); empty when the file does not exist."""
     if not eval_json.is_file():
         return set()
     try:
         clips = json.loads(eval_json.read_text())["clips"]
-        return {name for name, c in clips.items() if float(c["success_rate"]) < min_success}
+        weak = {name for name, c in clips.items() if float(c["success_rate"]) < min_success}
     except (ValueError, KeyError, TypeError) as e:
         raise QuadinspectError(f"{eval_json}: not a primitive evaluation ({e})") from e
+    return weak | (set(names) - set(clips))
 
 
 def build_clip_bank(

@@ -90,8 +90,9 @@ def teacher_for(
     net, meta = load_vqvae(primitive_path)
     offsets = [max(1, round(o / env.dt)) for o in meta["task"]["ref_offsets_s"]]
     path = Path(primitive_path) if primitive_path else shipped_primitive_path()
-    skip = untracked_clips(path.parent / "eval.json", cfg.min_primitive_success) | set(cfg.exclude_clips)
-    bank = build_clip_bank(load_clips(ImitationConfig()), env.sim.robot, env.dt, exclude=skip)
+    clips = load_clips(ImitationConfig())
+    skip = untracked_clips(path.parent / "eval.json", cfg.min_primitive_success, [n for n, _ in clips])
+    bank = build_clip_bank(clips, env.sim.robot, env.dt, exclude=skip | set(cfg.exclude_clips))
     return MotionMatchingTeacher(net, bank, env.num_envs, offsets, env.dt, cfg)
 
 
