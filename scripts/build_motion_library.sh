@@ -24,10 +24,11 @@ ROBOTS=${ROBOTS:-"a1 laikago spirit40"}
 GAITS=${GAITS:-"walk run backward spin jump crawl fast_run turn_left turn_right side_left side_right"}
 CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
 [ -n "${RECAPTURE:-}" ] && REBUILD=1
-# Pairs left out (issue 10): no crawl found that is both steady and under the holes envelope.
-# A1 at 0.54 h0 trots steadily but its Go2 clip peaks at 0.243 m; at 0.50-0.53 h0 it slides sideways
-# (0.2-0.6 m/s) or falls. Spirit40 slides sideways (0.3-0.9 m/s) or loses speed at every 0.5-0.6 h0.
-SKIP=${SKIP:-"a1_crawl spirit40_crawl"}
+# Pairs left out (issue 10): Spirit40 has no crawl that is both steady and under the holes envelope.
+# At 0.5 h0 (duty 0.65, period 1.4) it trots straight at 0.40 m/s but its Go2 clip peaks at 0.268 m
+# (its keypoint floor is 24 mm); at 0.44 h0 a knee winds past 2π, at 0.40-0.42 h0 it falls; at 0.55-0.6
+# h0 it slides sideways (0.3-1.1 m/s) with the default timing.
+SKIP=${SKIP:-"spirit40_crawl"}
 
 # Gait parameters per robot where the gait's default does not fit (issue 10): the crawl's height
 # keeps the retargeted Go2 under the holes envelope (every collision point < 0.24 m); the fast run
@@ -35,6 +36,9 @@ SKIP=${SKIP:-"a1_crawl spirit40_crawl"}
 params() {
   case "$1_$2" in
     laikago_crawl) echo "--params.body-height 0.4 --params.swing-height 0.08" ;;
+    # A1 slid sideways (0.6-0.9 m/s) at 0.50 h0 with the default timing; a longer, more supported cycle
+    # keeps it straight, and 0.48 h0 keeps its Go2 clip under 0.24 m (0.5 h0 peaks at 0.2404 m).
+    a1_crawl) echo "--params.body-height 0.48 --params.duty 0.65 --params.period 1.2 --params.swing-height 0.08" ;;
     a1_fast_run) echo "--params.speed 3.0" ;;
     spirit40_fast_run) echo "--params.speed 2.0" ;; # fell within 1.3 s at 2.5 and 3.0 m/s
     laikago_fast_run) echo "--params.speed ${LAIKAGO_FAST_RUN:-2.0}" ;;

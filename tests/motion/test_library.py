@@ -28,10 +28,10 @@ def test_library_is_inside_the_installed_package():
     assert (library_dir() / MANIFEST_NAME).is_file()
 
 
-OMITTED = {"a1_crawl", "spirit40_crawl"}
-"""Expert × gait pairs the controller cannot perform within the issue's limits (issue 10 note):
-A1 at 0.54 h0 trots but its Go2 clip peaks at 0.243 m (> 0.24) and slides sideways lower; Spirit40
-slid sideways at 0.3–0.9 m/s or lost speed in every crouched trot tried (0.5–0.6 h0)."""
+OMITTED = {"spirit40_crawl"}
+"""Expert × gait pairs the controller cannot perform within the issue's limits (scripts/
+build_motion_library.sh): Spirit40's steady crouched trot (0.5 h0) peaks at 0.268 m on Go2, lower it
+winds a knee past 2π or falls."""
 
 
 def test_manifest_has_every_expert_and_gait():
