@@ -35,6 +35,7 @@ COMMANDS: dict[str, str] = {
     "eval primitive": "quadinspect.rl.commands:eval_primitive_command",
     "eval skill": "quadinspect.rl.commands:eval_skill_command",
     "export primitive": "quadinspect.rl.export:export_primitive_command",
+    "export skill": "quadinspect.rl.export_skill:export_skill_command",
     "inspect": "quadinspect.mission.commands:inspect_command",
     "motions capture": "quadinspect.motion.capture:capture_command",
     "motions import": "quadinspect.motion.commands:import_command",

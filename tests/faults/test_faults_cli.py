@@ -23,6 +23,7 @@ from quadinspect.validate import COUNT_NAMES, INT_CAPS
 # Arguments that make each command parse (the bad value under test is added to them).
 REQUIRED: dict[str, list[str]] = {
     "eval skill": ["flat"],
+    "export skill": ["--checkpoint", "x.pt"],
     "motions capture": ["--robot", "a1", "--gait", "walk"],
     "motions import": ["x.txt", "--format", "motion_imitation"],
     "motions retarget": ["x.npz"],
