@@ -2,8 +2,8 @@
 
 * ``speed_trace.png`` — speed toward the target against the command over one trial (Fig. 11);
 * ``codes.png`` — how often each codebook entry was chosen (Fig. 12);
-* ``success_by_param.png`` — success rate against each numeric scenario parameter (which holes or
-  hurdles are still too hard).
+* ``success_by_param.png`` — success rate against the speed command and each numeric scenario
+  parameter (which commands, holes or hurdles are still too hard).
 """
 
 from __future__ import annotations
@@ -60,11 +60,13 @@ def skill_figures(directory: Path) -> list[Path]:
             isinstance(t["params"].get(k), (int, float)) and not isinstance(t["params"].get(k), bool) for t in trials
         )
     )
-    if keys:
-        fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3), squeeze=False)
+    columns = {"speed command v* (m/s)": [t["speed_cmd_mps"] for t in trials]} if trials else {}
+    columns |= {k: [t["params"][k] for t in trials] for k in keys}
+    if columns:
+        fig, axes = plt.subplots(1, len(columns), figsize=(3.2 * len(columns), 3), squeeze=False)
         ok = np.array([t["success"] for t in trials], dtype=float)
-        for ax, k in zip(axes[0], keys, strict=True):
-            v = np.array([t["params"][k] for t in trials], dtype=float)
+        for ax, (k, col) in zip(axes[0], columns.items(), strict=True):
+            v = np.array(col, dtype=float)
             edges = np.unique(np.quantile(v, np.linspace(0, 1, 6)))
             if len(edges) < 2:
                 ax.set_title(f"{k} (constant)")
