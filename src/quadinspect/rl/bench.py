@@ -1,4 +1,5 @@
-"""``quadinspect bench train``: how much of the simulator's speed survives into training.
+"""``quadinspect bench train``: how much of the simulator's speed survives into training (the
+primitive's teacher here; ``--level skill`` in :mod:`quadinspect.rl.bench_skill`).
 
 Measured in one run on the same world (the imitation task's plane) and the same envs:
 
@@ -17,6 +18,7 @@ import dataclasses
 import os
 import time
 from pathlib import Path
+from typing import Literal
 
 import torch
 
@@ -100,30 +102,45 @@ def bench_train_command(
     iterations: int = 5,
     repeats: int = 2,
     json: Path | None = None,
+    level: Literal["primitive", "skill"] = "primitive",
+    scenario: str = "flat",
 ) -> int:
-    """Benchmark training throughput (teacher PPO on the imitation task) against physics alone.
+    """Benchmark training throughput against the simulator alone: the primitive's teacher PPO on the
+    imitation task, or (``--level skill``) skill PPO over the codebook in a navigation scenario, sensors on.
 
     Args:
         num_envs: Batch sizes to measure.
         iterations: PPO iterations timed per repeat (24 steps each).
         repeats: Alternating repeats of (a) physics-only and (b) end-to-end; best of each kept.
         json: Where to write the JSON (default: print only).
+        level: Which training to measure.
+        scenario: Scenario of ``--level skill`` (flat, holes, hurdles, rough, cubes).
     """
     if any(n < 1 for n in num_envs) or iterations < 1 or repeats < 1:
         raise QuadinspectError("--num-envs, --iterations and --repeats must be >= 1")
-    ppo, task = PPOConfig(), ImitationConfig()
+    if level == "skill":
+        from quadinspect.rl.bench_skill import bench_train_skill
+        from quadinspect.rl.skill_config import SkillPPOConfig
+        from quadinspect.tasks.navigation import SCENARIO_KINDS, NavigationConfig
+
+        if scenario not in SCENARIO_KINDS:
+            raise QuadinspectError(f"--scenario must be one of {', '.join(SCENARIO_KINDS)}, got {scenario!r}")
+        ppo, task = SkillPPOConfig(), NavigationConfig(scenario=scenario)
+        bench = lambda n: bench_train_skill(n, iterations, repeats, ppo, task)  # noqa: E731
+    else:
+        ppo, task = PPOConfig(), ImitationConfig()
+        bench = lambda n: bench_train(n, iterations, repeats, ppo, task)  # noqa: E731
     runs = []
     for n in num_envs:
-        r = bench_train(n, iterations, repeats, ppo, task)
+        r = bench(n)
         runs.append(r)
-        s = r["time_split"]
+        split = " ".join(f"{k} {v:.2f}" for k, v in r["time_split"].items())
         print(
             f"envs {n:4d}  physics {r['physics_policy_steps_per_s']:7.0f} steps/s  "
-            f"train {r['train_env_steps_per_s']:7.0f}"
-            f" env steps/s  ratio {r['ratio']:.3f}  split physics {s['physics']:.2f} task {s['task']:.2f}"
-            f" inference {s['inference']:.2f} update {s['update']:.2f}"
+            f"train {r['train_env_steps_per_s']:7.0f} env steps/s  ratio {r['ratio']:.3f}  split {split}"
         )
     out = {
+        "level": level,
         "runs": runs,
         "ppo": dataclasses.asdict(ppo),
         "cpu_count": os.cpu_count(),

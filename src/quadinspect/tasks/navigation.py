@@ -305,6 +305,12 @@ class NavigationEnv:
     def get_observations(self) -> TensorDict:
         return self._obs
 
+    def reset(self) -> TensorDict:
+        """Start a new episode in every env (each keeps its world); returns the observations."""
+        self._reset_envs(torch.arange(self.num_envs), refresh=False)
+        self._obs = self._observe()
+        return self._obs
+
     # --- stepping ---------------------------------------------------------------------------------------
     def step_targets(self, targets: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """One policy step with PD targets ``[N, 12]`` (rad, canonical joint order); returns obs, reward,
