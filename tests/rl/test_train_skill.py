@@ -129,11 +129,36 @@ def test_ppo_with_a_kl_term_to_the_frozen_prior(tiny_primitive: Path, tmp_path: 
     assert [r["kl_coef"] for r in rows] == [0.5, 0.5, 0.5]
     kls = [r["prior_kl"] for r in rows]
     # while the actor is frozen it is the sharpened prior: only the normaliser's drift separates them
-    assert 0.0 <= kls[0] < 0.05 and all(k >= 0.0 for k in kls)
+    assert -1e-6 <= kls[0] < 0.05 and all(k >= -1e-6 for k in kls)
     assert kls[-1] > 0.0  # PPO moved the actor away from the prior
     cfg.ppo.kl_coef = 0.5
     with pytest.raises(QuadinspectError, match="needs the prior"):
         (tmp_path / "prior" / "prior.pt").unlink()
         for f in (tmp_path / "ppo").rglob("*.pt"):
             f.unlink()
+        train_skill(cfg)
+
+
+def test_ppo_can_start_from_another_skill_checkpoint(tiny_primitive: Path, tmp_path: Path):
+    """--ppo.init-checkpoint: a PPO checkpoint's actor is taken as it is (no second sharpening), the
+    critic warms up first, and the KL reference is that starting policy."""
+    import json
+
+    cfg = SkillTrainConfig(out=str(tmp_path / "a"), primitive=str(tiny_primitive), save_every=1)
+    cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1
+    cfg.ppo.iterations, cfg.ppo.num_steps_per_env, cfg.ppo.num_mini_batches = 2, 4, 1
+    cfg.ppo.critic_warmup_iterations = 0
+    first = Path(train_skill(cfg)["skill"])
+    cfg.out, cfg.stage = str(tmp_path / "b"), "ppo"  # no prior in b: only the checkpoint to start from
+    cfg.ppo.init_checkpoint, cfg.ppo.critic_warmup_iterations, cfg.ppo.kl_coef = str(first), 2, 0.5
+    second = Path(train_skill(cfg)["skill"])
+    a = torch.load(first, weights_only=False)["actor_state_dict"]
+    b = torch.load(second, weights_only=False)["actor_state_dict"]
+    assert torch.equal(a["head.weight"], b["head.weight"]) and torch.equal(a["fc.0.weight"], b["fc.0.weight"])
+    rows = [json.loads(r) for r in (tmp_path / "b" / "ppo" / "progress.jsonl").read_text().splitlines()]
+    # the reference is the starting policy: only the actor's normaliser has moved (one tiny rollout)
+    assert all(r["actor_frozen"] for r in rows) and -1e-6 <= rows[0]["prior_kl"] < 0.05
+    cfg.out, cfg.ppo.init_checkpoint = str(tmp_path / "c"), str(tiny_primitive)
+    with pytest.raises(QuadinspectError, match="not a skill checkpoint"):
         train_skill(cfg)

@@ -73,6 +73,11 @@ class SkillPPOConfig:
     kl_decay_iterations: int = 0
     """The KL weight falls linearly to ``kl_coef_min`` over these iterations; 0 = constant."""
     kl_coef_min: float = 0.0
+    init_checkpoint: str = ""
+    """Start the actor from this skill checkpoint instead of the run's own prior: a PPO checkpoint
+    (``skill.pt``, ``model_N.pt``; its logits as they are) or a ``prior.pt`` (divided by
+    ``init_temperature``) — e.g. a flat-ground skill for a scenario. The KL term's reference is this
+    starting policy; the critic starts fresh (``critic_warmup_iterations`` apply)."""
 
 
 @dataclass(kw_only=True)

@@ -17,7 +17,7 @@ import torch.nn.functional as F
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
-from quadinspect.policies.skill import CategoricalDistribution, SkillModel, sharpen_
+from quadinspect.policies.skill import CategoricalDistribution, SkillModel
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.codebook_env import (
     ACTOR_GROUPS,
@@ -143,31 +143,54 @@ def kl_coef_at(iteration: int, cfg: SkillPPOConfig) -> float:
     return cfg.kl_coef + f * (cfg.kl_coef_min - cfg.kl_coef)
 
 
-def _frozen_prior(obs, prior: Path, temperature: float) -> SkillModel:
-    """The prior network as PPO's fixed reference: its logits divided by ``temperature`` like the actor's
-    starting point, so KL(π ‖ π_prior) is 0 at the first update."""
+def _initial_actor(prior: Path | None, pc: SkillPPOConfig) -> dict | None:
+    """The actor weights a fresh run starts from — ``init_checkpoint``, else the prior — with a prior's
+    logits divided by ``init_temperature`` (a PPO checkpoint's are used as they are); None without either."""
+    path = Path(pc.init_checkpoint) if pc.init_checkpoint else prior
+    if path is None:
+        return None
+    d = load_checkpoint(path)
+    if "actor_state_dict" in d:
+        return d["actor_state_dict"]
+    if "head.weight" not in d.get("student_state_dict", {}):
+        raise QuadinspectError(
+            f"{path}: not a skill checkpoint (no skill network weights)"
+        )
+    if not pc.init_temperature > 0:
+        raise QuadinspectError(f"--ppo.init-temperature must be > 0, got {pc.init_temperature}")
+    state = dict(d["student_state_dict"])
+    for k in ("head.weight", "head.bias"):  # as sharpen_: the logits divided by the temperature
+        state[k] = state[k] / pc.init_temperature
+    return state
+
+
+def _frozen_reference(obs, state: dict) -> SkillModel:
+    """The starting policy as PPO's fixed reference, so KL(π ‖ π_prior) is 0 at the first update."""
     model = make_skill_model(obs)
-    model.load_state_dict(load_checkpoint(prior, ("student_state_dict",))["student_state_dict"])
-    sharpen_(model, temperature)
+    model.load_state_dict(state)
     return model
 
 
 def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
-    """Env (with teacher labels while the pull is on), PPO, and the iteration/wall/step offsets of a resume;
-    a fresh run starts its actor from the prior when one is given."""
+    """Env (with teacher labels / prior log-probabilities while those terms are on), PPO, the iteration/
+    wall/step offsets of a resume, and whether the actor started from a policy (then the critic warms up
+    first); a fresh run starts its actor from ``init_checkpoint`` or the prior."""
     pc = cfg.ppo
     torch.manual_seed(cfg.seed + 11)
     base = CodebookEnv(
         NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed + 11)), load_primitive(cfg.primitive or None)
     )
     try:
+        initial = _initial_actor(prior, pc)
         env = base
         if pc.prior_coef > 0:
             env = TeacherLabels(env, teacher_for(base.env, cfg.primitive or None, cfg.prior.teacher))
         if pc.kl_coef > 0:
-            if prior is None:
-                raise QuadinspectError("--ppo.kl-coef needs the prior (run --stage prior first)")
-            env = PriorLogits(env, _frozen_prior(base.get_observations(), prior, pc.init_temperature))
+            if initial is None:
+                raise QuadinspectError(
+                    "--ppo.kl-coef needs the prior (run --stage prior first) or --ppo.init-checkpoint"
+                )
+            env = PriorLogits(env, _frozen_reference(base.get_observations(), initial))
         alg = make_skill_ppo(env, pc)
     except BaseException:
         base.close()
@@ -178,13 +201,12 @@ def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
     ckpt = newest_checkpoint(out / "checkpoints") if resume else None
     if ckpt is None:
         fresh_stage(out)
-        if prior is not None:
-            alg.get_policy().load_state_dict(load_checkpoint(prior, ("student_state_dict",))["student_state_dict"])
-            sharpen_(alg.get_policy(), pc.init_temperature)
-        return base, env, alg, pull, (0, 0.0, 0)
+        if initial is not None:
+            alg.get_policy().load_state_dict(initial)
+        return base, env, alg, pull, (0, 0.0, 0), initial is not None
     d = load_checkpoint(ckpt, ("actor_state_dict", "iter"))
     alg.load(d, None, strict=True)
-    return base, env, alg, pull, (d["iter"], d["wall_s"], d["env_steps"])
+    return base, env, alg, pull, (d["iter"], d["wall_s"], d["env_steps"]), initial is not None
 
 
 def _rollout(env, alg, obs, steps: int) -> tuple[object, dict]:
@@ -234,7 +256,7 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
     if resume and final.is_file():
         return final
     pc = cfg.ppo
-    base, env, alg, pull, (start, t_offset, steps_offset) = _start(cfg, out, prior, resume)
+    base, env, alg, pull, (start, t_offset, steps_offset), warm_start = _start(cfg, out, prior, resume)
     stop = StopFlag()
     try:
         writer = tensorboard_writer(out / "tb")
@@ -246,7 +268,7 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
             pull.ce_coef, pull.kl_coef = prior_coef_at(it, pc), kl_coef_at(it, pc)
             obs, st = _rollout(env, alg, obs, pc.num_steps_per_env)
             torch.set_num_threads(UPDATE_THREADS)
-            warmup = prior is not None and it < pc.critic_warmup_iterations
+            warmup = warm_start and it < pc.critic_warmup_iterations
             alg.get_policy().requires_grad_(not warmup)
             losses = alg.update()
             it += 1
