@@ -98,3 +98,35 @@ def test_sensor_read_outs_are_empty_when_off_and_ground_height_is_always_there()
             sim.step(np.tile(sim.robot.stand_pose, (2, 1)))
             x = sim.root_pos[1, 0]
             assert abs(sim.ground_z[1] - world.ground_height(x, sim.root_pos[1, 1])) < 1e-12
+
+
+# Moves the worker's envs into worlds whose pickled payload is far larger than a socket buffer.
+_BIG_WORLDS = """
+import numpy as np
+from quadinspect.sim.batch import BatchedSim
+from quadinspect.sim.config import SimConfig
+from quadinspect.sim.world import Heightfield, World
+h = np.random.default_rng(0).uniform(0.0, 0.02, (400, 400))  # 1.3 MB of float64 per world
+world = World(heightfield=Heightfield(heights=h, resolution=0.05, origin=(-10.0, -10.0)), bounds=(-9, -9, 9, 9))
+with BatchedSim(World(), SimConfig(num_envs=4, num_workers=2)) as sim:
+    sim.reset()
+    ids = np.arange(2, 4)  # the worker's half
+    assert all(i >= sim._local.span.stop for i in ids)
+    sim.set_worlds(ids, [world, world])
+    sim.step(np.tile(sim.robot.stand_pose, (4, 1)))
+    print("ok", sim.env_worlds[3] is world, flush=True)
+"""
+
+
+def test_new_worlds_larger_than_a_pipe_buffer_reach_the_worker():
+    """The payload used to be sent before the worker was woken to read it: any world set above the
+    socket buffer (≈ 200 kB) blocked the parent's send forever (a hurdles evaluation hung)."""
+    proc = subprocess.Popen([sys.executable, "-c", _BIG_WORLDS], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        out, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise AssertionError("set_worlds with a large payload hung") from None
+    assert proc.returncode == 0, err.decode()[-2000:]
+    assert out.decode().split() == ["ok", "True"]

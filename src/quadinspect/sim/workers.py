@@ -192,11 +192,13 @@ class WorkerPool:
         if self._procs:
             ctl.cmd[:] = (op, sense, depth)
             for w, (cmd_w, _) in enumerate(self._pipes):
-                if payloads is not None:
-                    self._conns[w].send(payloads[w])
                 sync[w, 0] += 1
                 try:
                     os.write(cmd_w, b"x")
+                    # After the wake-up: the worker is then reading, so a payload larger than the socket
+                    # buffer streams through (sent first, it blocked this send forever: a deadlock).
+                    if payloads is not None:
+                        self._conns[w].send(payloads[w])
                 except BrokenPipeError as e:
                     code = self._procs[w].exitcode
                     raise RuntimeError(f"simulation worker {w} died (exit code {code})") from e
