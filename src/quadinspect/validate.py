@@ -101,7 +101,8 @@ COUNT_NAMES = frozenset(
     {"steps", "repeats", "iterations", "episodes_per_clip", "trials", "parallel", "opset", "max_waypoints",
      "max_iterations", "fps", "width", "height", "teacher_iterations", "student_iterations", "save_every",
      "num_envs", "substeps", "ls_iterations", "num_steps_per_env", "num_learning_epochs", "num_mini_batches",
-     "buffer_size", "batch_size", "updates_per_iteration", "code_dim", "num_codes", "epochs", "num_rays"}
+     "buffer_size", "batch_size", "updates_per_iteration", "code_dim", "num_codes", "epochs", "num_rays",
+     "hold_steps"}
 )  # fmt: skip
 """Integer settings that count something and must be ≥ 1 wherever they appear (a flag or a config field)."""
 INT_CAPS: dict[str, int] = {

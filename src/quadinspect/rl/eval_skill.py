@@ -41,6 +41,9 @@ class SkillEvalConfig:
     """With ``sample``: the logits are divided by this first (< 1 sharper; PPO's ``init_temperature``)."""
     trace_trial: int = 0
     """Trial whose speed is logged every step for the speed-vs-command figure."""
+    hold_steps: int = 1
+    """Apply a new code only every this many policy steps of a trial and hold it in between (the policy
+    still sees every step): a diagnostic of whether the vocabulary tolerates a slower decision rate."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
     """Rules of the motion-matching teacher (``--policy teacher``)."""
 
@@ -49,8 +52,8 @@ def evaluate_skill(
     task: NavigationConfig, cfg: SkillEvalConfig, checkpoint: Path | None, primitive: str | None, policy: str
 ) -> tuple[dict, dict]:
     """Run the trials; returns (``eval.json`` document, raw arrays for figures)."""
-    if cfg.trials < 1 or cfg.parallel < 1:
-        raise QuadinspectError("--trials and --parallel must be >= 1")
+    if cfg.trials < 1 or cfg.parallel < 1 or cfg.hold_steps < 1:
+        raise QuadinspectError("--trials, --parallel and --hold-steps must be >= 1")
     n = min(cfg.trials, cfg.parallel)
     task = dataclasses.replace(
         task, num_envs=n, seed=cfg.seed, world_refresh_prob=1.0, scenario_seed_offset=EVAL_SEED_OFFSET
@@ -97,19 +100,24 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
     next_trial = n
     params = [dict(p) for p in env.env.scenario_params]
     code_hist = torch.zeros(256, dtype=torch.long)
+    age = torch.zeros(n, dtype=torch.long)  # policy steps into each env's trial (for hold_steps)
+    held = torch.zeros(n, 1)
     trace: list[tuple[float, float, float]] = []
     torch.set_num_threads(1)
     with torch.inference_mode():
         while len(trials) < cfg.trials:
             if model is None:
-                codes = teacher.act(obs, env.env)
-                act = codes[:, None].float()
+                act = teacher.act(obs, env.env)[:, None].float()
             else:
                 act = model(obs, stochastic_output=cfg.sample)
-                codes = act.reshape(-1).long()
+            if cfg.hold_steps > 1:
+                act = torch.where((age % cfg.hold_steps == 0)[:, None], act, held)
+                held = act.clone()
+            codes = act.reshape(-1).long()
             running = torch.tensor([t < cfg.trials for t in slot_trial])
             code_hist += torch.bincount(codes[running], minlength=256)
             obs, _, done, ex = env.step(act)
+            age = torch.where(done, 0, age + 1)
             if cfg.trace_trial in slot_trial:
                 k = slot_trial.index(cfg.trace_trial)
                 e = env.env
@@ -166,6 +174,7 @@ def _document(
         "teacher": dataclasses.asdict(cfg.teacher) if policy == "teacher" else None,
         "sampled": cfg.sample,
         "temperature": cfg.temperature if cfg.sample else None,
+        "hold_steps": cfg.hold_steps,
         "wall_s": wall_s,
         "per_trial": trials,
     }

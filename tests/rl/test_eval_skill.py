@@ -1,0 +1,79 @@
+"""`eval skill`'s trial loop: trials are counted per ended episode, held codes change every k steps."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import torch
+
+from quadinspect.rl.eval_skill import SkillEvalConfig, _run_trials
+
+
+class _CountingModel:
+    """A 'policy' whose code is the number of times it was called (so every call is a new code)."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def __call__(self, obs, stochastic_output: bool = False) -> torch.Tensor:
+        self.calls += 1
+        return torch.full((2, 1), float(self.calls % 256))
+
+    def reset(self, done) -> None:
+        pass
+
+
+class _FakeEnv:
+    """Two envs; env 0's episodes last 7 steps and succeed, env 1's last 11 and fall."""
+
+    def __init__(self) -> None:
+        self.num_envs = 2
+        self.applied: list[torch.Tensor] = []
+        self.t = torch.zeros(2, dtype=torch.long)
+        self.env = SimpleNamespace(
+            scenario_params=[{"seed": 0}, {"seed": 1}],
+            episode_length_buf=self.t,
+            dt=0.01,
+            v_cmd=torch.ones(2),
+        )
+
+    def step(self, act: torch.Tensor):
+        self.applied.append(act.reshape(-1).clone())
+        self.t += 1
+        done = torch.tensor([self.t[0] == 7, self.t[1] == 11])
+        ex = {"v_along": torch.ones(2), "time_outs": torch.zeros(2, dtype=torch.bool)}
+        ids = done.nonzero().flatten()
+        if len(ids):
+            ex |= {
+                "done_ids": ids,
+                "done_success": ids == 0,
+                "done_fell": ids == 1,
+                "done_v_bar": torch.ones(len(ids)),
+                "done_v_cmd": torch.ones(len(ids)),
+            }
+            self.t[ids] = 0
+        return None, None, done, ex
+
+
+def test_codes_are_held_for_k_steps_from_each_trial_start():
+    env = _FakeEnv()
+    trials, hist, _ = _run_trials(
+        env, None, SkillEvalConfig(trials=5, parallel=2, hold_steps=3), _CountingModel(), None
+    )
+    assert len(trials) == 5 and [t["trial"] for t in trials] == list(range(5))
+    assert {t["success"] for t in trials if t["params"]["seed"] == 0} == {True}
+    codes = torch.stack(env.applied)  # [steps, 2]
+    for e, length in ((0, 7), (1, 11)):
+        age = 0
+        for k in range(1, len(codes)):
+            age = 0 if (k % length == 0) else age + 1  # env e's trial restarts every `length` steps
+            changed = bool(codes[k, e] != codes[k - 1, e])
+            assert changed == (age % 3 == 0), (e, k)
+    assert int(hist.sum()) > 0
+
+
+def test_without_hold_every_step_takes_a_new_code():
+    env = _FakeEnv()
+    _run_trials(env, None, SkillEvalConfig(trials=2, parallel=2), _CountingModel(), None)
+    codes = torch.stack(env.applied)
+    assert bool((codes[1:] != codes[:-1]).all())
