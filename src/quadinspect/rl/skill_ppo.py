@@ -153,9 +153,7 @@ def _initial_actor(prior: Path | None, pc: SkillPPOConfig) -> dict | None:
     if "actor_state_dict" in d:
         return d["actor_state_dict"]
     if "head.weight" not in d.get("student_state_dict", {}):
-        raise QuadinspectError(
-            f"{path}: not a skill checkpoint (no skill network weights)"
-        )
+        raise QuadinspectError(f"{path}: not a skill checkpoint (no skill network weights)")
     if not pc.init_temperature > 0:
         raise QuadinspectError(f"--ppo.init-temperature must be > 0, got {pc.init_temperature}")
     state = dict(d["student_state_dict"])
