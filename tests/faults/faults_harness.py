@@ -71,6 +71,9 @@ _KILLER = textwrap.dedent(
     """
     import os, signal, sys
     target, nth, sig, argv = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:]
+    # a test run started in the background (`cmd &` in a script) inherits SIGINT ignored: the CLI
+    # must see a Ctrl-C as a terminal would deliver it
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     real = getattr(os, target)
     calls = [0]
     def hooked(*a, **kw):
