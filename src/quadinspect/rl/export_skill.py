@@ -58,7 +58,8 @@ class SkillExportConfig:
     """Steps of a recurrent rollout on random inputs on which onnxruntime is compared with torch (0 = skip)."""
     check_batch: int = 8
     atol: float = 1e-4
-    """Largest |onnxruntime − torch| logit or action difference accepted by the check."""
+    """Largest |onnxruntime − torch| action difference, and logit difference relative to the largest
+    logit (≥ 1), accepted by the check (a sharpened policy's logits run to tens)."""
     seed: int = 0
 
 
@@ -182,7 +183,7 @@ def check_parity(step: _Step, dims: dict[str, int], hidden: int, path: Path, cfg
     sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
     h = c = torch.zeros(1, b, hidden)
     hn, cn = h.numpy(), c.numpy()
-    worst_logit = worst_action = 0.0
+    worst_logit = worst_action = scale = 0.0
     same = 0
     with torch.no_grad():
         for _ in range(cfg.check_steps):
@@ -191,12 +192,14 @@ def check_parity(step: _Step, dims: dict[str, int], hidden: int, path: Path, cfg
             o = sess.run(None, {**{k: v.numpy() for k, v in zip(ACTOR_GROUPS, x, strict=True)}, "h": hn, "c": cn})
             hn, cn = o[3], o[4]
             worst_logit = max(worst_logit, float(np.abs(o[1] - logits.numpy()).max()))
+            scale = max(scale, float(np.abs(logits.numpy()).max()))
             worst_action = max(worst_action, float(np.abs(o[2] - actions.numpy()).max()))
             same += int((o[0] == code.numpy()).sum())
     return {
         "steps": cfg.check_steps,
         "batch": b,
         "logits_max_abs_diff": worst_logit,
+        "logits_max_rel_diff": worst_logit / max(scale, 1.0),
         "actions_max_abs_diff": worst_action,
         "code_agreement": same / max(cfg.check_steps * b, 1),
     }
@@ -230,7 +233,7 @@ def export_skill(
         save_npy(stage / CODEBOOK_FILE, net.codebook.detach().float().numpy())
         if cfg.check_steps > 0:
             check = check_parity(step, dims, hidden, stage / POLICY_FILE, cfg)
-            worst = max(check["logits_max_abs_diff"], check["actions_max_abs_diff"])
+            worst = max(check["logits_max_rel_diff"], check["actions_max_abs_diff"])
             if worst > cfg.atol:
                 raise QuadinspectError(f"{out}: onnxruntime differs from torch by {worst:.2e} (> atol {cfg.atol:g})")
             doc = {**doc, "check": check}
