@@ -9,8 +9,8 @@ import pytest
 from quadinspect.cli import main
 
 
-@pytest.mark.parametrize(("level", "parts"), [("skill", {"simulator", "task", "inference", "update"})])
-def test_bench_train_reports_a_complete_time_split(level, parts, tmp_path, capsys):
+@pytest.mark.parametrize("level", ["primitive", "skill"])
+def test_bench_train_reports_a_complete_time_split(level, tmp_path, capsys):
     out = tmp_path / "bench.json"
     argv = ["bench", "train", "--level", level, "--num-envs", "4", "--iterations", "1", "--repeats", "1"]
     assert main([*argv, "--json", str(out)]) == 0
@@ -19,7 +19,7 @@ def test_bench_train_reports_a_complete_time_split(level, parts, tmp_path, capsy
     (run,) = doc["runs"]
     assert run["num_envs"] == 4 and run["physics_policy_steps_per_s"] > 0 and run["train_env_steps_per_s"] > 0
     split = run["time_split"]
-    assert set(split) == parts
+    assert set(split) == {"simulator", "task", "inference", "update"}
     assert all(v >= 0 for v in split.values()) and 0.9 <= sum(split.values()) <= 1.0 + 1e-3
 
 

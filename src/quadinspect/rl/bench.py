@@ -6,8 +6,9 @@ Measured in one run on the same world (the imitation task's plane) and the same 
 (a) ``physics_policy_steps_per_s`` — ``BatchedSim.step`` alone, PD targets read from the reference
     table, no observation, reward or network work;
 (b) ``train_env_steps_per_s`` — the teacher's PPO iterations end to end (rollout + update), with
-    the time split into physics (inside the simulator), observations + reward (the task's own
-    torch code), policy inference (actor + critic forward during the rollout) and the PPO update.
+    the time split (:func:`timed_ppo_iterations`) into simulator (physics), task (observations +
+    reward, the task's own torch code), policy inference (actor + critic forward during the rollout)
+    and the PPO update. (``benchmarks/bench_train.json`` predates the rename: "physics" there.)
 
 ``ratio = (b) / (a)``. (a) and (b) alternate ``repeats`` times, best of each kept.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Literal
 
@@ -38,9 +40,12 @@ def _physics_only(env: ImitationEnv, steps: int) -> float:
     return env.num_envs * steps / (time.perf_counter() - t0)
 
 
-def _train_iterations(env: ImitationEnv, alg, iterations: int, n_steps: int) -> dict[str, float]:
-    obs = env.get_observations()
-    split = {"physics": 0.0, "task": 0.0, "inference": 0.0, "update": 0.0}
+def timed_ppo_iterations(
+    step: Callable, sim_seconds: Callable[[], float], alg, obs, num_envs: int, iterations: int, n_steps: int
+) -> dict[str, float]:
+    """PPO iterations end to end with their wall time split: ``simulator`` (``sim_seconds()``'s growth),
+    ``task`` (the rest of ``step(actions)``), ``inference`` (actor + critic in the rollout) and ``update``."""
+    split = {"simulator": 0.0, "task": 0.0, "inference": 0.0, "update": 0.0}
     t_start = time.perf_counter()
     for _ in range(iterations):
         torch.set_num_threads(ROLLOUT_THREADS)
@@ -49,15 +54,15 @@ def _train_iterations(env: ImitationEnv, alg, iterations: int, n_steps: int) -> 
                 t0 = time.perf_counter()
                 actions = alg.act(obs)
                 t1 = time.perf_counter()
-                p0 = env.physics_s
-                obs, rew, done, extras = env.step(actions)
+                s0 = sim_seconds()
+                obs, rew, done, extras = step(actions)
                 t2 = time.perf_counter()
                 alg.process_env_step(obs, rew, done, extras)
                 t3 = time.perf_counter()
-                phys = env.physics_s - p0
+                sim = sim_seconds() - s0
                 split["inference"] += (t1 - t0) + (t3 - t2)
-                split["physics"] += phys
-                split["task"] += (t2 - t1) - phys
+                split["simulator"] += sim
+                split["task"] += (t2 - t1) - sim
             t0 = time.perf_counter()
             alg.compute_returns(obs)
             split["inference"] += time.perf_counter() - t0
@@ -66,7 +71,7 @@ def _train_iterations(env: ImitationEnv, alg, iterations: int, n_steps: int) -> 
         alg.update()
         split["update"] += time.perf_counter() - t0
     wall = time.perf_counter() - t_start
-    return {"env_steps_per_s": env.num_envs * n_steps * iterations / wall, "wall_s": wall, **split}
+    return {"env_steps_per_s": num_envs * n_steps * iterations / wall, "wall_s": wall, **split}
 
 
 def bench_train(num_envs: int, iterations: int, repeats: int, ppo: PPOConfig, task: ImitationConfig) -> dict:
@@ -80,7 +85,15 @@ def bench_train(num_envs: int, iterations: int, repeats: int, ppo: PPOConfig, ta
         for _ in range(repeats):
             best_a = max(best_a, _physics_only(env, ppo.num_steps_per_env * iterations))
             env.load_state_dict(env.state_dict())  # fresh, consistent states after the open-loop run
-            b = _train_iterations(env, alg, iterations, ppo.num_steps_per_env)
+            b = timed_ppo_iterations(
+                env.step,
+                lambda: env.physics_s,
+                alg,
+                env.get_observations(),
+                env.num_envs,
+                iterations,
+                ppo.num_steps_per_env,
+            )
             if best_b is None or b["env_steps_per_s"] > best_b["env_steps_per_s"]:
                 best_b = b
         assert best_b is not None
@@ -90,7 +103,7 @@ def bench_train(num_envs: int, iterations: int, repeats: int, ppo: PPOConfig, ta
             "physics_policy_steps_per_s": round(best_a, 1),
             "train_env_steps_per_s": round(best_b["env_steps_per_s"], 1),
             "ratio": round(best_b["env_steps_per_s"] / best_a, 3),
-            "time_split": {k: round(best_b[k] / wall, 3) for k in ("physics", "task", "inference", "update")},
+            "time_split": {k: round(best_b[k] / wall, 3) for k in ("simulator", "task", "inference", "update")},
             "iterations": iterations,
         }
     finally:

@@ -6,8 +6,8 @@ Measured in one run on the same navigation envs (sensors on, as in training):
     robots holding their stand pose, no observation, reward, network or decoder work;
 (b) ``train_env_steps_per_s`` — skill PPO iterations end to end (rollout + update, the skill network
     over the frozen primitive's codebook), the time split into simulator (physics + sensors), task
-    (observation, reward, resets: the task's own torch code), inference (actor + critic forward, the
-    primitive's decoder) and the PPO update.
+    (the primitive's decoding, observation, reward, resets), inference (actor + critic forward) and the
+    PPO update (:func:`quadinspect.rl.bench.timed_ppo_iterations`).
 
 ``ratio = (b) / (a)``. (a) and (b) alternate ``repeats`` times, best of each kept.
 """
@@ -20,8 +20,9 @@ import time
 import torch
 
 from quadinspect.policies.primitive import load_primitive
+from quadinspect.rl.bench import timed_ppo_iterations
 from quadinspect.rl.codebook_env import CodebookEnv
-from quadinspect.rl.runlog import ROLLOUT_THREADS, UPDATE_THREADS
+from quadinspect.rl.runlog import ROLLOUT_THREADS
 from quadinspect.rl.skill_config import SkillPPOConfig
 from quadinspect.rl.skill_ppo import make_skill_ppo
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
@@ -49,40 +50,6 @@ def _physics_only(env: NavigationEnv, steps: int) -> float:
     return env.num_envs * steps / (time.perf_counter() - t0)
 
 
-def _train_iterations(env: CodebookEnv, alg, timer: _TimedSim, iterations: int, n_steps: int) -> dict[str, float]:
-    obs = env.get_observations()
-    split = {"simulator": 0.0, "task": 0.0, "inference": 0.0, "update": 0.0}
-    t_start = time.perf_counter()
-    for _ in range(iterations):
-        torch.set_num_threads(ROLLOUT_THREADS)
-        with torch.inference_mode():
-            for _ in range(n_steps):
-                t0 = time.perf_counter()
-                actions = alg.act(obs)
-                t1 = time.perf_counter()
-                codes = actions.reshape(-1).round().long().clamp(0, env.primitive.num_codes - 1)
-                targets = env.decode(codes)
-                t2 = time.perf_counter()
-                s0 = timer.seconds
-                obs, rew, done, extras = env.env.step_targets(targets)
-                t3 = time.perf_counter()
-                alg.process_env_step(obs, rew, done, extras)
-                t4 = time.perf_counter()
-                sim = timer.seconds - s0
-                split["inference"] += (t1 - t0) + (t2 - t1) + (t4 - t3)
-                split["simulator"] += sim
-                split["task"] += (t3 - t2) - sim
-            t0 = time.perf_counter()
-            alg.compute_returns(obs)
-            split["inference"] += time.perf_counter() - t0
-        torch.set_num_threads(UPDATE_THREADS)
-        t0 = time.perf_counter()
-        alg.update()
-        split["update"] += time.perf_counter() - t0
-    wall = time.perf_counter() - t_start
-    return {"env_steps_per_s": env.num_envs * n_steps * iterations / wall, "wall_s": wall, **split}
-
-
 def bench_train_skill(
     num_envs: int, iterations: int, repeats: int, ppo: SkillPPOConfig, task: NavigationConfig
 ) -> dict:
@@ -99,7 +66,15 @@ def bench_train_skill(
         for _ in range(repeats):
             best_a = max(best_a, _physics_only(nav, ppo.num_steps_per_env * iterations))
             nav.reset()
-            b = _train_iterations(env, alg, timer, iterations, ppo.num_steps_per_env)
+            b = timed_ppo_iterations(
+                env.step,
+                lambda: timer.seconds,
+                alg,
+                env.get_observations(),
+                num_envs,
+                iterations,
+                ppo.num_steps_per_env,
+            )
             if best_b is None or b["env_steps_per_s"] > best_b["env_steps_per_s"]:
                 best_b = b
         assert best_b is not None
