@@ -54,6 +54,7 @@ def _category(gait: str) -> str | None:
         "walk": "forward",
         "run": "forward",
         "fast_run": "forward",
+        "crawl": "crawl",
     }.get(gait)
 
 

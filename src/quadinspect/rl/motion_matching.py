@@ -28,6 +28,7 @@ import torch
 
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.rl.clip_bank import CATEGORIES, ClipBank
+from quadinspect.rl.overhead import OverheadCue
 from quadinspect.tasks import quat as Q
 
 
@@ -75,6 +76,12 @@ class MotionMatchingConfig:
     entered mid-gait and steered it fell in 17 of 100 flat episodes (v* 0.9–1.3, where it is the
     nearest-speed clip); without it 2 of 100 fell there
     (``quadinspect eval skill flat --policy teacher --teacher.exclude-clips``)."""
+    crawl_lookahead_m: float = 0.8
+    """Crawl (the library's crawl clip, steered like a forward gait) while an overhead obstacle lower than
+    ``crawl_clearance_m`` lies above the base or within this distance ahead (:mod:`quadinspect.rl.overhead`,
+    privileged: the world's obstacles); 0 = never crawl."""
+    crawl_clearance_m: float = 0.40
+    """Underside height (m above the ground) below which an obstacle blocks a standing Go2 (its top: 0.366)."""
     use_turn_clips: bool = False
     """Use the turn_left/right clips between the turn and spin bearings instead of steering the
     forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
@@ -107,14 +114,21 @@ class MotionMatchingTeacher:
         """Speed level of each env's forward gait (m/s), ramping toward v*."""
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
         self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
+        self._crawl = [i for i, k in enumerate(bank.category) if k == "crawl"]
+        self._steered = torch.tensor([k in ("forward", "crawl") for k in bank.category])
+        self._spin = torch.tensor([k.startswith("spin") for k in bank.category])
+        self.overhead = OverheadCue(self.cfg.crawl_lookahead_m if self._crawl else 0.0, self.cfg.crawl_clearance_m)
 
     def reset(self, ids: torch.Tensor) -> None:
         self.fresh[ids] = True
         self.level[ids] = 0.5
 
-    def desired_clip(self, command: torch.Tensor, speed_level: torch.Tensor | None = None) -> torch.Tensor:
+    def desired_clip(
+        self, command: torch.Tensor, speed_level: torch.Tensor | None = None, crouch: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """[N] clip index the rules ask for (the first clip of each turning kind, the nearest-speed forward
-        one; with a ``speed_level`` the forward gait is chosen for min(v*, level))."""
+        one; with a ``speed_level`` the forward gait is chosen for min(v*, level); where ``crouch``, the
+        first crawl clip, whatever the bearing)."""
         bearing = torch.atan2(command[:, 1], command[:, 0])
         v = command[:, 2] if speed_level is None else torch.minimum(command[:, 2], speed_level)
         fwd = self._forward[(self.bank.speed[self._forward][None, :] - v[:, None]).abs().argmin(-1)]
@@ -128,6 +142,8 @@ class MotionMatchingTeacher:
             out = torch.where(turn & ~left, self._fixed["turn_right"][0], out)
         out = torch.where(spin & left, self._fixed["spin_ccw"][0], out)
         out = torch.where(spin & ~left, self._fixed["spin_cw"][0], out)
+        if crouch is not None and self._crawl:
+            out = torch.where(crouch, self._crawl[0], out)
         return out
 
     def _match(self, ids: torch.Tensor, clip: torch.Tensor, joint_pos: torch.Tensor, joint_vel: torch.Tensor) -> None:
@@ -229,7 +245,13 @@ class MotionMatchingTeacher:
         the batch's mean nearest-code distance — neighbouring codes that decode to nearly the same action
         share the label instead of one of them being "right"."""
         proprio = obs["proprio"]
-        ref = self.advance(obs["command"], proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat)
+        crouch = None
+        if self._crawl and self.cfg.crawl_lookahead_m > 0:
+            xy, yaw = env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy()
+            crouch = torch.from_numpy(self.overhead(env.sim.env_worlds, xy, yaw))
+        ref = self.advance(
+            obs["command"], proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, crouch
+        )
         z_e = self.net.encode(proprio, ref)
         _, idx = self.net.quantize(z_e)
         d = torch.cdist(z_e, self.net.codebook).square()
@@ -245,11 +267,13 @@ class MotionMatchingTeacher:
         joint_vel: torch.Tensor,
         root_pos: torch.Tensor | None = None,
         root_quat: torch.Tensor | None = None,
+        crouch: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Choose clips, match phases, and return this step's synthetic reference; phases advance by one.
-        Anchored mode needs the robot's world ``root_pos`` and ``root_quat``."""
+        Anchored mode needs the robot's world ``root_pos`` and ``root_quat``; ``crouch`` [N] asks for the
+        crawl clip (:meth:`desired_clip`)."""
         anchored = self.cfg.anchored and root_pos is not None and root_quat is not None
-        want = self.desired_clip(command, self.level if self.cfg.accel_mps2 > 0 else None)
+        want = self.desired_clip(command, self.level if self.cfg.accel_mps2 > 0 else None, crouch)
         min_dwell = max(1, round(self.cfg.min_dwell_s / self.dt))
         switch = self.fresh | ((want != self.clip) & (self.dwell >= min_dwell))
         end = self.phase + int(self.offsets.max()) + 2 >= self.bank.length[self.clip]
@@ -264,12 +288,11 @@ class MotionMatchingTeacher:
                 self._match(stay, self.clip[stay], joint_pos, joint_vel)
                 self.dwell[stay] = dwell
         self.fresh[:] = False
-        spinning = torch.tensor([self.bank.category[i].startswith("spin") for i in self.clip.tolist()])
+        spinning = self._spin[self.clip]
         self.level = torch.where(spinning, torch.full_like(self.level, 0.5), self.level + self.cfg.accel_mps2 * self.dt)
         bearing = torch.atan2(command[:, 1], command[:, 0])
         steer = torch.clamp(self.cfg.steer_gain * bearing, -self.cfg.steer_max_rate, self.cfg.steer_max_rate)
-        forward = torch.tensor([self.bank.category[i] == "forward" for i in self.clip.tolist()])
-        rate = torch.where(forward, steer, torch.zeros_like(steer))
+        rate = torch.where(self._steered[self.clip], steer, torch.zeros_like(steer))
         if not anchored:
             ref = self.reference(root_height, rate)
             self.phase += 1

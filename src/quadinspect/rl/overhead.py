@@ -1,0 +1,83 @@
+"""Where a standing robot would hit something overhead: the skill teacher's cue to crawl.
+
+Privileged (the teacher reads the world's obstacles, not the sensors), which is fine for a teacher the
+student only imitates. An obstacle counts as *overhead* when its underside is above the ground by more
+than ``min_gap_m`` (it is not a post or a block standing on the ground) and below ``clearance_m`` (a
+standing Go2 reaches 0.366 m). A robot is *under or before* one when a point of the segment from its
+base to ``lookahead_m`` ahead lies inside the obstacle's footprint grown by ``margin_m``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadinspect.sim.world import World
+
+
+def _footprints(world: World, clearance_m: float, min_gap_m: float) -> np.ndarray:
+    """[M, 4] (x_min, x_max, y_min, y_max) of the world's overhead boxes (axis-aligned bounds of rotated ones)."""
+    out = []
+    for ob in world.obstacles:
+        if ob.kind != "box":
+            continue
+        w, x, y, z = ob.quat
+        rot = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        half = np.abs(rot) @ np.asarray(ob.size[:3], dtype=float)  # world-axis half-extents
+        cx, cy, cz = ob.pos
+        ground = float(world.ground_height(np.array(cx), np.array(cy)))
+        gap = cz - half[2] - ground
+        if min_gap_m < gap < clearance_m:
+            out.append((cx - half[0], cx + half[0], cy - half[1], cy + half[1]))
+    return np.array(out, dtype=float).reshape(-1, 4)
+
+
+class OverheadCue:
+    """Per env: is an overhead obstacle above the base or within ``lookahead_m`` ahead? (See module doc.)"""
+
+    def __init__(
+        self, lookahead_m: float = 0.8, clearance_m: float = 0.40, min_gap_m: float = 0.1, margin_m: float = 0.45
+    ):
+        self.lookahead_m, self.clearance_m, self.min_gap_m, self.margin_m = (
+            lookahead_m,
+            clearance_m,
+            min_gap_m,
+            margin_m,
+        )
+        self._cache: dict[int, tuple[World, np.ndarray]] = {}
+        self._ahead = np.linspace(0.0, max(lookahead_m, 0.0), 9)
+
+    def _boxes(self, world: World) -> np.ndarray:
+        hit = self._cache.get(id(world))
+        if hit is None or hit[0] is not world:
+            if len(self._cache) > 4096:  # worlds come and go with the scenario pool
+                self._cache.clear()
+            hit = (world, _footprints(world, self.clearance_m, self.min_gap_m))
+            self._cache[id(world)] = hit
+        return hit[1]
+
+    def __call__(self, worlds: list[World], xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """[N] bool for robots at ``xy`` [N, 2] heading ``yaw`` [N] in their ``worlds``."""
+        out = np.zeros(len(worlds), dtype=bool)
+        if self.lookahead_m <= 0:
+            return out
+        for i, world in enumerate(worlds):
+            boxes = self._boxes(world)
+            if not len(boxes):
+                continue
+            px = xy[i, 0] + self._ahead * np.cos(yaw[i])
+            py = xy[i, 1] + self._ahead * np.sin(yaw[i])
+            m = self.margin_m
+            inside = (
+                (px[:, None] >= boxes[None, :, 0] - m)
+                & (px[:, None] <= boxes[None, :, 1] + m)
+                & (py[:, None] >= boxes[None, :, 2] - m)
+                & (py[:, None] <= boxes[None, :, 3] + m)
+            )
+            out[i] = bool(inside.any())
+        return out
