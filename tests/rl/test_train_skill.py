@@ -131,7 +131,10 @@ def test_ppo_with_a_kl_term_to_the_frozen_prior(tiny_primitive: Path, tmp_path: 
     # while the actor is frozen it is the sharpened prior: only the normaliser's drift separates them
     assert -1e-6 <= kls[0] < 0.05 and all(k >= -1e-6 for k in kls)
     assert kls[-1] > 0.0  # PPO moved the actor away from the prior
-    cfg.ppo.kl_coef = 0.5
+    cfg.ppo.kl_coef, cfg.ppo.kl_coef_min = 0.0, 0.1
+    with pytest.raises(QuadinspectError, match="kl-coef-min needs"):
+        train_skill(cfg)
+    cfg.ppo.kl_coef, cfg.ppo.kl_coef_min = 0.5, 0.0
     with pytest.raises(QuadinspectError, match="needs the prior"):
         (tmp_path / "prior" / "prior.pt").unlink()
         for f in (tmp_path / "ppo").rglob("*.pt"):

@@ -174,6 +174,8 @@ def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
     wall/step offsets of a resume, and whether the actor started from a policy (then the critic warms up
     first); a fresh run starts its actor from ``init_checkpoint`` or the prior."""
     pc = cfg.ppo
+    if pc.kl_coef <= 0 < pc.kl_coef_min:
+        raise QuadinspectError("--ppo.kl-coef-min needs --ppo.kl-coef > 0 (the KL term is built only then)")
     torch.manual_seed(cfg.seed + 11)
     base = CodebookEnv(
         NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed + 11)), load_primitive(cfg.primitive or None)
