@@ -180,3 +180,4 @@ def test_short_mission_on_a_30m_site_runs_with_the_skill_policy(controller) -> N
     assert rec["timing"]["sensors_s"] > 0 and rec["timing"]["controller_s"] > 0
     t = controller.timing()
     assert t["calls"] >= 300 and set(t["per_call_ms"]) == {"inputs", "network", "decode"}
+    assert rec["timing"]["controller_parts"] == t  # the controller's own split lands in mission.json

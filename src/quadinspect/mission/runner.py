@@ -260,4 +260,10 @@ def run_mission(
         "first_controller_error": mission.first_error,
     }
     record["timing"]["setup_s"] = round(timer.s.get("setup_s", 0.0), 3)
+    split = getattr(controller, "timing", None)  # a controller that times its own parts says so here
+    if callable(split):
+        try:
+            record["timing"]["controller_parts"] = split()
+        except Exception as e:  # a broken timing() must not cost the mission's record
+            record["timing"]["controller_parts"] = {"error": f"{type(e).__name__}: {e}"[:200]}
     return MissionResult(record=record, trajectory=trajectory)
