@@ -74,38 +74,45 @@ def timed_ppo_iterations(
     return {"env_steps_per_s": num_envs * n_steps * iterations / wall, "wall_s": wall, **split}
 
 
+def best_of(repeats: int, physics: Callable[[], float], train: Callable[[], dict[str, float]]) -> dict:
+    """Alternate (a) ``physics()`` (steps/s) and (b) ``train()`` (:func:`timed_ppo_iterations`) ``repeats``
+    times; the best of each as the benchmark's fields (rates, ratio, time split as shares of the wall)."""
+    best_a, best_b = 0.0, None
+    for _ in range(repeats):
+        best_a = max(best_a, physics())
+        b = train()
+        if best_b is None or b["env_steps_per_s"] > best_b["env_steps_per_s"]:
+            best_b = b
+    assert best_b is not None
+    wall = best_b["wall_s"]
+    return {
+        "physics_policy_steps_per_s": round(best_a, 1),
+        "train_env_steps_per_s": round(best_b["env_steps_per_s"], 1),
+        "ratio": round(best_b["env_steps_per_s"] / best_a, 3),
+        "time_split": {k: round(best_b[k] / wall, 3) for k in ("simulator", "task", "inference", "update")},
+    }
+
+
 def bench_train(num_envs: int, iterations: int, repeats: int, ppo: PPOConfig, task: ImitationConfig) -> dict:
     """Measure (a) and (b) of the module docstring for one batch size."""
     env = ImitationEnv(dataclasses.replace(task, num_envs=num_envs, action_base="reference"))
     try:
         torch.manual_seed(0)
         alg = make_teacher(env, ppo)
-        best_a, best_b = 0.0, None
         torch.set_num_threads(ROLLOUT_THREADS)
-        for _ in range(repeats):
-            best_a = max(best_a, _physics_only(env, ppo.num_steps_per_env * iterations))
+
+        def physics() -> float:
+            rate = _physics_only(env, ppo.num_steps_per_env * iterations)
             env.load_state_dict(env.state_dict())  # fresh, consistent states after the open-loop run
-            b = timed_ppo_iterations(
-                env.step,
-                lambda: env.physics_s,
-                alg,
-                env.get_observations(),
-                env.num_envs,
-                iterations,
-                ppo.num_steps_per_env,
+            return rate
+
+        def train() -> dict[str, float]:
+            obs = env.get_observations()
+            return timed_ppo_iterations(
+                env.step, lambda: env.physics_s, alg, obs, env.num_envs, iterations, ppo.num_steps_per_env
             )
-            if best_b is None or b["env_steps_per_s"] > best_b["env_steps_per_s"]:
-                best_b = b
-        assert best_b is not None
-        wall = best_b["wall_s"]
-        return {
-            "num_envs": num_envs,
-            "physics_policy_steps_per_s": round(best_a, 1),
-            "train_env_steps_per_s": round(best_b["env_steps_per_s"], 1),
-            "ratio": round(best_b["env_steps_per_s"] / best_a, 3),
-            "time_split": {k: round(best_b[k] / wall, 3) for k in ("simulator", "task", "inference", "update")},
-            "iterations": iterations,
-        }
+
+        return {"num_envs": num_envs, **best_of(repeats, physics, train), "iterations": iterations}
     finally:
         env.close()
 

@@ -20,7 +20,7 @@ import time
 import torch
 
 from quadinspect.policies.primitive import load_primitive
-from quadinspect.rl.bench import timed_ppo_iterations
+from quadinspect.rl.bench import best_of, timed_ppo_iterations
 from quadinspect.rl.codebook_env import CodebookEnv
 from quadinspect.rl.runlog import ROLLOUT_THREADS
 from quadinspect.rl.skill_config import SkillPPOConfig
@@ -61,33 +61,20 @@ def bench_train_skill(
         nav.sim.step = timer.step  # instance attribute: only this env's simulator is timed
         torch.manual_seed(0)
         alg = make_skill_ppo(env, ppo)
-        best_a, best_b = 0.0, None
         torch.set_num_threads(ROLLOUT_THREADS)
-        for _ in range(repeats):
-            best_a = max(best_a, _physics_only(nav, ppo.num_steps_per_env * iterations))
+
+        def physics() -> float:
+            rate = _physics_only(nav, ppo.num_steps_per_env * iterations)
             nav.reset()
-            b = timed_ppo_iterations(
-                env.step,
-                lambda: timer.seconds,
-                alg,
-                env.get_observations(),
-                num_envs,
-                iterations,
-                ppo.num_steps_per_env,
+            return rate
+
+        def train() -> dict[str, float]:
+            obs = env.get_observations()
+            return timed_ppo_iterations(
+                env.step, lambda: timer.seconds, alg, obs, num_envs, iterations, ppo.num_steps_per_env
             )
-            if best_b is None or b["env_steps_per_s"] > best_b["env_steps_per_s"]:
-                best_b = b
-        assert best_b is not None
-        wall = best_b["wall_s"]
-        return {
-            "level": "skill",
-            "scenario": task.scenario,
-            "num_envs": num_envs,
-            "physics_policy_steps_per_s": round(best_a, 1),
-            "train_env_steps_per_s": round(best_b["env_steps_per_s"], 1),
-            "ratio": round(best_b["env_steps_per_s"] / best_a, 3),
-            "time_split": {k: round(best_b[k] / wall, 3) for k in ("simulator", "task", "inference", "update")},
-            "iterations": iterations,
-        }
+
+        fields = best_of(repeats, physics, train)
+        return {"level": "skill", "scenario": task.scenario, "num_envs": num_envs, **fields, "iterations": iterations}
     finally:
         env.close()
