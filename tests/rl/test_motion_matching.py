@@ -25,7 +25,7 @@ def _env_on_clip(clip: str) -> ImitationEnv:
 
 
 def test_rules_pick_spins_turns_and_the_nearest_speed():
-    t = _teacher(use_turn_clips=True)
+    t = _teacher(use_turn_clips=True, mirror_spin=True)
     b = t.bank
     cmd = torch.tensor(
         [
@@ -42,6 +42,10 @@ def test_rules_pick_spins_turns_and_the_nearest_speed():
     speeds = b.speed[want[3:]]
     fwd = torch.tensor([s for s, c in zip(b.speed.tolist(), b.category, strict=True) if c == "forward"])
     assert speeds[0] == fwd[(fwd - 3.0).abs().argmin()] and abs(speeds[1] - 0.5) < 0.1
+    # without the mirrored spin (the primitive never learned it) a target on the right is turned to the
+    # long way round, counter-clockwise
+    ccw = _teacher(use_turn_clips=True).desired_clip(cmd[:2])
+    assert [b.category[i] for i in ccw.tolist()] == ["spin_ccw", "spin_ccw"]
 
 
 def test_phase_match_finds_the_frame_of_the_current_pose():

@@ -165,3 +165,20 @@ def test_ppo_can_start_from_another_skill_checkpoint(tiny_primitive: Path, tmp_p
     cfg.out, cfg.ppo.init_checkpoint = str(tmp_path / "c"), str(tiny_primitive)
     with pytest.raises(QuadinspectError, match="not a skill checkpoint"):
         train_skill(cfg)
+
+
+def test_prior_can_start_from_a_skill_checkpoint(tiny_primitive: Path, tmp_path: Path):
+    """--prior.init-checkpoint: the DAgger student starts from that network's weights (a prior here; a
+    PPO checkpoint's actor likewise), not from random ones; other weights (the primitive's VQ-VAE) are refused with the file's name."""
+    cfg = SkillTrainConfig(out=str(tmp_path / "a"), primitive=str(tiny_primitive), save_every=1, stage="prior")
+    cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1
+    first = Path(train_skill(cfg)["prior"])
+    cfg.out, cfg.prior.init_checkpoint, cfg.prior.learning_rate = str(tmp_path / "b"), str(first), 0.0
+    second = Path(train_skill(cfg)["prior"])
+    a = torch.load(first, weights_only=False)["student_state_dict"]
+    b = torch.load(second, weights_only=False)["student_state_dict"]
+    assert torch.equal(a["head.weight"], b["head.weight"]) and torch.equal(a["fc.0.weight"], b["fc.0.weight"])
+    cfg.out, cfg.prior.init_checkpoint = str(tmp_path / "c"), str(tiny_primitive)
+    with pytest.raises(QuadinspectError, match="student.pt: its weights do not fit the skill network"):
+        train_skill(cfg)

@@ -17,6 +17,7 @@ from tensordict import TensorDict
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import FrozenPrimitive, load_vqvae, shipped_primitive_path
 from quadinspect.policies.skill import CategoricalDistribution, SkillModel
+from quadinspect.rl.checkpoint import load_checkpoint
 from quadinspect.rl.clip_bank import build_clip_bank, untracked_clips
 from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher
 from quadinspect.tasks.imitation import ImitationConfig, load_clips
@@ -79,6 +80,23 @@ def make_skill_model(obs: TensorDict, critic: bool = False) -> SkillModel:
     return SkillModel(
         obs, groups, "actor", 1, distribution_cfg={"class_name": CategoricalDistribution, "num_codes": 256}
     )
+
+
+SKILL_WEIGHT_KEYS: tuple[str, ...] = ("actor_state_dict", "student_state_dict")
+
+
+def load_skill_weights(model: SkillModel, path: Path, keys: tuple[str, ...] = SKILL_WEIGHT_KEYS) -> None:
+    """Load the skill-network weights of checkpoint ``path`` into ``model``: the first of ``keys`` it holds
+    (a PPO checkpoint's actor, a prior's student); a clear error when it holds none or they do not fit."""
+    d = load_checkpoint(path)
+    state = next((d[k] for k in keys if isinstance(d.get(k), dict)), None)
+    if state is None:
+        raise QuadinspectError(f"{path}: not a skill checkpoint (none of {list(keys)})")
+    try:
+        model.load_state_dict(state)
+    except (RuntimeError, KeyError, TypeError, AttributeError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise QuadinspectError(f"{path}: its weights do not fit the skill network of this task ({first[:200]})") from e
 
 
 def teacher_for(

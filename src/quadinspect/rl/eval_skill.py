@@ -21,8 +21,7 @@ import torch
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.skill import sharpen_
-from quadinspect.rl.checkpoint import load_checkpoint
-from quadinspect.rl.codebook_env import CodebookEnv, make_skill_model, teacher_for
+from quadinspect.rl.codebook_env import CodebookEnv, load_skill_weights, make_skill_model, teacher_for
 from quadinspect.rl.motion_matching import MotionMatchingConfig
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
@@ -79,15 +78,8 @@ def _load_network(obs, checkpoint: Path | None, policy: str):
     """The skill network (``policy="skill"``: a PPO checkpoint) or the prior (a prior checkpoint), in eval mode."""
     if checkpoint is None:
         raise QuadinspectError("--checkpoint is required to evaluate a skill network")
-    d = load_checkpoint(checkpoint, ("actor_state_dict",) if policy == "skill" else ("student_state_dict",))
     model = make_skill_model(obs)
-    try:
-        model.load_state_dict(d["actor_state_dict"] if "actor_state_dict" in d else d["student_state_dict"])
-    except (RuntimeError, KeyError, TypeError, AttributeError) as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise QuadinspectError(
-            f"{checkpoint}: its weights do not fit the skill network of this task ({first[:200]})"
-        ) from e
+    load_skill_weights(model, checkpoint, ("actor_state_dict",) if policy == "skill" else ("student_state_dict",))
     return model.eval()
 
 

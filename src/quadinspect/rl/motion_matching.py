@@ -5,7 +5,8 @@ A categorical over 256 codes trained from scratch only jitters in place for mill
 at a commanded speed. This teacher provides it, blind (no exteroception), from the library alone:
 
 1. **Choose a clip** from the command (target bearing β in the heading frame, desired speed v*):
-   |β| > ``spin_bearing_rad`` → turn on the spot (the spin clip, or its mirror for clockwise);
+   |β| > ``spin_bearing_rad`` → turn on the spot (the spin clip; its mirror for clockwise only with
+   ``mirror_spin``);
    else → the forward clip (walk, run, fast_run) whose speed is nearest v*, **steered** by bending its
    reference path at a yaw rate proportional to β (or, with ``use_turn_clips``, the turn clips).
    A choice is held for at least ``min_dwell_s`` so the gait does not chatter.
@@ -48,10 +49,16 @@ class MotionMatchingConfig:
     """Forward gaits are steered by bending their reference: yaw rate = gain · bearing (1/s)…"""
     steer_max_rate: float = 0.6
     """…clamped to this (rad/s; the turn clips the primitive learned turn at 0.5)."""
-    accel_mps2: float = 0.0
+    accel_mps2: float = 0.5
     """> 0: forward gaits step up gradually — the clip is chosen for a speed level that rises from a walk
-    toward v* at this rate (back to a walk when turning on the spot); 0: chosen by v* at once. On flat
-    ground (20 trials each) 1.0 gave 15% success against 30% without the ramp."""
+    toward v* at this rate (back to a walk when turning on the spot); 0: chosen by v* at once. On 50 flat
+    trials (spins counter-clockwise): 0 → 35 successes (11 time-outs: a run entered from a stand or a spin
+    shuffled at 0.3–0.5 m/s), 0.5 → 40, 1.0 → 37."""
+    mirror_spin: bool = False
+    """Turn clockwise with the mirrored spin clip; False: every turn on the spot is counter-clockwise (the
+    long way round for a target on the right). The library holds only counter-clockwise spins, and the
+    primitive never learned their mirror: on 50 flat trials the teacher fell in 13 (all with the target
+    on the right, 9 of them during the mirrored spin) against 4 turning counter-clockwise."""
     anchored: bool = True
     """Place the chosen clip in the world at the robot once (on a switch) and let it run ahead as in the
     imitation task, so a robot that lags sees the position and heading error the primitive learned to
@@ -70,12 +77,13 @@ class MotionMatchingConfig:
     """Leave out clips the primitive completes in fewer than this share of its evaluation episodes
     (``eval.json`` beside the primitive checkpoint; all clips when there is none): a clip it cannot track
     only makes the teacher fall (the shipped primitive: A1 and Spirit40 fast runs, 0/6)."""
-    exclude_clips: tuple[str, ...] = ("laikago_run",)
+    exclude_clips: tuple[str, ...] = ("laikago_run", "a1_run")
     """Library clips the teacher never uses, by name (besides those the primitive does not track; names
     not in the library are ignored). Laikago's run: the primitive tracks it from frame 0 (6/6), but
     entered mid-gait and steered it fell in 17 of 100 flat episodes (v* 0.9–1.3, where it is the
     nearest-speed clip); without it 2 of 100 fell there
-    (``quadinspect eval skill flat --policy teacher --teacher.exclude-clips``)."""
+    (``quadinspect eval skill flat --policy teacher --teacher.exclude-clips``). A1's run (1.6 m/s) beside
+    Spirit40's (1.55): on 50 flat trials with it 40 successes and 2 falls, without it 41 and none."""
     crawl_lookahead_m: float = 0.8
     """Crawl (the library's crawl clip, steered like a forward gait) while an overhead obstacle lower than
     ``crawl_clearance_m`` lies above the base or within this distance ahead (:mod:`quadinspect.rl.overhead`,
@@ -141,7 +149,8 @@ class MotionMatchingTeacher:
             out = torch.where(turn & left, self._fixed["turn_left"][0], out)
             out = torch.where(turn & ~left, self._fixed["turn_right"][0], out)
         out = torch.where(spin & left, self._fixed["spin_ccw"][0], out)
-        out = torch.where(spin & ~left, self._fixed["spin_cw"][0], out)
+        cw = self._fixed["spin_cw" if c.mirror_spin else "spin_ccw"][0]
+        out = torch.where(spin & ~left, cw, out)
         if crouch is not None and self._crawl:
             out = torch.where(crouch, self._crawl[0], out)
         return out

@@ -38,6 +38,10 @@ class SkillPriorConfig:
     reached 0.29 after 250 — but that prior still does not walk to the target (0 of 30 held-out trials,
     argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
+    init_checkpoint: str = ""
+    """Start the student from this skill network (a ``prior.pt``, or a PPO ``skill.pt`` / ``model_N.pt``:
+    its actor) instead of random weights, e.g. to refit a prior to a revised teacher; the optimiser and β
+    schedule start fresh."""
 
 
 @dataclass(kw_only=True)

@@ -24,7 +24,7 @@ import torch.nn.functional as F
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.skill import SkillModel
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
-from quadinspect.rl.codebook_env import CodebookEnv, make_skill_model, teacher_for
+from quadinspect.rl.codebook_env import CodebookEnv, load_skill_weights, make_skill_model, teacher_for
 from quadinspect.rl.motion_matching import MotionMatchingTeacher
 from quadinspect.rl.runlog import (
     ROLLOUT_THREADS,
@@ -182,6 +182,8 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     ckpt = newest_checkpoint(out / "checkpoints") if resume else None
     if ckpt is None:
         fresh_stage(out)
+        if pc.init_checkpoint:
+            load_skill_weights(student, Path(pc.init_checkpoint))
         return p, 0, 0.0, 0
     d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
     student.load_state_dict(d["student_state_dict"])
