@@ -169,7 +169,8 @@ def test_ppo_can_start_from_another_skill_checkpoint(tiny_primitive: Path, tmp_p
 
 def test_prior_can_start_from_a_skill_checkpoint(tiny_primitive: Path, tmp_path: Path):
     """--prior.init-checkpoint: the DAgger student starts from that network's weights (a prior here; a
-    PPO checkpoint's actor likewise), not from random ones; other weights (the primitive's VQ-VAE) are refused with the file's name."""
+    PPO checkpoint's actor likewise), not from random ones; other weights (the primitive's VQ-VAE) are
+    refused with the file's name."""
     cfg = SkillTrainConfig(out=str(tmp_path / "a"), primitive=str(tiny_primitive), save_every=1, stage="prior")
     cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
     cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1

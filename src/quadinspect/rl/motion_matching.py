@@ -29,6 +29,7 @@ import torch
 
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.rl.clip_bank import CATEGORIES, ClipBank
+from quadinspect.rl.detour import DetourCue
 from quadinspect.rl.overhead import OverheadCue
 from quadinspect.tasks import quat as Q
 
@@ -88,6 +89,15 @@ class MotionMatchingConfig:
     """Crawl (the library's crawl clip, steered like a forward gait) while an overhead obstacle lower than
     ``crawl_clearance_m`` lies above the base or within this distance ahead (:mod:`quadinspect.rl.overhead`,
     privileged: the world's obstacles); 0 = never crawl."""
+    detour_lookahead_m: float = 1.0
+    """Steer toward the point this far along the shortest path around the obstacles that stand in the
+    way (:mod:`quadinspect.rl.detour`, privileged: the world's obstacles) instead of straight at the
+    target; 0 = straight at the target. Cubes, 50 held-out trials: straight 16% (16 falls, 26
+    time-outs); 1.0 m ahead with clearance 0.3 58% (9, 12), 0.4 84% (0, 8), 0.45 86% (1, 6); 1.5 m
+    ahead with 0.3 72%, with 0.4 80%."""
+    detour_clearance_m: float = 0.4
+    """The detour keeps the base at least this far from an obstacle (Go2 half width 0.165 m; the cubes
+    scenario keeps a lane 0.5 m to either side of its centre line free)."""
     crawl_clearance_m: float = 0.40
     """Underside height (m above the ground) below which an obstacle blocks a standing Go2 (its top: 0.366)."""
     use_turn_clips: bool = False
@@ -126,6 +136,7 @@ class MotionMatchingTeacher:
         self._steered = torch.tensor([k in ("forward", "crawl") for k in bank.category])
         self._spin = torch.tensor([k.startswith("spin") for k in bank.category])
         self.overhead = OverheadCue(self.cfg.crawl_lookahead_m if self._crawl else 0.0, self.cfg.crawl_clearance_m)
+        self.detour = DetourCue(self.cfg.detour_lookahead_m, self.cfg.detour_clearance_m)
 
     def reset(self, ids: torch.Tensor) -> None:
         self.fresh[ids] = True
@@ -254,18 +265,32 @@ class MotionMatchingTeacher:
         the batch's mean nearest-code distance — neighbouring codes that decode to nearly the same action
         share the label instead of one of them being "right"."""
         proprio = obs["proprio"]
+        command = self.steer_command(obs["command"], env)
         crouch = None
         if self._crawl and self.cfg.crawl_lookahead_m > 0:
             xy, yaw = env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy()
             crouch = torch.from_numpy(self.overhead(env.sim.env_worlds, xy, yaw))
-        ref = self.advance(
-            obs["command"], proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, crouch
-        )
+        ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, crouch)
         z_e = self.net.encode(proprio, ref)
         _, idx = self.net.quantize(z_e)
         d = torch.cdist(z_e, self.net.codebook).square()
         tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
         return idx, torch.softmax(-d / tau, dim=-1)
+
+    def steer_command(self, command: torch.Tensor, env) -> torch.Tensor:
+        """``command`` with its target replaced by the detour's sub-goal (heading frame) where obstacles
+        stand in the way (:class:`~quadinspect.rl.detour.DetourCue`); as it is without any."""
+        worlds = env.sim.env_worlds
+        if self.cfg.detour_lookahead_m <= 0 or not any(w.obstacles for w in worlds):
+            return command
+        xy = env.root_pos[:, :2].double().numpy()
+        goal = torch.from_numpy(self.detour(worlds, xy, env.target_xy.double().numpy()) - xy).float()
+        yaw = Q.yaw_of(env.root_quat)
+        c, s = torch.cos(yaw), torch.sin(yaw)
+        out = command.clone()
+        out[:, 0] = c * goal[:, 0] + s * goal[:, 1]
+        out[:, 1] = -s * goal[:, 0] + c * goal[:, 1]
+        return out
 
     @torch.no_grad()
     def advance(
