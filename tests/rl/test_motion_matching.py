@@ -140,3 +140,29 @@ def test_clips_the_primitive_does_not_track_are_left_out(tmp_path):
     assert untracked_clips(f, 0.9, ["a1_walk", "a1_run", "a1_crawl"]) == {"a1_run", "a1_crawl"}
     bank = build_clip_bank(load_clips(ImitationConfig()), go2_robot(), 0.01, exclude=skip)
     assert "a1_run" not in bank.names and "a1_walk" in bank.names
+
+
+def test_the_teacher_slows_to_a_walk_before_crawling_under_a_rail():
+    """Overhead rail at x = 2 (underside 0.30 m): far away the speed level is kept, in the slow zone
+    (``crawl_slow_m`` before the crawl zone) it drops to a walk, nearer the teacher crawls."""
+    from types import SimpleNamespace
+
+    from quadinspect.rl.motion_matching import WALK_LEVEL_MPS
+    from quadinspect.sim.world import Obstacle, World
+
+    rail = World(obstacles=[Obstacle(kind="box", pos=(2.0, 0.0, 0.35), size=(0.05, 3.0, 0.05))])
+    t = _teacher(3, crawl_lookahead_m=0.5, crawl_slow_m=0.5)
+    x = torch.tensor([-1.0, 0.8, 1.5])  # crawl zone from 2 − 0.5 − 0.45 (margin) = 1.05, slow from 0.55
+    env = SimpleNamespace(
+        sim=SimpleNamespace(env_worlds=[rail] * 3),
+        root_pos=torch.stack([x, torch.zeros(3), torch.full((3,), 0.3)], dim=-1),
+        root_quat=torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(3, 1),
+    )
+    t.level[:] = 2.0
+    crouch = t.overhead_cues(env)
+    assert crouch.tolist() == [False, False, True]
+    assert t.level.tolist() == [2.0, WALK_LEVEL_MPS, WALK_LEVEL_MPS]
+    want = t.desired_clip(torch.tensor([[10.0, 0.0, 2.5]]).repeat(3, 1), t.level, crouch)
+    speeds = t.bank.speed[want]
+    assert speeds[0] > 1.2 and speeds[1] < 0.7 and t.bank.category[int(want[2])] == "crawl"
+    assert _teacher(3, crawl_lookahead_m=0.5, crawl_slow_m=0.0).overhead_cues(env).tolist() == [False, False, True]

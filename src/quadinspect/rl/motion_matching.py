@@ -33,6 +33,9 @@ from quadinspect.rl.detour import DetourCue
 from quadinspect.rl.overhead import OverheadCue
 from quadinspect.tasks import quat as Q
 
+WALK_LEVEL_MPS = 0.5
+"""Speed level of the ramp's start (m/s): the forward gait nearest it is a walk."""
+
 
 @dataclass(kw_only=True)
 class MotionMatchingConfig:
@@ -85,10 +88,17 @@ class MotionMatchingConfig:
     nearest-speed clip); without it 2 of 100 fell there
     (``quadinspect eval skill flat --policy teacher --teacher.exclude-clips``). A1's run (1.6 m/s) beside
     Spirit40's (1.55): on 50 flat trials with it 40 successes and 2 falls, without it 41 and none."""
-    crawl_lookahead_m: float = 0.8
+    crawl_lookahead_m: float = 0.5
     """Crawl (the library's crawl clip, steered like a forward gait) while an overhead obstacle lower than
     ``crawl_clearance_m`` lies above the base or within this distance ahead (:mod:`quadinspect.rl.overhead`,
-    privileged: the world's obstacles); 0 = never crawl."""
+    privileged: the world's obstacles); 0 = never crawl. Holes, 50 held-out trials (with the slow-down):
+    0.8 m 26% (2 falls, 35 time-outs), 0.5 m 32% (0, 34)."""
+    crawl_slow_m: float = 0.5
+    """With the speed ramp (``accel_mps2`` > 0): drop to a walk this far before the crawl zone (and
+    while crawling), so a run does not turn into a crawl at once; 0 = no slow-down. Holes, 50 held-out
+    trials, crawling from 0.8 m ahead: without it 16% (16 falls, 26 time-outs), 0.8 m 26% (2, 35); from
+    0.5 m ahead 0.5 m: 32% (0, 34). All its time-outs had v* ≥ 1.5 m/s (none of 20 at v* ≥ 2 arrived):
+    the crawl clips' 0.34–0.44 m/s under 2–5 rails does not fit the time limit 2·d/v* + 5 s."""
     detour_lookahead_m: float = 1.0
     """Steer toward the point this far along the shortest path around the obstacles that stand in the
     way (:mod:`quadinspect.rl.detour`, privileged: the world's obstacles) instead of straight at the
@@ -128,7 +138,7 @@ class MotionMatchingTeacher:
         """World position of the current reference frame (anchored mode)."""
         self.anchor_yaw = torch.zeros(num_envs)
         """Rotation from the clip's frame to the world (anchored mode)."""
-        self.level = torch.full((num_envs,), 0.5)
+        self.level = torch.full((num_envs,), WALK_LEVEL_MPS)
         """Speed level of each env's forward gait (m/s), ramping toward v*."""
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
         self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
@@ -136,11 +146,13 @@ class MotionMatchingTeacher:
         self._steered = torch.tensor([k in ("forward", "crawl") for k in bank.category])
         self._spin = torch.tensor([k.startswith("spin") for k in bank.category])
         self.overhead = OverheadCue(self.cfg.crawl_lookahead_m if self._crawl else 0.0, self.cfg.crawl_clearance_m)
+        slow = self.cfg.crawl_lookahead_m + self.cfg.crawl_slow_m if self._crawl and self.cfg.crawl_slow_m > 0 else 0.0
+        self.overhead_slow = OverheadCue(slow, self.cfg.crawl_clearance_m)
         self.detour = DetourCue(self.cfg.detour_lookahead_m, self.cfg.detour_clearance_m)
 
     def reset(self, ids: torch.Tensor) -> None:
         self.fresh[ids] = True
-        self.level[ids] = 0.5
+        self.level[ids] = WALK_LEVEL_MPS
 
     def desired_clip(
         self, command: torch.Tensor, speed_level: torch.Tensor | None = None, crouch: torch.Tensor | None = None
@@ -266,16 +278,25 @@ class MotionMatchingTeacher:
         share the label instead of one of them being "right"."""
         proprio = obs["proprio"]
         command = self.steer_command(obs["command"], env)
-        crouch = None
-        if self._crawl and self.cfg.crawl_lookahead_m > 0:
-            xy, yaw = env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy()
-            crouch = torch.from_numpy(self.overhead(env.sim.env_worlds, xy, yaw))
+        crouch = self.overhead_cues(env)
         ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, crouch)
         z_e = self.net.encode(proprio, ref)
         _, idx = self.net.quantize(z_e)
         d = torch.cdist(z_e, self.net.codebook).square()
         tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
         return idx, torch.softmax(-d / tau, dim=-1)
+
+    def overhead_cues(self, env) -> torch.Tensor | None:
+        """[N] where to crawl (None without a crawl clip or cue); caps the speed level at a walk from
+        ``crawl_slow_m`` before the crawl zone on (:class:`~quadinspect.rl.overhead.OverheadCue`)."""
+        if not self._crawl or self.cfg.crawl_lookahead_m <= 0:
+            return None
+        xy, yaw = env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy()
+        crouch = torch.from_numpy(self.overhead(env.sim.env_worlds, xy, yaw))
+        if self.overhead_slow.lookahead_m > 0:
+            slow = torch.from_numpy(self.overhead_slow(env.sim.env_worlds, xy, yaw)) | crouch
+            self.level = torch.where(slow, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
+        return crouch
 
     def steer_command(self, command: torch.Tensor, env) -> torch.Tensor:
         """``command`` with its target replaced by the detour's sub-goal (heading frame) where obstacles
@@ -323,7 +344,9 @@ class MotionMatchingTeacher:
                 self.dwell[stay] = dwell
         self.fresh[:] = False
         spinning = self._spin[self.clip]
-        self.level = torch.where(spinning, torch.full_like(self.level, 0.5), self.level + self.cfg.accel_mps2 * self.dt)
+        self.level = torch.where(
+            spinning, torch.full_like(self.level, WALK_LEVEL_MPS), self.level + self.cfg.accel_mps2 * self.dt
+        )
         bearing = torch.atan2(command[:, 1], command[:, 0])
         steer = torch.clamp(self.cfg.steer_gain * bearing, -self.cfg.steer_max_rate, self.cfg.steer_max_rate)
         rate = torch.where(self._steered[self.clip], steer, torch.zeros_like(steer))
