@@ -11,8 +11,8 @@ from quadinspect.sim.config import SimConfig
 from quadinspect.tasks.imitation import ImitationConfig, ImitationEnv, load_clips
 
 
-def _teacher(n: int = 5, **kw) -> MotionMatchingTeacher:
-    bank = build_clip_bank(load_clips(ImitationConfig()), go2_robot(), 0.01)
+def _teacher(n: int = 5, exclude: frozenset[str] = frozenset(), **kw) -> MotionMatchingTeacher:
+    bank = build_clip_bank(load_clips(ImitationConfig()), go2_robot(), 0.01, exclude=exclude)
     return MotionMatchingTeacher(None, bank, n, [1, 3], 0.01, MotionMatchingConfig(**kw))
 
 
@@ -25,12 +25,12 @@ def _env_on_clip(clip: str) -> ImitationEnv:
 
 
 def test_rules_pick_spins_turns_and_the_nearest_speed():
-    t = _teacher(use_turn_clips=True, mirror_spin=True)
+    t = _teacher(use_turn_clips=True)
     b = t.bank
     cmd = torch.tensor(
         [
             [0.0, 5.0, 1.0],  # target 90° left: spin counter-clockwise
-            [0.0, -5.0, 1.0],  # 90° right: clockwise (the mirrored spin)
+            [0.0, -5.0, 1.0],  # 90° right: clockwise (the library's clockwise spin)
             [5.0, 2.0, 1.0],  # atan2(2, 5) = 0.38 rad, inside the turn band: walk turning left
             [10.0, 0.0, 3.0],  # straight ahead at 3 m/s: the fastest forward clip
             [10.0, 0.0, 0.5],  # straight ahead at 0.5 m/s: a walk
@@ -42,10 +42,15 @@ def test_rules_pick_spins_turns_and_the_nearest_speed():
     speeds = b.speed[want[3:]]
     fwd = torch.tensor([s for s, c in zip(b.speed.tolist(), b.category, strict=True) if c == "forward"])
     assert speeds[0] == fwd[(fwd - 3.0).abs().argmin()] and abs(speeds[1] - 0.5) < 0.1
-    # without the mirrored spin (the primitive never learned it) a target on the right is turned to the
-    # long way round, counter-clockwise
-    ccw = _teacher(use_turn_clips=True).desired_clip(cmd[:2])
-    assert [b.category[i] for i in ccw.tolist()] == ["spin_ccw", "spin_ccw"]
+    # without clockwise spins in the bank (a primitive that does not track them) the spins are mirrored,
+    # but a mirrored spin is used only when asked: else a target on the right is turned to the long way
+    # round, counter-clockwise
+    no_cw = frozenset(f"{r}_spin_cw" for r in ("a1", "laikago", "spirit40"))
+    ccw = _teacher(exclude=no_cw)
+    assert [ccw.bank.category[i] for i in ccw.desired_clip(cmd[:2]).tolist()] == ["spin_ccw", "spin_ccw"]
+    mirrored = _teacher(exclude=no_cw, mirror_spin=True)
+    got = mirrored.desired_clip(cmd[:2]).tolist()
+    assert mirrored.bank.names[got[1]].endswith("_spin_mirrored") and mirrored.bank.category[got[1]] == "spin_cw"
 
 
 def test_phase_match_finds_the_frame_of_the_current_pose():
@@ -159,10 +164,31 @@ def test_the_teacher_slows_to_a_walk_before_crawling_under_a_rail():
         root_quat=torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(3, 1),
     )
     t.level[:] = 2.0
-    crouch = t.overhead_cues(env)
-    assert crouch.tolist() == [False, False, True]
+    crawl = t.bank.category.index("crawl")
+    override = t.obstacle_cues(env)
+    assert override.tolist() == [-1, -1, crawl]
     assert t.level.tolist() == [2.0, WALK_LEVEL_MPS, WALK_LEVEL_MPS]
-    want = t.desired_clip(torch.tensor([[10.0, 0.0, 2.5]]).repeat(3, 1), t.level, crouch)
+    want = t.desired_clip(torch.tensor([[10.0, 0.0, 2.5]]).repeat(3, 1), t.level, override)
     speeds = t.bank.speed[want]
-    assert speeds[0] > 1.2 and speeds[1] < 0.7 and t.bank.category[int(want[2])] == "crawl"
-    assert _teacher(3, crawl_lookahead_m=0.5, crawl_slow_m=0.0).overhead_cues(env).tolist() == [False, False, True]
+    assert speeds[0] > 1.2 and speeds[1] < 0.7 and int(want[2]) == crawl
+    assert _teacher(3, crawl_lookahead_m=0.5, crawl_slow_m=0.0).obstacle_cues(env).tolist() == [-1, -1, crawl]
+
+
+def test_the_teacher_steps_high_over_a_bar_and_spins_clockwise_with_the_librarys_clip():
+    from types import SimpleNamespace
+
+    from quadinspect.sim.world import Obstacle, World
+
+    bar = World(obstacles=[Obstacle(kind="box", pos=(2.0, 0.0, 0.075), size=(0.05, 3.0, 0.075))])  # 0.15 m
+    t = _teacher(2, step_lookahead_m=0.6)
+    env = SimpleNamespace(
+        sim=SimpleNamespace(env_worlds=[bar] * 2),
+        root_pos=torch.tensor([[0.0, 0.0, 0.3], [1.5, 0.0, 0.3]]),
+        root_quat=torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(2, 1),
+    )
+    high = t.bank.category.index("high_step")
+    assert t.obstacle_cues(env).tolist() == [-1, high]
+    # the library holds clockwise spins, so no spin is mirrored and a target on the right turns clockwise
+    assert not any(n.endswith("_mirrored") for n in t.bank.names)
+    right = t.desired_clip(torch.tensor([[0.0, -5.0, 1.0]]))
+    assert t.bank.category[int(right[0])] == "spin_cw" and t.bank.names[int(right[0])].endswith("spin_cw")

@@ -137,3 +137,34 @@ def test_a_foreign_torch_file_is_rejected(tmp_path: Path):
     torch.save({"actor_state_dict": {}}, f)
     with pytest.raises(QuadinspectError, match="other.pt"):
         load_vqvae(f)
+
+
+def test_student_can_start_from_an_existing_primitive(tiny_run: Path, tmp_path: Path):
+    """--student-init: a fresh DAgger run starts from that primitive's VQ-VAE (with the learning rate at
+    0 its decoder is still that one after an iteration); a file that is not a primitive is refused."""
+    from quadinspect.rl.student import train_student
+
+    init = tiny_run / "student" / "student.pt"
+    teacher = tiny_run / "teacher" / "teacher.pt"
+    cfg = _cfg(tmp_path / "warm", student=1)
+    cfg.student_init, cfg.dagger.learning_rate = str(init), 0.0
+    flag = StopFlag()
+    try:
+        out = train_student(cfg, teacher, resume=False, stop=flag)
+        cold = _cfg(tmp_path / "cold", student=1)
+        cold.dagger.learning_rate = 0.0
+        fresh = train_student(cold, teacher, resume=False, stop=flag)
+        cfg = _cfg(tmp_path / "bad", student=1)
+        cfg.student_init = str(teacher)
+        with pytest.raises(QuadinspectError, match="teacher.pt"):
+            train_student(cfg, teacher, resume=False, stop=flag)
+    finally:
+        flag.restore()
+
+    def decoder(path) -> dict:
+        d = torch.load(path, weights_only=False)["student_state_dict"]
+        return {k: v for k, v in d.items() if k.startswith("decoder")}
+
+    a, b, c = decoder(init), decoder(out), decoder(fresh)
+    assert a and all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(a[k], c[k]) for k in a)

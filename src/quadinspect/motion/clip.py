@@ -30,6 +30,8 @@ GaitName = Literal[
     "turn_right",
     "side_left",
     "side_right",
+    "spin_cw",
+    "high_step",
 ]
 """A gait name, spelled out for type checkers and the command line."""
 GAITS: tuple[str, ...] = get_args(GaitName)

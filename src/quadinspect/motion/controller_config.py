@@ -42,7 +42,9 @@ class GaitCommand:
 def default_command(gait: str) -> GaitCommand:
     """The command each gait is captured with (issues 3 and 10): walk 0.5 m/s, run 1.5 m/s, backward
     −0.5 m/s, spin 1 rad/s in place, jump = repeated hops in place; crawl 0.4 m/s at 0.55 h0,
-    fast run 2.5 m/s, turns 0.5 m/s at ±0.5 rad/s, side steps ±0.3 m/s."""
+    fast run 2.5 m/s, turns 0.5 m/s at ±0.5 rad/s, side steps ±0.3 m/s; spin_cw −1 rad/s in place (the
+    skill teacher's clockwise turn: a mirrored spin is a motion the primitive never learned); high_step a
+    0.6 m/s walk with the swing apex at 0.6 h0 (over the hurdles' bars)."""
     table = {
         "walk": GaitCommand(gait="walk", vx=0.5),
         "run": GaitCommand(gait="run", vx=1.5),
@@ -55,6 +57,8 @@ def default_command(gait: str) -> GaitCommand:
         "turn_right": GaitCommand(gait="turn_right", vx=0.5, wz=-0.5),
         "side_left": GaitCommand(gait="side_left", vx=0.0, vy=0.3),
         "side_right": GaitCommand(gait="side_right", vx=0.0, vy=-0.3),
+        "spin_cw": GaitCommand(gait="spin_cw", vx=0.0, wz=-1.0),
+        "high_step": GaitCommand(gait="high_step", vx=0.6),
     }
     if gait not in table:
         raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
@@ -187,6 +191,10 @@ def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, pre
             "turn_right": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
             "side_left": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
             "side_right": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
+            "spin_cw": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
+            # 0.6 h0 (A1 → Go2: ≈ 0.17 m); at 0.8 h0 A1 and Laikago fell within 1.3 s and Spirit40 wound a
+            # knee past 2π
+            "high_step": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.6 * h0),
         },
         raibert_gain_s=math.sqrt(h0 / G),
         hop_takeoff_speed_mps=math.sqrt(2.0 * G * 0.12 * h0),

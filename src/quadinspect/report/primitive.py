@@ -32,6 +32,8 @@ GAIT_COLORS = {
     "backward": "tab:green",
     "spin": "tab:purple",
     "jump": "tab:orange",
+    "spin_cw": "tab:pink",
+    "high_step": "tab:cyan",
 }
 
 

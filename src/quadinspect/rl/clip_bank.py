@@ -25,6 +25,10 @@ from quadinspect.robots.spec import RobotSpec
 from quadinspect.tasks import quat as Q
 
 CATEGORIES: tuple[str, ...] = ("spin_ccw", "spin_cw", "turn_left", "turn_right", "forward")
+"""Kinds the teacher needs (``spin_cw``: the library's clockwise spin or, without one, a mirrored spin);
+``crawl`` and ``high_step`` are used where the library has them."""
+MIRRORED = "_mirrored"
+"""Name suffix of a spin mirrored into a clockwise one (a motion the primitive never learned)."""
 
 
 @dataclass
@@ -49,12 +53,14 @@ def _category(gait: str) -> str | None:
     return {
         "spin": "spin_ccw",
         "spin_mirrored": "spin_cw",
+        "spin_cw": "spin_cw",
         "turn_left": "turn_left",
         "turn_right": "turn_right",
         "walk": "forward",
         "run": "forward",
         "fast_run": "forward",
         "crawl": "crawl",
+        "high_step": "high_step",
     }.get(gait)
 
 
@@ -75,16 +81,12 @@ def untracked_clips(eval_json: Path, min_success: float, names: Iterable[str] = 
 def build_clip_bank(
     clips: list[tuple[str, Clip]], robot: RobotSpec, dt: float, exclude: set[str] | frozenset[str] = frozenset()
 ) -> ClipBank:
-    """Resample the clips the teacher uses (spins are mirrored for clockwise turns), except ``exclude``."""
+    """Resample the clips the teacher uses, except ``exclude``; without a clockwise spin among them the
+    spins are mirrored into one."""
     kin = RobotKinematics(robot)
-    chosen: list[tuple[str, Clip]] = []
-    for name, clip in clips:
-        if name in exclude:
-            continue
-        if _category(clip.gait) is not None:
-            chosen.append((name, clip))
-        if clip.gait == "spin":
-            chosen.append((name + "_mirrored", mirror_clip(clip)))
+    chosen = [(n, c) for n, c in clips if n not in exclude and _category(c.gait) is not None]
+    if not any(c.gait == "spin_cw" for _, c in chosen):
+        chosen += [(n + MIRRORED, mirror_clip(c)) for n, c in chosen if c.gait == "spin"]
     cats = {_category(c.gait) for _, c in chosen}
     missing = [c for c in CATEGORIES if c not in cats]
     if missing:

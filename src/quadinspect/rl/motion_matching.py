@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import torch
 
 from quadinspect.policies.vqvae import VQVAEPolicy
-from quadinspect.rl.clip_bank import CATEGORIES, ClipBank
+from quadinspect.rl.clip_bank import CATEGORIES, MIRRORED, ClipBank
 from quadinspect.rl.detour import DetourCue
-from quadinspect.rl.overhead import OverheadCue
+from quadinspect.rl.overhead import OverheadCue, StepOverCue
 from quadinspect.tasks import quat as Q
 
 WALK_LEVEL_MPS = 0.5
@@ -99,6 +99,12 @@ class MotionMatchingConfig:
     trials, crawling from 0.8 m ahead: without it 16% (16 falls, 26 time-outs), 0.8 m 26% (2, 35); from
     0.5 m ahead 0.5 m: 32% (0, 34). All its time-outs had v* ≥ 1.5 m/s (none of 20 at v* ≥ 2 arrived):
     the crawl clips' 0.34–0.44 m/s under 2–5 rails does not fit the time limit 2·d/v* + 5 s."""
+    step_lookahead_m: float = 0.6
+    """Step high (the library's high_step clip, steered; the forward gait capped at a walk) while a bar
+    lower than ``step_max_top_m`` lies under the base or within this distance ahead (privileged); 0 =
+    never. Used where the library has the clip and the primitive tracks it."""
+    step_max_top_m: float = 0.25
+    """Top (m above the ground) below which a bar standing on the ground is stepped over."""
     detour_lookahead_m: float = 1.0
     """Steer toward the point this far along the shortest path around the obstacles that stand in the
     way (:mod:`quadinspect.rl.detour`, privileged: the world's obstacles) instead of straight at the
@@ -143,23 +149,29 @@ class MotionMatchingTeacher:
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
         self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
         self._crawl = [i for i, k in enumerate(bank.category) if k == "crawl"]
-        self._steered = torch.tensor([k in ("forward", "crawl") for k in bank.category])
+        self._high = [i for i, k in enumerate(bank.category) if k == "high_step"]
+        self._steered = torch.tensor([k in ("forward", "crawl", "high_step") for k in bank.category])
+        cw = [i for i, (n, k) in enumerate(zip(bank.names, bank.category, strict=True)) if k == "spin_cw"]
+        own_cw = [i for i in cw if not bank.names[i].endswith(MIRRORED)]
+        # the library's clockwise spin; else a mirrored one only when asked (the primitive never learned it)
+        self._cw = own_cw[0] if own_cw else cw[0] if self.cfg.mirror_spin else int(self._fixed["spin_ccw"][0])
         self._spin = torch.tensor([k.startswith("spin") for k in bank.category])
         self.overhead = OverheadCue(self.cfg.crawl_lookahead_m if self._crawl else 0.0, self.cfg.crawl_clearance_m)
         slow = self.cfg.crawl_lookahead_m + self.cfg.crawl_slow_m if self._crawl and self.cfg.crawl_slow_m > 0 else 0.0
         self.overhead_slow = OverheadCue(slow, self.cfg.crawl_clearance_m)
         self.detour = DetourCue(self.cfg.detour_lookahead_m, self.cfg.detour_clearance_m)
+        self.step_over = StepOverCue(self.cfg.step_lookahead_m if self._high else 0.0, self.cfg.step_max_top_m)
 
     def reset(self, ids: torch.Tensor) -> None:
         self.fresh[ids] = True
         self.level[ids] = WALK_LEVEL_MPS
 
     def desired_clip(
-        self, command: torch.Tensor, speed_level: torch.Tensor | None = None, crouch: torch.Tensor | None = None
+        self, command: torch.Tensor, speed_level: torch.Tensor | None = None, override: torch.Tensor | None = None
     ) -> torch.Tensor:
         """[N] clip index the rules ask for (the first clip of each turning kind, the nearest-speed forward
-        one; with a ``speed_level`` the forward gait is chosen for min(v*, level); where ``crouch``, the
-        first crawl clip, whatever the bearing)."""
+        one; with a ``speed_level`` the forward gait is chosen for min(v*, level); where ``override`` [N]
+        is ≥ 0 (an obstacle cue's clip, :meth:`obstacle_cues`), that clip, whatever the bearing)."""
         bearing = torch.atan2(command[:, 1], command[:, 0])
         v = command[:, 2] if speed_level is None else torch.minimum(command[:, 2], speed_level)
         fwd = self._forward[(self.bank.speed[self._forward][None, :] - v[:, None]).abs().argmin(-1)]
@@ -172,10 +184,9 @@ class MotionMatchingTeacher:
             out = torch.where(turn & left, self._fixed["turn_left"][0], out)
             out = torch.where(turn & ~left, self._fixed["turn_right"][0], out)
         out = torch.where(spin & left, self._fixed["spin_ccw"][0], out)
-        cw = self._fixed["spin_cw" if c.mirror_spin else "spin_ccw"][0]
-        out = torch.where(spin & ~left, cw, out)
-        if crouch is not None and self._crawl:
-            out = torch.where(crouch, self._crawl[0], out)
+        out = torch.where(spin & ~left, self._cw, out)
+        if override is not None:
+            out = torch.where(override >= 0, override, out)
         return out
 
     def _match(self, ids: torch.Tensor, clip: torch.Tensor, joint_pos: torch.Tensor, joint_vel: torch.Tensor) -> None:
@@ -278,25 +289,36 @@ class MotionMatchingTeacher:
         share the label instead of one of them being "right"."""
         proprio = obs["proprio"]
         command = self.steer_command(obs["command"], env)
-        crouch = self.overhead_cues(env)
-        ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, crouch)
+        override = self.obstacle_cues(env)
+        ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, override)
         z_e = self.net.encode(proprio, ref)
         _, idx = self.net.quantize(z_e)
         d = torch.cdist(z_e, self.net.codebook).square()
         tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
         return idx, torch.softmax(-d / tau, dim=-1)
 
-    def overhead_cues(self, env) -> torch.Tensor | None:
-        """[N] where to crawl (None without a crawl clip or cue); caps the speed level at a walk from
-        ``crawl_slow_m`` before the crawl zone on (:class:`~quadinspect.rl.overhead.OverheadCue`)."""
-        if not self._crawl or self.cfg.crawl_lookahead_m <= 0:
+    def obstacle_cues(self, env) -> torch.Tensor | None:
+        """[N] the clip an obstacle ahead asks for, −1 where none does (None without any cue): the crawl
+        under a low rail (:class:`~quadinspect.rl.overhead.OverheadCue`), the high step over a bar
+        (:class:`~quadinspect.rl.overhead.StepOverCue`). Both cap the speed level at a walk, the crawl
+        from ``crawl_slow_m`` before its zone on."""
+        crawl = self._crawl and self.cfg.crawl_lookahead_m > 0
+        if not crawl and self.step_over.lookahead_m <= 0:
             return None
+        worlds = env.sim.env_worlds
         xy, yaw = env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy()
-        crouch = torch.from_numpy(self.overhead(env.sim.env_worlds, xy, yaw))
-        if self.overhead_slow.lookahead_m > 0:
-            slow = torch.from_numpy(self.overhead_slow(env.sim.env_worlds, xy, yaw)) | crouch
-            self.level = torch.where(slow, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
-        return crouch
+        out = torch.full((len(worlds),), -1, dtype=torch.long)
+        slow = torch.zeros(len(worlds), dtype=torch.bool)
+        if self.step_over.lookahead_m > 0:
+            high = torch.from_numpy(self.step_over(worlds, xy, yaw))
+            out[high], slow = self._high[0], slow | high
+        if crawl:
+            crouch = torch.from_numpy(self.overhead(worlds, xy, yaw))
+            out[crouch], slow = self._crawl[0], slow | crouch
+            if self.overhead_slow.lookahead_m > 0:
+                slow |= torch.from_numpy(self.overhead_slow(worlds, xy, yaw))
+        self.level = torch.where(slow, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
+        return out
 
     def steer_command(self, command: torch.Tensor, env) -> torch.Tensor:
         """``command`` with its target replaced by the detour's sub-goal (heading frame) where obstacles
@@ -322,13 +344,13 @@ class MotionMatchingTeacher:
         joint_vel: torch.Tensor,
         root_pos: torch.Tensor | None = None,
         root_quat: torch.Tensor | None = None,
-        crouch: torch.Tensor | None = None,
+        override: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Choose clips, match phases, and return this step's synthetic reference; phases advance by one.
-        Anchored mode needs the robot's world ``root_pos`` and ``root_quat``; ``crouch`` [N] asks for the
-        crawl clip (:meth:`desired_clip`)."""
+        Anchored mode needs the robot's world ``root_pos`` and ``root_quat``; ``override`` [N] is an
+        obstacle cue's clip or −1 (:meth:`desired_clip`)."""
         anchored = self.cfg.anchored and root_pos is not None and root_quat is not None
-        want = self.desired_clip(command, self.level if self.cfg.accel_mps2 > 0 else None, crouch)
+        want = self.desired_clip(command, self.level if self.cfg.accel_mps2 > 0 else None, override)
         min_dwell = max(1, round(self.cfg.min_dwell_s / self.dt))
         switch = self.fresh | ((want != self.clip) & (self.dwell >= min_dwell))
         end = self.phase + int(self.offsets.max()) + 2 >= self.bank.length[self.clip]

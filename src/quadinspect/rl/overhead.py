@@ -1,10 +1,12 @@
-"""Where a standing robot would hit something overhead: the skill teacher's cue to crawl.
+"""Where a standing robot would hit something overhead, or trip over a low bar: the skill teacher's cues
+to crawl and to step high.
 
 Privileged (the teacher reads the world's obstacles, not the sensors), which is fine for a teacher the
 student only imitates. An obstacle counts as *overhead* when its underside is above the ground by more
 than ``min_gap_m`` (it is not a post or a block standing on the ground) and below ``clearance_m`` (a
-standing Go2 reaches 0.366 m). A robot is *under or before* one when a point of the segment from its
-base to ``lookahead_m`` ahead lies inside the obstacle's footprint grown by ``margin_m``.
+standing Go2 reaches 0.366 m); as a *bar* (:class:`StepOverCue`) when it stands on the ground and its
+top is below ``max_top_m``. A robot is *under or before* one when a point of the segment from its base
+to ``lookahead_m`` ahead lies inside the obstacle's footprint grown by ``margin_m``.
 """
 
 from __future__ import annotations
@@ -14,8 +16,9 @@ import numpy as np
 from quadinspect.sim.world import World
 
 
-def _footprints(world: World, clearance_m: float, min_gap_m: float) -> np.ndarray:
-    """[M, 4] (x_min, x_max, y_min, y_max) of the world's overhead boxes (axis-aligned bounds of rotated ones)."""
+def _footprints(world: World, keep) -> np.ndarray:
+    """[M, 4] (x_min, x_max, y_min, y_max) of the world's boxes whose (underside, top) heights above the
+    ground satisfy ``keep`` (axis-aligned bounds of rotated ones)."""
     out = []
     for ob in world.obstacles:
         if ob.kind != "box":
@@ -31,8 +34,7 @@ def _footprints(world: World, clearance_m: float, min_gap_m: float) -> np.ndarra
         half = np.abs(rot) @ np.asarray(ob.size[:3], dtype=float)  # world-axis half-extents
         cx, cy, cz = ob.pos
         ground = float(world.ground_height(np.array(cx), np.array(cy)))
-        gap = cz - half[2] - ground
-        if min_gap_m < gap < clearance_m:
+        if keep(cz - half[2] - ground, cz + half[2] - ground):
             out.append((cx - half[0], cx + half[0], cy - half[1], cy + half[1]))
     return np.array(out, dtype=float).reshape(-1, 4)
 
@@ -57,9 +59,13 @@ class OverheadCue:
         if hit is None or hit[0] is not world:
             if len(self._cache) > 4096:  # worlds come and go with the scenario pool
                 self._cache.clear()
-            hit = (world, _footprints(world, self.clearance_m, self.min_gap_m))
+            hit = (world, _footprints(world, self._keep))
             self._cache[id(world)] = hit
         return hit[1]
+
+    def _keep(self, bottom: float, top: float) -> bool:
+        """An obstacle to crawl under: its underside between ``min_gap_m`` and ``clearance_m``."""
+        return self.min_gap_m < bottom < self.clearance_m
 
     def __call__(self, worlds: list[World], xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
         """[N] bool for robots at ``xy`` [N, 2] heading ``yaw`` [N] in their ``worlds``."""
@@ -81,3 +87,16 @@ class OverheadCue:
             )
             out[i] = bool(inside.any())
         return out
+
+
+class StepOverCue(OverheadCue):
+    """Per env: is a low bar (standing on the ground, top below ``max_top_m``) under the base or within
+    ``lookahead_m`` ahead? The teacher's cue to step high."""
+
+    def __init__(
+        self, lookahead_m: float = 0.6, max_top_m: float = 0.25, min_gap_m: float = 0.1, margin_m: float = 0.3
+    ):
+        super().__init__(lookahead_m, max_top_m, min_gap_m, margin_m)
+
+    def _keep(self, bottom: float, top: float) -> bool:
+        return bottom < self.min_gap_m and top < self.clearance_m

@@ -64,6 +64,11 @@ class PrimitiveTrainConfig:
     """Warm start: a teacher checkpoint (``model_<iter>.pt`` or ``teacher.pt``) whose actor, critic and
     normaliser initialise a fresh teacher run — e.g. to grow the clip set without starting over.
     Only the network weights are taken (no optimiser, environment or RNG state)."""
+    student_init: str = ""
+    """Warm start: a primitive checkpoint (``student.pt``, the shipped ``primitive.pt``) whose VQ-VAE —
+    encoder, codebook, decoder — initialises a fresh student run, so a primitive retrained on a larger
+    library keeps its codes where the skill priors trained on the old one know them. Only the weights
+    are taken; the optimiser and the DAgger buffer start fresh."""
     seed: int = 0
     task: ImitationConfig = field(default_factory=ImitationConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)

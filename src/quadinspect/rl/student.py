@@ -16,6 +16,7 @@ from typing import Any
 import torch
 import torch.nn.functional as F
 
+from quadinspect.errors import QuadinspectError
 from quadinspect.policies.vqvae import VQVAEPolicy, code_usage
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.primitive_config import DAggerConfig, PrimitiveTrainConfig
@@ -88,7 +89,7 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
         dc = cfg.dagger
         buffer = DaggerBuffer(dc.buffer_size, student.proprio_dim + student.reference_dim + 12)
         gen = torch.Generator().manual_seed(cfg.seed + 2)
-        start, t_offset, steps_offset = _start_student(student, opt, env, buffer, gen, out, resume)
+        start, t_offset, steps_offset = _start_student(student, opt, env, buffer, gen, out, resume, cfg.student_init)
         writer = tensorboard_writer(out / "tb")
         obs = env.get_observations()
         stats = EpisodeStats()
@@ -161,12 +162,21 @@ def _start_student(
     gen: torch.Generator,
     out: Path,
     resume: bool,
+    init: str = "",
 ) -> tuple[int, float, int]:
-    """Fresh stage or the newest periodic checkpoint (weights, optimiser, environments, RNGs, buffer);
-    returns the (iteration, wall seconds, env steps) the run continues from."""
+    """Fresh stage (its VQ-VAE optionally from the primitive ``init``) or the newest periodic checkpoint
+    (weights, optimiser, environments, RNGs, buffer); returns the (iteration, wall seconds, env steps) the
+    run continues from."""
     ckpt = newest_checkpoint(out / "checkpoints") if resume else None
     if ckpt is None:
         fresh_stage(out)
+        if init:
+            state = load_checkpoint(init, ("student_state_dict",))["student_state_dict"]
+            try:
+                student.load_state_dict(state)
+            except RuntimeError as e:
+                first = str(e).strip().splitlines()[0]
+                raise QuadinspectError(f"{init}: its VQ-VAE does not fit this student ({first[:200]})") from e
         return 0, 0.0, 0
     d = load_checkpoint(ckpt, ("student_state_dict", "env_state", "iter"))
     student.load_state_dict(d["student_state_dict"])
