@@ -1,9 +1,10 @@
-out: runs/primitive/full
-teacher_iterations: 800
+out: runs/primitive/v4
+teacher_iterations: 300
 student_iterations: 400
 save_every: 50
 keep: 2
-teacher_init: runs/primitive/main/teacher/checkpoints/model_250.pt
+teacher_init: checkpoints/primitive/full/teacher/teacher.pt
+student_init: checkpoints/primitive/v3_shipped/primitive.pt
 seed: 0
 task:
   num_envs: 256
@@ -37,21 +38,21 @@ task:
     foot_friction_range:
     - 0.4
     - 1.0
-    max_joint_vel: 60.0
-    max_root_vel: 20.0
+    max_joint_vel_radps: 60.0
+    max_root_vel_mps: 20.0
     seed: 0
     physics:
-      timestep: 0.002
+      timestep_s: 0.002
       cone: pyramidal
       integrator: implicitfast
       iterations: 20
       ls_iterations: 10
-      contact_timeconst: 0.005
+      contact_timeconst_s: 0.005
     pd:
-      kp: 50.0
-      kd: 0.5
-      hip_thigh_torque_limit: 23.7
-      calf_torque_limit: null
+      kp_nm_per_rad: 50.0
+      kd_nm_s_per_rad: 0.5
+      hip_thigh_torque_limit_nm: 23.7
+      calf_torque_limit_nm: null
 ppo:
   num_steps_per_env: 24
   learning_rate: 0.0003
