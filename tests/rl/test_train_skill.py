@@ -183,3 +183,24 @@ def test_prior_can_start_from_a_skill_checkpoint(tiny_primitive: Path, tmp_path:
     cfg.out, cfg.prior.init_checkpoint = str(tmp_path / "c"), str(tiny_primitive)
     with pytest.raises(QuadinspectError, match="student.pt: its weights do not fit the skill network"):
         train_skill(cfg)
+
+
+def test_a_skill_trained_on_one_primitive_is_refused_with_another(tiny_primitive: Path, tmp_path: Path):
+    """Skill checkpoints record the primitive's fingerprint: continuing, evaluating or driving a mission
+    with another primitive (whose code indices mean other motions) is a clear error naming the file."""
+    from quadinspect.policies.primitive import load_primitive
+    from quadinspect.rl.codebook_env import PRIMITIVE_KEY, check_primitive
+
+    cfg = SkillTrainConfig(out=str(tmp_path / "a"), primitive=str(tiny_primitive), save_every=1, stage="prior")
+    cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1
+    prior = Path(train_skill(cfg)["prior"])
+    d = torch.load(prior, weights_only=False)
+    tiny = load_primitive(tiny_primitive).fingerprint()
+    assert d[PRIMITIVE_KEY] == tiny and tiny != load_primitive().fingerprint()
+    check_primitive(d, tiny, prior)  # the same primitive passes
+    # PPO from that prior on the shipped primitive
+    cfg.out, cfg.primitive, cfg.stage = str(tmp_path / "b"), "", "ppo"
+    cfg.ppo.init_checkpoint, cfg.ppo.iterations = str(prior), 1
+    with pytest.raises(QuadinspectError, match=f"prior.pt: trained on the primitive with fingerprint {tiny}"):
+        train_skill(cfg)

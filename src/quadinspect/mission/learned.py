@@ -87,7 +87,7 @@ class SkillController:
         clock: Callable[[], float] = time.perf_counter,
     ):
         from quadinspect.policies.primitive import load_primitive
-        from quadinspect.rl.codebook_env import ACTOR_GROUPS
+        from quadinspect.rl.codebook_env import ACTOR_GROUPS, check_primitive
 
         checkpoint = Path(checkpoint)
         d = self._read_checkpoint(checkpoint)
@@ -98,6 +98,7 @@ class SkillController:
         self.robot = go2_robot()
         if tuple(self.primitive.joint_names) != tuple(self.robot.joint_names):
             raise QuadinspectError(f"{prim_path or 'shipped primitive'}: joint names differ from the Go2 model's")
+        check_primitive(d, self.primitive.fingerprint(), f"--model {checkpoint}")
         if self.primitive.proprio_dim != self._dims["proprio"]:
             raise QuadinspectError(
                 f"--model {checkpoint}: s^p has {self._dims['proprio']} values, the primitive reads "

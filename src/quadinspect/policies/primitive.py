@@ -50,6 +50,18 @@ def load_vqvae(path: str | Path | None = None) -> tuple[VQVAEPolicy, dict]:
     return net, d
 
 
+def primitive_fingerprint(net: VQVAEPolicy) -> str:
+    """16 hex digits of the SHA-256 of the codebook and decoder parameters (float32 bytes, state-dict order)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for k, v in net.state_dict().items():
+        if k == "codebook" or k.startswith("decoder."):
+            h.update(k.encode())
+            h.update(v.detach().float().contiguous().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
 class FrozenPrimitive:
     """Codebook + decoder of a trained primitive, frozen."""
 
@@ -60,6 +72,11 @@ class FrozenPrimitive:
         self.joint_names: tuple[str, ...] = tuple(meta["joint_names"])
         self.stand_pose = torch.tensor(meta["stand_pose"], dtype=torch.float32)
         self.obs_layout: dict = meta["obs_layout"]
+
+    def fingerprint(self) -> str:
+        """Short hash of the codebook and decoder weights: what a code index means. A skill trained on one
+        primitive picks indices that mean other motions under another, so skill checkpoints record it."""
+        return primitive_fingerprint(self._net)
 
     @property
     def num_codes(self) -> int:

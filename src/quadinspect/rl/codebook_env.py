@@ -83,12 +83,30 @@ def make_skill_model(obs: TensorDict, critic: bool = False) -> SkillModel:
 
 
 SKILL_WEIGHT_KEYS: tuple[str, ...] = ("actor_state_dict", "student_state_dict")
+PRIMITIVE_KEY = "primitive_fingerprint"
+"""Skill checkpoints record :meth:`FrozenPrimitive.fingerprint` of the primitive they were trained on."""
 
 
-def load_skill_weights(model: SkillModel, path: Path, keys: tuple[str, ...] = SKILL_WEIGHT_KEYS) -> None:
+def check_primitive(d: dict, fingerprint: str, path: Path | str) -> None:
+    """Refuse a skill checkpoint ``d`` trained on another primitive than the one of ``fingerprint``: its
+    code indices would mean other motions (checkpoints older than the fingerprint pass unchecked)."""
+    want = d.get(PRIMITIVE_KEY)
+    if want is not None and want != fingerprint:
+        raise QuadinspectError(
+            f"{path}: trained on the primitive with fingerprint {want}, the one in use is {fingerprint} (its "
+            "code indices mean other motions); pass --primitive with the primitive it was trained on"
+        )
+
+
+def load_skill_weights(
+    model: SkillModel, path: Path, keys: tuple[str, ...] = SKILL_WEIGHT_KEYS, primitive: FrozenPrimitive | None = None
+) -> None:
     """Load the skill-network weights of checkpoint ``path`` into ``model``: the first of ``keys`` it holds
-    (a PPO checkpoint's actor, a prior's student); a clear error when it holds none or they do not fit."""
+    (a PPO checkpoint's actor, a prior's student); a clear error when it holds none, they do not fit, or
+    they were trained on another ``primitive`` than the given one."""
     d = load_checkpoint(path)
+    if primitive is not None:
+        check_primitive(d, primitive.fingerprint(), path)
     state = next((d[k] for k in keys if isinstance(d.get(k), dict)), None)
     if state is None:
         raise QuadinspectError(f"{path}: not a skill checkpoint (none of {list(keys)})")

@@ -63,7 +63,7 @@ def evaluate_skill(
         if policy == "teacher":
             model, teacher = None, teacher_for(env.env, primitive, cfg.teacher)
         else:
-            model, teacher = _load_network(obs, checkpoint, policy), None
+            model, teacher = _load_network(obs, checkpoint, policy, env.primitive), None
             if cfg.sample and cfg.temperature != 1.0:
                 sharpen_(model, cfg.temperature)
         t0 = time.time()
@@ -74,12 +74,13 @@ def evaluate_skill(
         env.close()
 
 
-def _load_network(obs, checkpoint: Path | None, policy: str):
+def _load_network(obs, checkpoint: Path | None, policy: str, primitive):
     """The skill network (``policy="skill"``: a PPO checkpoint) or the prior (a prior checkpoint), in eval mode."""
     if checkpoint is None:
         raise QuadinspectError("--checkpoint is required to evaluate a skill network")
     model = make_skill_model(obs)
-    load_skill_weights(model, checkpoint, ("actor_state_dict",) if policy == "skill" else ("student_state_dict",))
+    keys = ("actor_state_dict",) if policy == "skill" else ("student_state_dict",)
+    load_skill_weights(model, checkpoint, keys, primitive)
     return model.eval()
 
 

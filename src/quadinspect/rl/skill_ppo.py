@@ -22,9 +22,11 @@ from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_c
 from quadinspect.rl.codebook_env import (
     ACTOR_GROUPS,
     CRITIC_GROUPS,
+    PRIMITIVE_KEY,
     CodebookEnv,
     PriorLogits,
     TeacherLabels,
+    check_primitive,
     make_skill_model,
     teacher_for,
 )
@@ -143,13 +145,14 @@ def kl_coef_at(iteration: int, cfg: SkillPPOConfig) -> float:
     return cfg.kl_coef + f * (cfg.kl_coef_min - cfg.kl_coef)
 
 
-def _initial_actor(prior: Path | None, pc: SkillPPOConfig) -> dict | None:
+def _initial_actor(prior: Path | None, pc: SkillPPOConfig, fingerprint: str) -> dict | None:
     """The actor weights a fresh run starts from — ``init_checkpoint``, else the prior — with a prior's
     logits divided by ``init_temperature`` (a PPO checkpoint's are used as they are); None without either."""
     path = Path(pc.init_checkpoint) if pc.init_checkpoint else prior
     if path is None:
         return None
     d = load_checkpoint(path)
+    check_primitive(d, fingerprint, path)
     if "actor_state_dict" in d:
         return d["actor_state_dict"]
     if "head.weight" not in d.get("student_state_dict", {}):
@@ -181,7 +184,7 @@ def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
         NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed + 11)), load_primitive(cfg.primitive or None)
     )
     try:
-        initial = _initial_actor(prior, pc)
+        initial = _initial_actor(prior, pc, base.primitive.fingerprint())
         env = base
         if pc.prior_coef > 0:
             env = TeacherLabels(env, teacher_for(base.env, cfg.primitive or None, cfg.prior.teacher))
@@ -280,7 +283,15 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
             if checkpoint_due(it, pc.iterations, cfg.save_every):
                 payload = {**alg.save(), "iter": it, "wall_s": row["wall_s"], "env_steps": env_steps}
                 save_periodic(
-                    out, it, cfg.keep, payload | {"config": config_to_dict(cfg), "obs_layout": base.env.layout}
+                    out,
+                    it,
+                    cfg.keep,
+                    payload
+                    | {
+                        "config": config_to_dict(cfg),
+                        "obs_layout": base.env.layout,
+                        PRIMITIVE_KEY: base.primitive.fingerprint(),
+                    },
                 )
                 if stop.requested:
                     break
@@ -297,6 +308,7 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
                 "obs_layout": base.env.layout,
                 "scenario": cfg.task.scenario,
                 "primitive": cfg.primitive or "shipped",
+                PRIMITIVE_KEY: base.primitive.fingerprint(),
                 "iter": it,
             },
         )

@@ -24,7 +24,13 @@ import torch.nn.functional as F
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.skill import SkillModel
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
-from quadinspect.rl.codebook_env import CodebookEnv, load_skill_weights, make_skill_model, teacher_for
+from quadinspect.rl.codebook_env import (
+    PRIMITIVE_KEY,
+    CodebookEnv,
+    load_skill_weights,
+    make_skill_model,
+    teacher_for,
+)
 from quadinspect.rl.motion_matching import MotionMatchingTeacher
 from quadinspect.rl.runlog import (
     ROLLOUT_THREADS,
@@ -183,7 +189,7 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     if ckpt is None:
         fresh_stage(out)
         if pc.init_checkpoint:
-            load_skill_weights(student, Path(pc.init_checkpoint))
+            load_skill_weights(student, Path(pc.init_checkpoint), primitive=env.primitive)
         return p, 0, 0.0, 0
     d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
     student.load_state_dict(d["student_state_dict"])
@@ -236,6 +242,7 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
                 "student_state_dict": p.student.state_dict(),
                 "config": config_to_dict(cfg),
                 "obs_layout": p.env.env.layout,
+                PRIMITIVE_KEY: p.env.primitive.fingerprint(),
                 "iter": it,
             },
         )
@@ -255,4 +262,5 @@ def _payload(p: _Prior, cfg: SkillTrainConfig, it: int, wall_s: float, env_steps
         "env_steps": env_steps,
         "config": config_to_dict(cfg),
         "obs_layout": p.env.env.layout,
+        PRIMITIVE_KEY: p.env.primitive.fingerprint(),
     }
