@@ -40,7 +40,8 @@ class SkillPriorConfig:
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
     init_checkpoint: str = ""
     """Start the student from this skill network (a ``prior.pt``, or a PPO ``skill.pt`` / ``model_N.pt``:
-    its actor) instead of random weights, e.g. to refit a prior to a revised teacher; the optimiser and β
+    its actor) instead of random weights, e.g. to refit a prior to a revised teacher or a retrained
+    primitive (it may come from another one: the teacher relabels every step); the optimiser and β
     schedule start fresh."""
 
 

@@ -189,7 +189,9 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     if ckpt is None:
         fresh_stage(out)
         if pc.init_checkpoint:
-            load_skill_weights(student, Path(pc.init_checkpoint), primitive=env.primitive)
+            # no primitive check: DAgger relabels every step, so a network trained on another primitive
+            # (a retrained vocabulary) is a fair start for its perception and memory
+            load_skill_weights(student, Path(pc.init_checkpoint))
         return p, 0, 0.0, 0
     d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
     student.load_state_dict(d["student_state_dict"])
