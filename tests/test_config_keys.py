@@ -82,9 +82,13 @@ def test_nested_timings_of_a_controller_config_are_upgraded():
     assert upgrade_keys(old, ControllerConfig) == rec
 
 
-def test_shipped_config_yaml_sim_section_loads():
-    """The committed pretrained config.yaml predates the rename; its sim section builds today's SimConfig."""
-    sim = yaml.safe_load(PRETRAINED_CONFIG.read_text())["task"]["sim"]
+OLD_PRIMITIVE_CONFIG = REPO / "checkpoints" / "primitive" / "v3_shipped" / "config.yaml"
+
+
+def test_old_primitive_config_yaml_sim_section_loads():
+    """The previously shipped primitive's config.yaml predates the rename; its sim section builds today's
+    SimConfig."""
+    sim = yaml.safe_load(OLD_PRIMITIVE_CONFIG.read_text())["task"]["sim"]
     assert "max_joint_vel" in sim and "timestep" in sim["physics"] and "kp" in sim["pd"]  # the file is not rewritten
     up = upgrade_keys(sim, SimConfig)
     cfg = SimConfig(

@@ -17,7 +17,7 @@ from quadinspect.rl.export_skill import METADATA_FILE, POLICY_FILE, export_skill
 from quadinspect.sim.config import SimConfig
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
-PRIOR = Path(__file__).resolve().parents[2] / "checkpoints" / "skill" / "flat_v2" / "prior" / "prior.pt"
+PRIOR = Path(__file__).resolve().parents[2] / "checkpoints" / "skill" / "flat_v4" / "prior" / "prior.pt"
 
 
 @pytest.fixture(scope="module")
