@@ -204,3 +204,18 @@ def test_a_skill_trained_on_one_primitive_is_refused_with_another(tiny_primitive
     cfg.ppo.init_checkpoint, cfg.ppo.iterations = str(prior), 1
     with pytest.raises(QuadinspectError, match=f"prior.pt: trained on the primitive with fingerprint {tiny}"):
         train_skill(cfg)
+
+
+def test_a_finished_prior_continues_when_asked_for_more_iterations(tiny_primitive: Path, tmp_path: Path):
+    import json
+
+    cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), save_every=1, stage="prior")
+    cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1
+    first = Path(train_skill(cfg)["prior"])
+    assert train_skill(cfg, resume=True)["prior"] == str(first)  # nothing more to do
+    cfg.prior.iterations = 2
+    train_skill(cfg, resume=True)
+    rows = [json.loads(r) for r in (tmp_path / "prior" / "progress.jsonl").read_text().splitlines()]
+    assert [r["iter"] for r in rows] == [1, 2]
+    assert torch.load(first, weights_only=False)["iter"] == 2

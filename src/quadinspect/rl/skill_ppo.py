@@ -43,6 +43,7 @@ from quadinspect.rl.runlog import (
     tensorboard_writer,
 )
 from quadinspect.rl.skill_config import SkillPPOConfig, SkillTrainConfig
+from quadinspect.rl.stage import stage_finished
 from quadinspect.tasks.navigation import NavigationEnv
 
 
@@ -256,8 +257,8 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
     """Stage 2 (see :class:`SkillPPOConfig`); returns the final checkpoint, None when stopped early."""
     out = Path(cfg.out or f"runs/skill/{cfg.task.scenario}") / "ppo"
     final = out / "skill.pt"
-    if resume and final.is_file():
-        return final
+    if resume and stage_finished(final, cfg.ppo.iterations):
+        return final  # asking for more iterations continues from the newest periodic checkpoint
     pc = cfg.ppo
     base, env, alg, pull, (start, t_offset, steps_offset), warm_start = _start(cfg, out, prior, resume)
     stop = StopFlag()

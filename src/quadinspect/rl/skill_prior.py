@@ -46,6 +46,7 @@ from quadinspect.rl.runlog import (
 )
 from quadinspect.rl.sequence_replay import SequenceReplay
 from quadinspect.rl.skill_config import SkillPriorConfig, SkillTrainConfig
+from quadinspect.rl.stage import stage_finished
 from quadinspect.tasks.navigation import NavigationEnv
 
 
@@ -205,8 +206,8 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
     """Stage 1 (see the module docstring); returns the final prior checkpoint, None when stopped early."""
     out = Path(cfg.out or f"runs/skill/{cfg.task.scenario}") / "prior"
     final = out / "prior.pt"
-    if resume and final.is_file():
-        return final
+    if resume and stage_finished(final, cfg.prior.iterations):
+        return final  # asking for more iterations continues from the newest periodic checkpoint
     pc = cfg.prior
     p, start, t_offset, steps_offset = _start(cfg, out, resume)
     stop = StopFlag()
