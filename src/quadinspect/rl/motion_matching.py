@@ -59,10 +59,11 @@ class MotionMatchingConfig:
     trials (spins counter-clockwise): 0 → 35 successes (11 time-outs: a run entered from a stand or a spin
     shuffled at 0.3–0.5 m/s), 0.5 → 40, 1.0 → 37."""
     mirror_spin: bool = False
-    """Turn clockwise with the mirrored spin clip; False: every turn on the spot is counter-clockwise (the
-    long way round for a target on the right). The library holds only counter-clockwise spins, and the
-    primitive never learned their mirror: on 50 flat trials the teacher fell in 13 (all with the target
-    on the right, 9 of them during the mirrored spin) against 4 turning counter-clockwise."""
+    """Where the bank has no clockwise spin of the library's own (``spin_cw``, used whenever the primitive
+    tracks it): turn clockwise with a mirrored spin; False: every turn on the spot is counter-clockwise
+    (the long way round for a target on the right). The primitive never learned a mirrored spin: on 50
+    flat trials the teacher fell in 13 with it (all with the target on the right, 9 of them during the
+    mirrored spin) against 4 turning counter-clockwise."""
     anchored: bool = True
     """Place the chosen clip in the world at the robot once (on a switch) and let it run ahead as in the
     imitation task, so a robot that lags sees the position and heading error the primitive learned to
