@@ -19,6 +19,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from quadinspect.rl.overhead import heights_above_ground
 from quadinspect.sim.world import World
 from quadinspect.terrain.cubes import occupancy
 
@@ -46,9 +47,7 @@ def _blocking(world: World, min_height_m: float, max_gap_m: float) -> World:
     ``max_gap_m`` of the ground (not an overhead rail) and their top more than ``min_height_m`` above it."""
     keep = []
     for ob in world.obstacles:
-        half_z = ob.size[2] if ob.kind == "box" else ob.size[1]  # cylinder/capsule: (radius, half-length)
-        ground = float(world.ground_height(np.array(ob.pos[0]), np.array(ob.pos[1])))
-        bottom, top = ob.pos[2] - half_z - ground, ob.pos[2] + half_z - ground
+        bottom, top = heights_above_ground(world, ob)
         if bottom < max_gap_m and top > min_height_m:
             keep.append(ob)
     return World(heightfield=None, obstacles=keep, friction=world.friction, bounds=world.bounds)

@@ -13,7 +13,30 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadinspect.sim.world import World
+from quadinspect.sim.world import Obstacle, World
+
+
+def _half_extents(ob: Obstacle) -> np.ndarray:
+    """World-axis half-extents (x, y, z) of a box (rotated: its axis-aligned bounds); an upright
+    cylinder/capsule's (radius, radius, half-length)."""
+    if ob.kind != "box":
+        return np.array([ob.size[0], ob.size[0], ob.size[1]], dtype=float)
+    w, x, y, z = ob.quat
+    rot = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    return np.abs(rot) @ np.asarray(ob.size[:3], dtype=float)
+
+
+def heights_above_ground(world: World, ob: Obstacle) -> tuple[float, float]:
+    """(underside, top) of an obstacle, in metres above the ground beneath its centre."""
+    half = _half_extents(ob)
+    ground = float(world.ground_height(np.array(ob.pos[0]), np.array(ob.pos[1])))
+    return ob.pos[2] - half[2] - ground, ob.pos[2] + half[2] - ground
 
 
 def _footprints(world: World, keep) -> np.ndarray:
@@ -23,18 +46,9 @@ def _footprints(world: World, keep) -> np.ndarray:
     for ob in world.obstacles:
         if ob.kind != "box":
             continue
-        w, x, y, z = ob.quat
-        rot = np.array(
-            [
-                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-            ]
-        )
-        half = np.abs(rot) @ np.asarray(ob.size[:3], dtype=float)  # world-axis half-extents
-        cx, cy, cz = ob.pos
-        ground = float(world.ground_height(np.array(cx), np.array(cy)))
-        if keep(cz - half[2] - ground, cz + half[2] - ground):
+        half = _half_extents(ob)
+        cx, cy = ob.pos[0], ob.pos[1]
+        if keep(*heights_above_ground(world, ob)):
             out.append((cx - half[0], cx + half[0], cy - half[1], cy + half[1]))
     return np.array(out, dtype=float).reshape(-1, 4)
 
