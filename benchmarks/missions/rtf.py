@@ -37,7 +37,7 @@ from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.sensors import SensorConfig
 from quadinspect.terrain.highway import SiteConfig, build_site
 
-DEFAULT_SKILL = Path(__file__).resolve().parents[2] / "checkpoints/skill/flat/ppo/checkpoints/model_175.pt"
+DEFAULT_SKILL = Path(__file__).resolve().parents[2] / "checkpoints/skill/flat_v4/prior/prior.pt"
 
 
 class SensingStub:

@@ -181,3 +181,22 @@ def test_short_mission_on_a_30m_site_runs_with_the_skill_policy(controller) -> N
     t = controller.timing()
     assert t["calls"] >= 300 and set(t["per_call_ms"]) == {"inputs", "network", "decode"}
     assert rec["timing"]["controller_parts"] == t  # the controller's own split lands in mission.json
+
+
+PRIOR = Path(__file__).resolve().parents[2] / "checkpoints/skill/flat_v4/prior/prior.pt"
+
+
+@pytest.mark.skipif(not PRIOR.is_file(), reason="committed flat prior missing")
+def test_a_dagger_prior_drives_the_controller_with_its_student_weights(tmp_path) -> None:
+    """A prior checkpoint (``student_state_dict``, no PPO actor) is a skill network too."""
+    from quadinspect.mission.learned import SkillController
+
+    ctrl = SkillController(PRIOR)
+    student = torch.load(PRIOR, map_location="cpu", weights_only=False)["student_state_dict"]
+    mine = ctrl.model.state_dict()
+    assert set(mine) == set(student) and all(torch.equal(mine[k], v) for k, v in student.items())
+    d = torch.load(PRIOR, map_location="cpu", weights_only=False)
+    del d["student_state_dict"]
+    torch.save(d, tmp_path / "no_weights.pt")
+    with pytest.raises(QuadinspectError, match="not a skill checkpoint"):
+        SkillController(tmp_path / "no_weights.pt")

@@ -172,3 +172,17 @@ def test_primitive_kernel_matches_mj_multiray():
         assert np.allclose(ours[~inside], ref[~inside], atol=1e-6)
         hits += int((ref < 8.0).sum())
     assert hits > 200  # the comparison exercised real hits
+
+
+def test_heightfield_height_of_one_point_equals_the_array_path() -> None:
+    """The scalar fast path of ``height_at`` gives the array path's value bit for bit, inside the grid,
+    on its edges and clamped outside it (and the bilinear value at a cell's centre is its corners' mean)."""
+    rng = np.random.default_rng(4)
+    hf = Heightfield(heights=rng.normal(0.0, 0.5, (23, 31)), resolution=0.1, origin=(-1.2, 0.7))
+    xs = rng.uniform(-2.0, 3.0, 400)
+    ys = rng.uniform(-0.5, 4.0, 400)
+    xs[:3], ys[:3] = (-1.2, 1.8, -5.0), (0.7, 2.9, 9.0)  # origin corner, far corner, far outside
+    ref = hf.height_at(xs, ys)
+    one = np.array([hf.height_at(float(x), float(y)) for x, y in zip(xs, ys, strict=True)])
+    np.testing.assert_array_equal(one, ref)
+    assert hf.height_at(np.float64(-1.15), np.float64(0.75)) == pytest.approx(hf.heights[:2, :2].mean(), abs=1e-12)

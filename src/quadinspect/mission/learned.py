@@ -1,27 +1,29 @@
 """The learned Go2 skill policy as a mission controller (``--controller go2-skill --model SKILL.pt``).
 
 Every policy step (10 ms) the controller builds the observation the skill network was trained on in
-:mod:`quadinspect.tasks.navigation` — with that module's own building blocks, so the two cannot drift:
+:mod:`quadinspect.tasks.navigation` (:func:`~quadinspect.mission.learned_step.observation_np`: the
+formulas of :mod:`quadinspect.tasks.proprio` in float32 numpy for one robot; the tests hold it equal to
+the env's observation, step by step, on flat and rough ground):
 
-* ``proprio`` — :func:`~quadinspect.tasks.proprio.proprio_frame` of the current state (root height
-  above the terrain under the base, obstacles excluded, as ``BatchedSim.ground_z``; last PD targets
-  − stand pose), stacked newest first in a :class:`~quadinspect.tasks.proprio.ProprioHistory` that a
-  (re)spawn fills with the spawn frame, exactly as ``NavigationEnv`` does at an episode start;
+* ``proprio`` — the frame of the current state (root height above the terrain under the base,
+  obstacles excluded, as ``BatchedSim.ground_z``; last PD targets − stand pose), stacked newest first
+  in an s^p history that a (re)spawn fills with the spawn frame, exactly as ``NavigationEnv`` does at an
+  episode start;
 * ``command`` — the mission's target point in the heading frame (x, y) and the speed command;
 * ``height_map``, ``depth``, ``rays`` — the sensors the runner computes from :attr:`sensors`, which is
   the checkpoint's own sensor configuration (the depth image refreshes at its 20 Hz, the phase of the
   refresh is the runner's).
 
-The network (:func:`quadinspect.rl.codebook_env.make_skill_model`, the checkpoint's actor weights and
-observation normaliser) takes the most likely code (``sample=True`` draws one instead) and keeps its
-LSTM state from step to step; a respawn clears it (a new episode). The frozen primitive of the
-checkpoint (:func:`quadinspect.policies.primitive.load_primitive`) decodes the code with s^p into PD
-targets. One robot is a batch of one, where torch's per-operator overhead is the cost (≈ 2.5 ms of
-CPU per step for the network alone, single-threaded under ``inference_mode``), so by default the
-whole step — :func:`observation_step` (the s^p history and the command), the network and the
-decoder — runs as one ONNX Runtime call (≈ 0.3 ms), traced from the same torch modules and
-functions when the controller is built; ``backend="torch"`` runs them in torch (the reference, and
-the way to sample codes). The two agree to float32 rounding (~1e-6).
+The network (:func:`quadinspect.rl.codebook_env.make_skill_model`, the checkpoint's actor weights — a
+PPO checkpoint's actor or a DAgger prior's student — and observation normaliser) takes the most
+likely code (``sample=True`` draws one instead) and keeps its LSTM state from step to step; a respawn
+clears it (a new episode). The frozen primitive of the checkpoint
+(:func:`quadinspect.policies.primitive.load_primitive`) decodes the code with s^p into PD targets. One
+robot is a batch of one, where torch's per-operator overhead is the cost (≈ 2.5 ms of CPU per step for
+the network alone, single-threaded under ``inference_mode``), so by default the network and the
+decoder run as one ONNX Runtime call, traced from the same torch modules when the controller is
+built; ``backend="torch"`` runs them in torch (the reference, and the way to sample codes). The two
+agree to float32 rounding (~1e-6).
 
 :meth:`SkillController.timing` says where the controller's time goes (inputs, network, decode).
 """
@@ -40,7 +42,7 @@ import torch
 from quadinspect.config_keys import upgrade_keys
 from quadinspect.errors import QuadinspectError
 from quadinspect.mission.controllers import Command, MissionSim, Observation
-from quadinspect.mission.learned_step import EXTERO, STATE_INPUTS, observation_step, onnx_step
+from quadinspect.mission.learned_step import EXTERO, observation_np, onnx_step
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.sensors import DepthConfig, HeightMapConfig, RayRingConfig, SensorConfig
 
@@ -120,9 +122,10 @@ class SkillController:
         self._session = onnx_step(self, threads) if backend == "onnx" else None
         self._h = np.zeros((1, 1, hidden), dtype=np.float32)
         self._c = np.zeros_like(self._h)
+        self._stand_np = self.stand.numpy()
         self._hist = np.zeros((1, self.history_len, self._dims["proprio"] // self.history_len), dtype=np.float32)
-        self._last_targets = self.stand.numpy()[None].copy()
-        self._fresh = np.ones(1, dtype=np.float32)
+        self._last_targets = self._stand_np.copy()
+        self._fresh = True
         self._sim: MissionSim | None = None
         self.last_code = -1
         self.last_observation: dict[str, np.ndarray] = {}
@@ -134,15 +137,21 @@ class SkillController:
         """Load the checkpoint; set ``sensors``, ``history_len`` and ``layout`` from its task config and
         refuse an observation layout that differs from the navigation task's."""
         from quadinspect.policies.checkpoint import load_checkpoint
-        from quadinspect.rl.codebook_env import ACTOR_GROUPS
+        from quadinspect.rl.codebook_env import ACTOR_GROUPS, SKILL_WEIGHT_KEYS
         from quadinspect.tasks.navigation import NavigationConfig, observation_layout
 
         if not checkpoint.is_file():
             raise QuadinspectError(f"--model {checkpoint}: no such skill checkpoint file")
         try:
-            d = load_checkpoint(checkpoint, ("actor_state_dict", "config", "obs_layout"))
+            d = load_checkpoint(checkpoint, ("config", "obs_layout"))
         except QuadinspectError as e:
             raise QuadinspectError(f"--model: {e}") from None
+        # A PPO checkpoint's actor or a DAgger prior's student: the same network.
+        self._weights = next((d[k] for k in SKILL_WEIGHT_KEYS if isinstance(d.get(k), dict)), None)
+        if self._weights is None:
+            raise QuadinspectError(
+                f"--model {checkpoint}: not a skill checkpoint (none of {', '.join(SKILL_WEIGHT_KEYS)})"
+            )
         task = (d.get("config") or {}).get("task") or {}
         self.sensors: SensorConfig = sensor_config_from_record(task.get("sensors"))
         self.history_len = int(task.get("history", 3))
@@ -156,12 +165,12 @@ class SkillController:
         return d
 
     def _network(self, d: dict, checkpoint: Path):
-        """The skill network with the checkpoint's actor weights, frozen, in eval mode."""
+        """The skill network with the checkpoint's actor (or prior student) weights, frozen, in eval mode."""
         from quadinspect.rl.codebook_env import make_skill_model
 
         model = make_skill_model({g: torch.zeros(1, self._dims[g]) for g in self.groups})
         try:
-            model.load_state_dict(d["actor_state_dict"])
+            model.load_state_dict(self._weights)
         except (RuntimeError, KeyError, TypeError) as e:
             first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             raise QuadinspectError(f"--model {checkpoint}: weights do not fit the skill network ({first[:200]})") from e
@@ -173,30 +182,35 @@ class SkillController:
     # --- the controller protocol ------------------------------------------------------------------------
     def reset(self, sim: MissionSim) -> None:
         self._sim = sim
-        self._fresh[:] = 1.0  # the next step fills the history with its frame (an episode start)
+        self._fresh = True  # the next step fills the history with its frame (an episode start)
         self.model.reset()  # zero LSTM state: a respawn starts a new episode
         self._h[:] = 0.0
         self._c[:] = 0.0
 
     def _inputs(self, obs: Observation, command: Command) -> dict[str, np.ndarray]:
-        """float32 ``[1, …]`` arrays of the state, command and sensors (the casts torch's ``.float()`` does)."""
+        """The actor's observation groups ``[1, dim]`` float32 (:func:`observation_np` on the state, the
+        command and the terrain height under the base; the sensors as the runner read them) and
+        ``joint_pos``; advances the s^p history."""
         assert self._sim is not None, "reset() before act()"
         f32 = np.float32
         ground = self._sim.world.ground_height(np.array(float(obs.root_pos[0])), np.array(float(obs.root_pos[1])))
-        x = {
-            "root_pos": np.asarray(obs.root_pos, f32)[None],
-            "root_quat": np.asarray(obs.root_quat, f32)[None],
-            "lin_vel": np.asarray(obs.lin_vel, f32)[None],
-            "ang_vel": np.asarray(obs.ang_vel, f32)[None],
-            "joint_pos": np.asarray(obs.joint_pos, f32)[None],
-            "joint_vel": np.asarray(obs.joint_vel, f32)[None],
-            "ground_z": np.array([float(ground)], f32),
-            "last_targets": self._last_targets,
-            "history": self._hist,
-            "fresh": self._fresh,
-            "target_xy": np.asarray(command.target_xy, f32)[None],
-            "speed": np.array([float(command.speed)], f32),
-        }
+        joint_pos = np.asarray(obs.joint_pos, f32)
+        proprio, cmd, self._hist = observation_np(
+            self._stand_np,
+            self._hist,
+            self._fresh,
+            root_pos=np.asarray(obs.root_pos, f32),
+            root_quat=np.asarray(obs.root_quat, f32),
+            lin_vel=np.asarray(obs.lin_vel, f32),
+            ang_vel=np.asarray(obs.ang_vel, f32),
+            joint_pos=joint_pos,
+            joint_vel=np.asarray(obs.joint_vel, f32),
+            ground_z=f32(ground),
+            last_targets=self._last_targets,
+            target_xy=np.asarray(command.target_xy, f32),
+            speed=f32(command.speed),
+        )
+        x = {"proprio": proprio, "command": cmd, "joint_pos": joint_pos[None]}
         for g in EXTERO:
             a = obs.sensors.get(g)
             if a is None:
@@ -210,9 +224,7 @@ class SkillController:
         x = self._inputs(obs, command)
         t1 = clock()
         if self._session is not None:
-            code, targets, self._h, self._c, hist, proprio, cmd = self._session.run(
-                None, x | {"h": self._h, "c": self._c}
-            )
+            code, targets, self._h, self._c = self._session.run(None, x | {"h": self._h, "c": self._c})
             t2 = t3 = clock()
         else:
             nthreads = torch.get_num_threads()
@@ -220,23 +232,19 @@ class SkillController:
                 torch.set_num_threads(self.threads)
             try:
                 with torch.inference_mode():
-                    t = {k: torch.from_numpy(v) for k, v in x.items()}
-                    proprio_t, cmd_t, hist_t = observation_step(self.stand, **{k: t[k] for k in STATE_INPUTS})
-                    o = {"proprio": proprio_t, "command": cmd_t, **{g: t[g] for g in EXTERO}}
+                    o = {g: torch.from_numpy(x[g]) for g in self.groups}
                     code_t = self.model(o, stochastic_output=self.sample).reshape(-1).long()
                     t2 = clock()
-                    targets_t = self.primitive.joint_targets(code_t, proprio_t, t["joint_pos"])
+                    targets_t = self.primitive.joint_targets(code_t, o["proprio"], torch.from_numpy(x["joint_pos"]))
                     t3 = clock()
             finally:
                 if nthreads != self.threads:
                     torch.set_num_threads(nthreads)
-            code, targets, hist = code_t.numpy(), targets_t.numpy(), hist_t.numpy()
-            proprio, cmd = proprio_t.numpy(), cmd_t.numpy()
-        self._hist = hist
-        self._last_targets = targets
-        self._fresh = np.zeros(1, dtype=np.float32)
+            code, targets = code_t.numpy(), targets_t.numpy()
+        self._last_targets = targets[0].astype(np.float32)
+        self._fresh = False
         self.last_code = int(code[0])
-        self.last_observation = {"proprio": proprio, "command": cmd, **{g: x[g] for g in EXTERO}}
+        self.last_observation = {g: x[g] for g in self.groups}
         self._t["inputs"] += t1 - t0
         self._t["network"] += t2 - t1
         self._t["decode"] += t3 - t2
@@ -251,13 +259,12 @@ class SkillController:
             "calls": self._calls,
             "backend": self.backend,
             "threads": self.threads,
-            "parts": "inputs: float32 state, command and sensor arrays and the terrain height under the base "
-            "(numpy); "
+            "parts": "inputs: the observation (s^p history, command; numpy) from the state, the terrain height "
+            "under the base and the sensor arrays; "
             + (
-                "network: one ONNX Runtime call = observation (s^p history, command) + skill net + primitive "
-                "decoder; decode: 0 (inside network)"
+                "network: one ONNX Runtime call = skill net + primitive decoder; decode: 0 (inside network)"
                 if self._session is not None
-                else "network: observation_step + skill net (torch); decode: primitive decoder (torch)"
+                else "network: skill net (torch); decode: primitive decoder (torch)"
             ),
             **{f"{k}_s": round(v, 3) for k, v in self._t.items()},
             "per_call_ms": {k: round(1000.0 * v / n, 4) for k, v in self._t.items()},
@@ -291,6 +298,6 @@ __all__ = [
     "SKILL_CONTROLLER",
     "SkillController",
     "make_skill_controller",
-    "observation_step",
+    "observation_np",
     "sensor_config_from_record",
 ]

@@ -154,10 +154,12 @@ class MissionRig:
         """The failure the last step ended in, checked in order: ``diverged`` (a bad-state warning,
         a non-finite or runaway state), ``out_of_site``, ``fall`` (tilt or height); None if none."""
         d, rv = self.data, self.jm.root_qvel
+        vx, vy, vz = d.qvel[rv : rv + 3].tolist()
         if (
             self._warnings() != self._warn0
-            or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
-            or float(np.linalg.norm(d.qvel[rv : rv + 3])) > self.cfg.max_speed_mps
+            # a sum is finite iff every term is (values near 1e308 overflow it: diverged anyway)
+            or not math.isfinite(float(d.qpos.sum()) + float(d.qvel.sum()))
+            or vx * vx + vy * vy + vz * vz > self.cfg.max_speed_mps**2
         ):
             return "diverged"
         q = d.qpos[self.jm.root_qpos : self.jm.root_qpos + 7]

@@ -66,6 +66,8 @@ class Heightfield:
         """Bilinear ground height at world points (clamped to the grid edge outside it)."""
         h = self.heights
         ny, nx = h.shape
+        if np.ndim(x) == 0 and np.ndim(y) == 0:
+            return np.float64(self._height_at_point(float(x), float(y)))
         fx = np.clip((np.asarray(x) - self.origin[0]) / self.resolution, 0.0, nx - 1.000001)
         fy = np.clip((np.asarray(y) - self.origin[1]) / self.resolution, 0.0, ny - 1.000001)
         j = fx.astype(np.int64)
@@ -77,6 +79,20 @@ class Heightfield:
         h10 = h[i + 1, j]
         h11 = h[i + 1, j + 1]
         return (h00 * (1 - tx) + h01 * tx) * (1 - ty) + (h10 * (1 - tx) + h11 * tx) * ty
+
+    def _height_at_point(self, x: float, y: float) -> float:
+        """:meth:`height_at` of one point in Python floats, the same operations in the same order: the
+        mission runner asks twice per 10 ms step, where numpy's per-call overhead (~20 µs) is the cost."""
+        h = self.heights
+        ny, nx = h.shape
+        fx = min(max((x - self.origin[0]) / self.resolution, 0.0), nx - 1.000001)
+        fy = min(max((y - self.origin[1]) / self.resolution, 0.0), ny - 1.000001)
+        j, i = int(fx), int(fy)
+        tx, ty = fx - j, fy - i
+        row0, row1 = h[i], h[i + 1]
+        return (float(row0[j]) * (1 - tx) + float(row0[j + 1]) * tx) * (1 - ty) + (
+            float(row1[j]) * (1 - tx) + float(row1[j + 1]) * tx
+        ) * ty
 
 
 @dataclass(kw_only=True)
