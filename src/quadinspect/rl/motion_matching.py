@@ -30,6 +30,7 @@ import torch
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.rl.clip_bank import CATEGORIES, MIRRORED, ClipBank
 from quadinspect.rl.detour import DetourCue
+from quadinspect.rl.gap import RayGapCue
 from quadinspect.rl.overhead import OverheadCue, StepOverCue
 from quadinspect.tasks import quat as Q
 
@@ -112,6 +113,15 @@ class MotionMatchingConfig:
     target; 0 = straight at the target. Cubes, 50 held-out trials: straight 16% (16 falls, 26
     time-outs); 1.0 m ahead with clearance 0.3 58% (9, 12), 0.4 84% (0, 8), 0.45 86% (1, 6); 1.5 m
     ahead with 0.3 72%, with 0.4 80%."""
+    detour_from: str = "world"
+    """What the detour reads: ``"world"`` — the world's obstacles (:mod:`quadinspect.rl.detour`,
+    privileged); ``"rays"`` — only the ray ring the student sees (:mod:`quadinspect.rl.gap`), so that
+    its steering is a function of the student's observation. Rays cannot tell a rail to crawl under
+    from a wall: use it where every obstacle is to be walked around (cubes)."""
+    gap_half_width_m: float = 0.3
+    """``"rays"``: half width of the corridor that must be free of ray hits (m; the cubes lane: 0.5)."""
+    gap_length_m: float = 2.0
+    """``"rays"``: how far ahead that corridor must be free (m), or to the target if nearer."""
     detour_clearance_m: float = 0.4
     """The detour keeps the base at least this far from an obstacle (Go2 half width 0.165 m; the cubes
     scenario keeps a lane 0.5 m to either side of its centre line free)."""
@@ -161,6 +171,9 @@ class MotionMatchingTeacher:
         slow = self.cfg.crawl_lookahead_m + self.cfg.crawl_slow_m if self._crawl and self.cfg.crawl_slow_m > 0 else 0.0
         self.overhead_slow = OverheadCue(slow, self.cfg.crawl_clearance_m)
         self.detour = DetourCue(self.cfg.detour_lookahead_m, self.cfg.detour_clearance_m)
+        if self.cfg.detour_from not in ("world", "rays"):
+            raise ValueError(f"teacher detour_from must be 'world' or 'rays', got {self.cfg.detour_from!r}")
+        self.gap: RayGapCue | None = None
         self.step_over = StepOverCue(self.cfg.step_lookahead_m if self._high else 0.0, self.cfg.step_max_top_m)
 
     def reset(self, ids: torch.Tensor) -> None:
@@ -289,7 +302,7 @@ class MotionMatchingTeacher:
         the batch's mean nearest-code distance — neighbouring codes that decode to nearly the same action
         share the label instead of one of them being "right"."""
         proprio = obs["proprio"]
-        command = self.steer_command(obs["command"], env)
+        command = self.steer_command(obs["command"], env, obs["rays"] if "rays" in obs.keys() else None)
         override = self.obstacle_cues(env)
         ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, override)
         z_e = self.net.encode(proprio, ref)
@@ -321,9 +334,23 @@ class MotionMatchingTeacher:
         self.level = torch.where(slow, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
         return out
 
-    def steer_command(self, command: torch.Tensor, env) -> torch.Tensor:
+    def steer_command(self, command: torch.Tensor, env, rays: torch.Tensor | None = None) -> torch.Tensor:
         """``command`` with its target replaced by the detour's sub-goal (heading frame) where obstacles
-        stand in the way (:class:`~quadinspect.rl.detour.DetourCue`); as it is without any."""
+        stand in the way (:class:`~quadinspect.rl.detour.DetourCue`, or with ``detour_from="rays"`` the
+        :class:`~quadinspect.rl.gap.RayGapCue` of the observation's ``rays``); as it is without any."""
+        if self.cfg.detour_from == "rays" and self.cfg.detour_lookahead_m > 0:
+            if rays is None or rays.shape[-1] == 0:
+                raise ValueError("teacher detour_from='rays' needs the ray sensor in the observation")
+            if self.gap is None:
+                r = env.cfg.sensors.rays
+                self.gap = RayGapCue(
+                    rays.shape[-1],
+                    r.max_range_m,
+                    self.cfg.gap_half_width_m,
+                    self.cfg.gap_length_m,
+                    self.cfg.detour_lookahead_m,
+                )
+            return self.gap(rays, command)
         worlds = env.sim.env_worlds
         if self.cfg.detour_lookahead_m <= 0 or not any(w.obstacles for w in worlds):
             return command
