@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from quadinspect.rl.clip_bank import build_clip_bank
@@ -192,3 +193,23 @@ def test_the_teacher_steps_high_over_a_bar_and_spins_clockwise_with_the_librarys
     assert not any(n.endswith("_mirrored") for n in t.bank.names)
     right = t.desired_clip(torch.tensor([[0.0, -5.0, 1.0]]))
     assert t.bank.category[int(right[0])] == "spin_cw" and t.bank.names[int(right[0])].endswith("spin_cw")
+
+
+def test_the_ray_detour_replaces_the_world_detour_and_needs_the_rays():
+    """``detour_from="rays"`` steers by the observation's ray ring (never the world's obstacles)."""
+    from types import SimpleNamespace
+
+    from quadinspect.sim.sensors import RayRingConfig
+
+    with pytest.raises(ValueError, match="detour_from"):
+        _teacher(detour_from="map")
+    t = _teacher(n=1, detour_from="rays")
+    env = SimpleNamespace(cfg=SimpleNamespace(sensors=SimpleNamespace(rays=RayRingConfig())), sim=None)
+    cmd = torch.tensor([[8.0, 0.0, 1.5]])
+    with pytest.raises(ValueError, match="ray sensor"):
+        t.steer_command(cmd, env, None)
+    rays = torch.full((1, 72), 5.0)
+    assert torch.equal(t.steer_command(cmd, env, rays), cmd)  # nothing seen: straight at the target
+    rays[0, :3] = rays[0, -2:] = 1.2  # something 1.2 m ahead, ±10°
+    out = t.steer_command(cmd, env, rays)
+    assert float(out[0, :2].norm()) == pytest.approx(1.0, abs=1e-5) and abs(float(out[0, 1])) > 0.2
