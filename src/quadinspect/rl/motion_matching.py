@@ -117,7 +117,9 @@ class MotionMatchingConfig:
     """What the detour reads: ``"world"`` — the world's obstacles (:mod:`quadinspect.rl.detour`,
     privileged); ``"rays"`` — only the ray ring the student sees (:mod:`quadinspect.rl.gap`), so that
     its steering is a function of the student's observation. Rays cannot tell a rail to crawl under
-    from a wall: use it where every obstacle is to be walked around (cubes)."""
+    from a wall: use it where every obstacle is to be walked around (cubes). Cubes teacher, 50 held-out
+    trials, seeds 1 / 2: world 84% / 84%, rays 80% (1 fall, 9 time-outs) / 78% (0, 11); rays with a
+    0.35 m half width 72%, with a 3 m corridor 76% (seed 1)."""
     gap_half_width_m: float = 0.3
     """``"rays"``: half width of the corridor that must be free of ray hits (m; the cubes lane: 0.5)."""
     gap_length_m: float = 2.0
