@@ -24,6 +24,7 @@ from proprioception, command and perception (DAgger, :mod:`quadinspect.rl.skill`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 
@@ -113,7 +114,7 @@ class MotionMatchingConfig:
     target; 0 = straight at the target. Cubes, 50 held-out trials: straight 16% (16 falls, 26
     time-outs); 1.0 m ahead with clearance 0.3 58% (9, 12), 0.4 84% (0, 8), 0.45 86% (1, 6); 1.5 m
     ahead with 0.3 72%, with 0.4 80%."""
-    detour_from: str = "world"
+    detour_from: Literal["world", "rays"] = "world"
     """What the detour reads: ``"world"`` — the world's obstacles (:mod:`quadinspect.rl.detour`,
     privileged); ``"rays"`` — only the ray ring the student sees (:mod:`quadinspect.rl.gap`), so that
     its steering is a function of the student's observation. Rays cannot tell a rail to crawl under
