@@ -33,11 +33,10 @@ from quadinspect.mission.controllers import make_controller
 from quadinspect.mission.runner import MissionConfig, run_mission
 from quadinspect.planning.coverage import boustrophedon
 from quadinspect.planning.grid import site_grid
+from quadinspect.policies.shipped_skills import MISSION_SKILL, shipped_skill_path
 from quadinspect.robots.go2 import go2_robot
 from quadinspect.sim.sensors import SensorConfig
 from quadinspect.terrain.highway import SiteConfig, build_site
-
-DEFAULT_SKILL = Path(__file__).resolve().parents[2] / "checkpoints/skill/flat_v4/prior/prior.pt"
 
 
 class SensingStub:
@@ -125,7 +124,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", type=float, default=120.0)
     ap.add_argument("--seconds", type=float, default=20.0)
-    ap.add_argument("--model", type=Path, default=DEFAULT_SKILL, help="skill checkpoint for go2-skill")
+    ap.add_argument("--model", type=Path, default=None, help="go2-skill checkpoint (default: the shipped flat skill)")
     ap.add_argument("--only", nargs="*", default=None, help="controllers to run (default: all)")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -146,7 +145,8 @@ def main() -> None:
         from quadinspect.mission.learned import SkillController
 
         t = time.perf_counter()
-        c = SkillController(args.model, backend=backend, clock=time.process_time)  # parts in CPU time
+        model = args.model or shipped_skill_path(MISSION_SKILL)  # the flat v4 prior's weights
+        c = SkillController(model, backend=backend, clock=time.process_time)  # parts in CPU time
         out.setdefault("skill_controller_build_s", {})[backend] = round(time.perf_counter() - t, 3)
         return c
 

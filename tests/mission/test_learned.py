@@ -24,10 +24,8 @@ def controller():
     return make_controller("go2-skill", CHECKPOINT)
 
 
-def test_go2_skill_is_registered_and_requires_a_model(tmp_path) -> None:
+def test_go2_skill_is_registered_and_refuses_bad_models(tmp_path) -> None:
     assert "go2-skill" in CONTROLLERS
-    with pytest.raises(QuadinspectError, match="needs --model"):
-        make_controller("go2-skill")
     with pytest.raises(QuadinspectError, match="no such skill checkpoint"):
         make_controller("go2-skill", tmp_path / "missing.pt")
     bad = tmp_path / "bad.pt"

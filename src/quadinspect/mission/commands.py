@@ -70,7 +70,8 @@ def inspect_command(
         seed: seed of the built site and of the critical-point draw.
         size: side of the built site (m); ignored with --site.
         route: route.json from 'quadinspect plan'; without it the site's route is planned here.
-        model: model file for controllers that need one (max: path to max.urdf; go2-skill: a skill checkpoint).
+        model: model file for controllers that need one (max: path to max.urdf; go2-skill: a skill
+            checkpoint, default the shipped flat skill).
         speed: speed command (m/s). Paper: 2.
         max_waypoints: use only the first N route points (quick runs).
         max_time: stop after this much simulated time (s).

@@ -285,13 +285,11 @@ class SkillController:
 
 
 def make_skill_controller(model_path: Path | None) -> SkillController:
-    """Factory of ``--controller go2-skill``: ``--model`` is the skill checkpoint (.pt), required."""
-    if model_path is None:
-        raise QuadinspectError(
-            f"--controller {SKILL_CONTROLLER} needs --model SKILL.pt (a skill checkpoint, e.g. "
-            "checkpoints/skill/flat/ppo/checkpoints/model_175.pt)"
-        )
-    return SkillController(Path(model_path))
+    """Factory of ``--controller go2-skill``: ``--model`` is the skill checkpoint (.pt); without one, the
+    shipped skill :data:`~quadinspect.policies.shipped_skills.MISSION_SKILL`."""
+    from quadinspect.policies.shipped_skills import MISSION_SKILL, shipped_skill_path
+
+    return SkillController(Path(model_path) if model_path is not None else shipped_skill_path(MISSION_SKILL))
 
 
 __all__ = [

@@ -175,6 +175,7 @@ def eval_skill_command(
         scenario: Scenario family.
         out: Output directory.
         checkpoint: skill.pt (policy skill) or prior.pt (policy prior); not needed for the teacher.
+            Default with policy skill: the skill shipped for this scenario (quadinspect/pretrained/skills/).
         policy: The trained skill, its DAgger prior, or the blind motion-matching teacher as a baseline.
         primitive: Frozen primitive the skill decodes through (default: the shipped one).
         cfg: Evaluation settings.
@@ -188,7 +189,8 @@ def eval_skill_command(
     doc, raw = evaluate_skill(
         NavigationConfig(scenario=scenario), cfg, checkpoint, str(primitive) if primitive else None, policy
     )
-    doc["checkpoint"] = str(checkpoint) if checkpoint else None
+    shipped = f"shipped: quadinspect/pretrained/skills/{scenario}/skill.pt" if policy != "teacher" else None
+    doc["checkpoint"] = str(checkpoint) if checkpoint else shipped
     with staged_dir(out, "--out") as stage:
         write_json(stage / "eval.json", doc)
         save_npz(stage / "eval_raw.npz", compressed=True, **raw)

@@ -20,8 +20,15 @@ import torch
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
+from quadinspect.policies.shipped_skills import shipped_skill_path
 from quadinspect.policies.skill import sharpen_
-from quadinspect.rl.codebook_env import CodebookEnv, load_skill_weights, make_skill_model, teacher_for
+from quadinspect.rl.codebook_env import (
+    SKILL_WEIGHT_KEYS,
+    CodebookEnv,
+    load_skill_weights,
+    make_skill_model,
+    teacher_for,
+)
 from quadinspect.rl.motion_matching import MotionMatchingConfig
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
@@ -63,7 +70,7 @@ def evaluate_skill(
         if policy == "teacher":
             model, teacher = None, teacher_for(env.env, primitive, cfg.teacher)
         else:
-            model, teacher = _load_network(obs, checkpoint, policy, env.primitive), None
+            model, teacher = _load_network(obs, checkpoint, policy, env.primitive, task.scenario), None
             if cfg.sample and cfg.temperature != 1.0:
                 sharpen_(model, cfg.temperature)
         t0 = time.time()
@@ -74,12 +81,16 @@ def evaluate_skill(
         env.close()
 
 
-def _load_network(obs, checkpoint: Path | None, policy: str, primitive):
-    """The skill network (``policy="skill"``: a PPO checkpoint) or the prior (a prior checkpoint), in eval mode."""
-    if checkpoint is None:
-        raise QuadinspectError("--checkpoint is required to evaluate a skill network")
+def _load_network(obs, checkpoint: Path | None, policy: str, primitive, scenario: str):
+    """The skill network (``policy="skill"``: a PPO checkpoint's actor, else the prior it holds) or the
+    prior (``"prior"``: a prior checkpoint's student), in eval mode; without a checkpoint, the shipped
+    skill of ``scenario``."""
     model = make_skill_model(obs)
-    keys = ("actor_state_dict",) if policy == "skill" else ("student_state_dict",)
+    if checkpoint is None:
+        if policy == "prior":
+            raise QuadinspectError("--policy prior needs --checkpoint PRIOR.pt (the shipped skills are --policy skill)")
+        checkpoint = shipped_skill_path(scenario)
+    keys = SKILL_WEIGHT_KEYS if policy == "skill" else ("student_state_dict",)
     load_skill_weights(model, checkpoint, keys, primitive)
     return model.eval()
 

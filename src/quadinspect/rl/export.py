@@ -19,6 +19,7 @@ order), held by the PD law ``τ = clip(kp (q_target − q) − kd q̇, ±torque_
 from __future__ import annotations
 
 import contextlib
+import importlib.resources
 import io
 import json
 import logging
@@ -129,6 +130,16 @@ def torque_limits(pd: dict, joint_names: list[str]) -> list[float]:
     return [float(model.actuator_forcerange[a, 1]) for a in jm.actuator]
 
 
+def display_path(path: str | Path) -> str:
+    """``path`` as metadata records it: inside the installed package ``quadinspect/…`` (the same on every
+    machine), else as given."""
+    pkg = Path(str(importlib.resources.files("quadinspect")))
+    try:
+        return str(Path("quadinspect") / Path(path).resolve().relative_to(pkg.resolve()))
+    except ValueError:
+        return str(path)
+
+
 def export_metadata(net: VQVAEPolicy, meta: dict, checkpoint: Path) -> dict[str, Any]:
     """The deployment facts of a primitive checkpoint as JSON-able data."""
     task = meta["task"]
@@ -148,7 +159,7 @@ def export_metadata(net: VQVAEPolicy, meta: dict, checkpoint: Path) -> dict[str,
     std = net.obs_std.tolist()
     return {
         "format": FORMAT,
-        "checkpoint": str(checkpoint),
+        "checkpoint": display_path(checkpoint),
         "files": {"policy": POLICY_FILE, "decoder": DECODER_FILE, "codebook": CODEBOOK_FILE},
         "joint_names": joint_names,
         "joint_order": "canonical: legs FL, FR, RL, RR × (hip, thigh, calf); every per-joint array uses it",

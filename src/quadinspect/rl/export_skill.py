@@ -40,7 +40,7 @@ from quadinspect.policies.primitive import PRIMITIVE_KIND, load_vqvae, primitive
 from quadinspect.policies.skill import SkillModel
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.rl.codebook_env import ACTOR_GROUPS, check_primitive, make_skill_model
-from quadinspect.rl.export import export_metadata
+from quadinspect.rl.export import display_path, export_metadata
 
 POLICY_FILE, CODEBOOK_FILE, METADATA_FILE = "skill_policy.onnx", "codebook.npy", "metadata.json"
 FORMAT = "quadinspect.skill.onnx/1"
@@ -113,8 +113,8 @@ def skill_metadata(model: SkillModel, net: VQVAEPolicy, prim_meta: dict, d: dict
     doc.update(
         {
             "format": FORMAT,
-            "checkpoint": str(checkpoint),
-            "primitive_checkpoint": str(prim),
+            "checkpoint": display_path(checkpoint),
+            "primitive_checkpoint": display_path(prim),
             "scenario": d.get("scenario", task.get("scenario")),
             "files": {"policy": POLICY_FILE, "codebook": CODEBOOK_FILE},
             "observation": {
