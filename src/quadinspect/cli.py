@@ -45,6 +45,7 @@ COMMANDS: dict[str, str] = {
     "pipeline": "quadinspect.pipeline:pipeline_command",
     "plan": "quadinspect.plan_command:plan_command",
     "play primitive": "quadinspect.rl.play:play_primitive_command",
+    "play skill": "quadinspect.rl.play_skill:play_skill_command",
     "report": "quadinspect.report.table:report_command",
     "scenario show": "quadinspect.terrain.commands:scenario_show_command",
     "site build": "quadinspect.terrain.commands:site_build_command",

@@ -29,6 +29,7 @@ REQUIRED: dict[str, list[str]] = {
     "motions retarget": ["x.npz"],
     "motions show": ["x.npz"],
     "play primitive": ["--clip", "a1_walk"],
+    "play skill": ["flat"],
     "plan": ["--site", "nowhere"],
     "report": ["--runs", "nowhere"],
     "scenario show": ["holes"],

@@ -70,7 +70,7 @@ def evaluate_skill(
         if policy == "teacher":
             model, teacher = None, teacher_for(env.env, primitive, cfg.teacher)
         else:
-            model, teacher = _load_network(obs, checkpoint, policy, env.primitive, task.scenario), None
+            model, teacher = load_skill_policy(obs, checkpoint, policy, env.primitive, task.scenario), None
             if cfg.sample and cfg.temperature != 1.0:
                 sharpen_(model, cfg.temperature)
         t0 = time.time()
@@ -81,7 +81,7 @@ def evaluate_skill(
         env.close()
 
 
-def _load_network(obs, checkpoint: Path | None, policy: str, primitive, scenario: str):
+def load_skill_policy(obs, checkpoint: Path | None, policy: str, primitive, scenario: str):
     """The skill network (``policy="skill"``: a PPO checkpoint's actor, else the prior it holds) or the
     prior (``"prior"``: a prior checkpoint's student), in eval mode; without a checkpoint, the shipped
     skill of ``scenario``."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -34,6 +34,37 @@ if TYPE_CHECKING:
     from quadinspect.tasks.imitation import ImitationConfig
 
 GHOST_PREFIX = "ghost/"
+
+
+@dataclass(kw_only=True)
+class FollowCamera:
+    """A free camera that follows a point through a first-order filter (so the gait does not shake it)."""
+
+    distance: float = 1.8
+    """Camera distance (m) from the followed point."""
+    azimuth: float = 60.0
+    """Camera azimuth (deg, MuJoCo convention: 90 looks along +y)."""
+    elevation: float = -18.0
+    """Camera elevation (deg, negative looks down)."""
+    smoothing_s: float = 0.3
+    """Time constant (s) of the follow filter."""
+
+
+class Follower:
+    """Renders frames at ``fps`` from ``renderer`` with its camera set by ``cfg``, looking at a filtered
+    copy of the point each frame is given."""
+
+    def __init__(self, renderer: OffscreenRenderer, cfg: FollowCamera, fps: float):
+        self.renderer, self.look = renderer, None
+        cam = renderer.camera
+        cam.distance, cam.azimuth, cam.elevation = cfg.distance, cfg.azimuth, cfg.elevation
+        self.alpha = 1.0 - math.exp(-1.0 / (fps * max(cfg.smoothing_s, 1e-6)))
+
+    def frame(self, data, centre: np.ndarray) -> np.ndarray:
+        """RGB frame of ``data`` with the camera moved a filter step toward ``centre``."""
+        self.look = centre.copy() if self.look is None else self.look + self.alpha * (centre - self.look)
+        self.renderer.camera.lookat[:] = self.look
+        return self.renderer.render(data)
 
 
 @dataclass(kw_only=True)
@@ -58,14 +89,8 @@ class PlayConfig:
     """Frames side by side in the PNG strip."""
     strip_scale: float = 0.5
     """Size of a strip frame relative to a video frame."""
-    camera_distance: float = 1.8
-    """Camera distance (m) from the tracked point."""
-    camera_azimuth: float = 60.0
-    """Camera azimuth (deg, MuJoCo convention: 90 looks along +y)."""
-    camera_elevation: float = -18.0
-    """Camera elevation (deg, negative looks down)."""
-    camera_smoothing_s: float = 0.3
-    """Time constant (s) of the camera's follow filter."""
+    camera: FollowCamera = field(default_factory=FollowCamera)
+    """Where the camera looks from (it follows the midpoint of robot and ghost)."""
 
 
 _DEFAULTS = PlayConfig()
@@ -74,19 +99,13 @@ _DEFAULTS = PlayConfig()
 # --- scene ----------------------------------------------------------------------------------------------
 def render_spec(ghost_alpha: float):
     """Plane + Go2 + a collision-free translucent Go2 attached under :data:`GHOST_PREFIX`, for drawing only."""
-    import mujoco
-
     from quadinspect.robots.go2 import go2_robot
     from quadinspect.sim.scene import build_spec
     from quadinspect.sim.world import World
 
     robot = go2_robot()
     spec = build_spec(World(), robot)
-    for g in spec.geoms:
-        if g.name == "terrain":
-            continue
-        trunk = g.parent.name == robot.root_body
-        g.rgba = [0.22, 0.24, 0.28, 1.0] if trunk else [0.95, 0.55, 0.15, 1.0]
+    style_scene(spec)
     ghost = robot.load_spec()
     for g in ghost.geoms:
         g.contype, g.conaffinity = 0, 0
@@ -95,6 +114,20 @@ def render_spec(ghost_alpha: float):
         ghost.delete(a)
     ghost.option.cone, ghost.option.impratio = spec.option.cone, spec.option.impratio  # no attach conflict
     spec.attach(ghost, prefix=GHOST_PREFIX, frame=spec.worldbody.add_frame())
+    return spec
+
+
+def style_scene(spec) -> None:
+    """Colours for a rendered world + robot spec (:func:`quadinspect.sim.scene.build_spec`): dark trunk,
+    orange legs, a checkered ground, a sky and a key light; obstacles keep their own colours."""
+    import mujoco
+
+    robot_root = spec.worldbody.first_body()
+    for g in spec.geoms:
+        if g.name == "terrain" or g.parent.name == spec.worldbody.name:
+            continue
+        trunk = g.parent.name == robot_root.name
+        g.rgba = [0.22, 0.24, 0.28, 1.0] if trunk else [0.95, 0.55, 0.15, 1.0]
     checker, skybox = mujoco.mjtBuiltin.mjBUILTIN_CHECKER, mujoco.mjtBuiltin.mjBUILTIN_GRADIENT
     spec.add_texture(
         name="grid",
@@ -123,10 +156,19 @@ def render_spec(ghost_alpha: float):
     light.diffuse = [0.6, 0.6, 0.6]
     spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
     spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
-    return spec
 
 
 # --- the run --------------------------------------------------------------------------------------------
+def check_render_settings(cfg, out: Path) -> None:
+    """Refuse a frame size, rate or length no video can have, and an ``--out`` that is a file."""
+    if cfg.fps < 1 or cfg.width < 16 or cfg.height < 16:
+        raise QuadinspectError(f"--fps/--width/--height must be ≥ 1/16/16, got {cfg.fps}/{cfg.width}/{cfg.height}")
+    if cfg.seconds is not None and cfg.seconds <= 0:
+        raise QuadinspectError(f"--seconds must be positive, got {cfg.seconds}")
+    if out.exists() and not out.is_dir():
+        raise QuadinspectError(f"--out {out}: exists and is not a directory")
+
+
 def _task_config(meta: dict, clip: str, friction: float) -> ImitationConfig:
     """One env, ``clip`` from frame 0, fixed friction; observation settings from the checkpoint."""
     from quadinspect.sim.config import SimConfig
@@ -164,12 +206,7 @@ def play_primitive(clip: str, out: Path, checkpoint: Path | None = None, cfg: Pl
     from quadinspect.tasks.imitation import ImitationEnv, load_clips
 
     cfg = cfg or PlayConfig()
-    if cfg.fps < 1 or cfg.width < 16 or cfg.height < 16:
-        raise QuadinspectError(f"--fps/--width/--height must be ≥ 1/16/16, got {cfg.fps}/{cfg.width}/{cfg.height}")
-    if cfg.seconds is not None and cfg.seconds <= 0:
-        raise QuadinspectError(f"--seconds must be positive, got {cfg.seconds}")
-    if out.exists() and not out.is_dir():
-        raise QuadinspectError(f"--out {out}: exists and is not a directory")
+    check_render_settings(cfg, out)
     torch.set_num_threads(1)
     ckpt = Path(checkpoint) if checkpoint is not None else shipped_primitive_path()
     net, meta = load_vqvae(ckpt)
@@ -210,11 +247,8 @@ def _run(env, net, data, model, renderer: OffscreenRenderer, maps, cfg: PlayConf
     clip_s = float(ref.length[0] - 1) * env.dt
     seconds = cfg.seconds if cfg.seconds is not None else clip_s
     n_frames = max(1, int(round(seconds * cfg.fps)))
-    cam = renderer.camera
-    cam.distance, cam.azimuth, cam.elevation = cfg.camera_distance, cfg.camera_azimuth, cfg.camera_elevation
-    alpha = 1.0 - math.exp(-1.0 / (cfg.fps * max(cfg.camera_smoothing_s, 1e-6)))
+    follow = Follower(renderer, cfg.camera, cfg.fps)
     offset = np.asarray(cfg.ghost_offset, dtype=np.float64)
-    look: np.ndarray | None = None
     run = _Playback(env, net)
     strip_at = set(np.linspace(0, n_frames - 1, min(cfg.strip_frames, n_frames)).round().astype(int).tolist())
     strip: list[np.ndarray] = []
@@ -226,10 +260,7 @@ def _run(env, net, data, model, renderer: OffscreenRenderer, maps, cfg: PlayConf
     try:
         for k in tqdm(range(n_frames), desc=f"play {clip}", unit="frame", mininterval=1.0, leave=False):
             run.advance_to(int(round(k / cfg.fps / env.dt)))
-            centre = _pose_scene(env, data, model, maps, offset)
-            look = centre.copy() if look is None else look + alpha * (centre - look)
-            cam.lookat[:] = look
-            frame = renderer.render(data)
+            frame = follow.frame(data, _pose_scene(env, data, model, maps, offset))
             writer.append_data(frame)
             if k in strip_at:
                 strip.append(frame)
@@ -239,7 +270,7 @@ def _run(env, net, data, model, renderer: OffscreenRenderer, maps, cfg: PlayConf
         writer.close()
         tmp_video.unlink(missing_ok=True)
     strip_path = out / f"{clip}_strip.png"
-    _write_strip(strip, cfg, strip_path)
+    write_strip(strip, cfg.strip_scale, strip_path)
     return {
         "clip": clip,
         "video": str(video),
@@ -308,11 +339,12 @@ def _pose_scene(env, data, model, maps, offset: np.ndarray) -> np.ndarray:
     return centre
 
 
-def _write_strip(strip: list[np.ndarray], cfg: PlayConfig, path: Path) -> None:
-    """The strip frames side by side, scaled by ``cfg.strip_scale``, 2 px white between them (PNG)."""
+def write_strip(strip: list[np.ndarray], scale: float, path: Path) -> None:
+    """The strip frames side by side, scaled by ``scale``, 2 px white between them (PNG)."""
     from PIL import Image
 
-    w, h = max(1, round(cfg.width * cfg.strip_scale)), max(1, round(cfg.height * cfg.strip_scale))
+    height, width = strip[0].shape[:2]
+    w, h = max(1, round(width * scale)), max(1, round(height * scale))
     gap = np.full((h, 2, 3), 255, dtype=np.uint8)  # white 2 px between frames
     tiles = [np.asarray(Image.fromarray(f).resize((w, h), Image.LANCZOS)) for f in strip]
     img = Image.fromarray(np.concatenate([x for t in tiles for x in (t, gap)][:-1], axis=1))
