@@ -135,7 +135,8 @@ def _readme(name: str, src: dict, doc: dict, links: list[dict], onnx: dict, cfg:
   **success {doc["success_rate"]:.1%}**, {doc["falls"]} falls, {doc["timeouts"]} time-outs, average
   speed of the successes {doc["avg_speed_mps"]:.2f} m/s for a mean command of {doc["speed_cmd_mps"]:.2f} m/s;
   success {lo:.0%} in the slower half of the speed commands, {hi:.0%} in the faster half.
-- `onnx/`: `quadinspect export skill --checkpoint skill.pt --out onnx` (skill network + frozen decoder,
+- `onnx/`: `quadinspect export skill --checkpoint {_rel(cfg.checkpoint)} --out onnx` (the same weights;
+  skill network + frozen decoder,
   LSTM state in/out; onnxruntime vs torch over {onnx.get("check", {}).get("steps", "?")} steps: logits
   rel. diff {onnx.get("check", {}).get("logits_max_rel_diff", float("nan")):.1e}, actions abs. diff
   {onnx.get("check", {}).get("actions_max_abs_diff", float("nan")):.1e}).

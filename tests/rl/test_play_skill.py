@@ -32,6 +32,7 @@ def test_scene_holds_the_episode_world_and_a_collision_free_target() -> None:
 @needs_gl
 def test_play_skill_renders_the_shipped_skill(tmp_path, capsys) -> None:
     import imageio.v2 as imageio
+    from PIL import Image
 
     out = tmp_path / "play"
     argv = ["play", "skill", "flat", "--seconds", "0.5", "--fps", "20", "--width", "64", "--height", "48"]
@@ -46,6 +47,13 @@ def test_play_skill_renders_the_shipped_skill(tmp_path, capsys) -> None:
     assert doc["checkpoint"] == "shipped: quadinspect/pretrained/skills/flat/skill.pt"
     assert 0.5 <= doc["speed_cmd_mps"] <= 3.0 and doc["fps"] == pytest.approx(20.0)
     assert (out / "flat_strip.png").is_file() and not list(out.glob(".*tmp*"))
+    # without the video only the strip's frames are drawn, from the same camera path: the same strip
+    bare = tmp_path / "bare"
+    assert main([*argv, "--strip-frames", "3", "--no-video", "--out", str(bare)]) == 0
+    assert not (bare / "flat.mp4").exists()
+    a, b = (np.asarray(Image.open(d / "flat_strip.png")) for d in (out, bare))
+    assert a.shape == (24, 3 * 32 + 2 * 2, 3)  # 3 half-size frames, 2 px gaps
+    np.testing.assert_array_equal(a, b)
 
 
 def test_play_skill_refuses_bad_settings(tmp_path, capsys) -> None:

@@ -60,10 +60,14 @@ class Follower:
         cam.distance, cam.azimuth, cam.elevation = cfg.distance, cfg.azimuth, cfg.elevation
         self.alpha = 1.0 - math.exp(-1.0 / (fps * max(cfg.smoothing_s, 1e-6)))
 
-    def frame(self, data, centre: np.ndarray) -> np.ndarray:
-        """RGB frame of ``data`` with the camera moved a filter step toward ``centre``."""
+    def follow(self, centre: np.ndarray) -> None:
+        """Move the camera one filter step toward ``centre`` (a frame that is not drawn)."""
         self.look = centre.copy() if self.look is None else self.look + self.alpha * (centre - self.look)
         self.renderer.camera.lookat[:] = self.look
+
+    def frame(self, data, centre: np.ndarray) -> np.ndarray:
+        """RGB frame of ``data`` with the camera moved a filter step toward ``centre``."""
+        self.follow(centre)
         return self.renderer.render(data)
 
 

@@ -148,9 +148,8 @@ def play_skill(
 
 
 def _run(env, obs, model, teacher, data, model_vis, renderer, maps, cfg: PlaySkillConfig, video: Path) -> dict:
-    """Step the policy at 100 Hz until the episode ends, rendering at ``fps``; writes the mp4."""
-    import imageio.v2 as imageio
-    import mujoco
+    """Step the policy at 100 Hz until the episode ends, keeping the robot's pose at every video frame;
+    then render: every frame into the mp4 (``cfg.video``), the strip's frames either way."""
     import torch
     from tqdm import tqdm
 
@@ -160,51 +159,36 @@ def _run(env, obs, model, teacher, data, model_vis, renderer, maps, cfg: PlaySki
         max_steps = min(max_steps, max(1, int(round(cfg.seconds / nav.dt))))
     every = max(1, int(round(1.0 / (cfg.fps * nav.dt))))  # policy steps per video frame
     fps = 1.0 / (every * nav.dt)  # the nearest rate a whole number of policy steps makes (30 → 33.3)
-    follow = Follower(renderer, cfg.camera, fps)
     jm, sm = maps
-    frames: list[np.ndarray] = []
+    poses: list[np.ndarray] = []  # qpos of the drawing model, one per frame (19 floats, not an image)
     codes: list[int] = []
     speeds: list[float] = []
     outcome = {"success": False, "fell": False, "timeout": False, "ended": False}
-    tmp = video.with_name(f".{video.stem}.tmp{os.getpid()}.mp4")
-    writer = (
-        imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=2, ffmpeg_log_level="error")
-        if cfg.video
-        else None
+    with torch.inference_mode():
+        for step in tqdm(range(max_steps), desc="play skill", unit="step", mininterval=1.0, leave=False):
+            if step % every == 0:
+                q = nav.sim.qpos[0]
+                pose = data.qpos.copy()
+                pose[jm.root_qpos : jm.root_qpos + 7] = q[sm.root_qpos : sm.root_qpos + 7]
+                pose[jm.qpos] = q[sm.qpos]
+                poses.append(pose)
+            act = teacher.act(obs, nav)[:, None].float() if model is None else model(obs)
+            obs, _, done, ex = env.step(act)
+            codes.append(int(ex["codes"][0]))
+            speeds.append(float(ex["v_along"][0]))
+            if bool(done[0]):  # the env has already reset to the next instance: stop here
+                outcome = {
+                    "success": bool(ex["done_success"][0]),
+                    "fell": bool(ex["done_fell"][0]),
+                    "timeout": bool(ex["time_outs"][0]),
+                    "ended": True,
+                    "avg_speed_mps": float(ex["done_v_bar"][0]),
+                }
+                break
+    picks = set(np.linspace(0, len(poses) - 1, min(cfg.strip_frames, len(poses))).round().astype(int).tolist())
+    strip = _render(
+        poses, picks, data, model_vis, Follower(renderer, cfg.camera, fps), jm, video if cfg.video else None, fps
     )
-    try:
-        with torch.inference_mode():
-            for step in tqdm(range(max_steps), desc="play skill", unit="step", mininterval=1.0, leave=False):
-                if step % every == 0:
-                    q = nav.sim.qpos[0]
-                    data.qpos[jm.root_qpos : jm.root_qpos + 7] = q[sm.root_qpos : sm.root_qpos + 7]
-                    data.qpos[jm.qpos] = q[sm.qpos]
-                    mujoco.mj_kinematics(model_vis, data)
-                    frame = follow.frame(data, data.qpos[jm.root_qpos : jm.root_qpos + 3])
-                    frames.append(frame)
-                    if writer is not None:
-                        writer.append_data(frame)
-                act = teacher.act(obs, nav)[:, None].float() if model is None else model(obs)
-                obs, _, done, ex = env.step(act)
-                codes.append(int(ex["codes"][0]))
-                speeds.append(float(ex["v_along"][0]))
-                if bool(done[0]):  # the env has already reset to the next instance: stop here
-                    outcome = {
-                        "success": bool(ex["done_success"][0]),
-                        "fell": bool(ex["done_fell"][0]),
-                        "timeout": bool(ex["time_outs"][0]),
-                        "ended": True,
-                        "avg_speed_mps": float(ex["done_v_bar"][0]),
-                    }
-                    break
-        if writer is not None:
-            writer.close()
-            os.replace(tmp, video)
-    finally:
-        if writer is not None:
-            writer.close()
-        tmp.unlink(missing_ok=True)
-    picks = np.linspace(0, len(frames) - 1, min(cfg.strip_frames, len(frames))).round().astype(int)
     return {
         **outcome,
         "policy_steps": len(codes),
@@ -212,11 +196,48 @@ def _run(env, obs, model, teacher, data, model_vis, renderer, maps, cfg: PlaySki
         "mean_speed_toward_target_mps": float(np.mean(speeds)) if speeds else 0.0,
         "codes_used": len(set(codes)),
         "video": str(video) if cfg.video else None,
-        "frames": len(frames),
+        "frames": len(poses),
         "fps": fps,
         "size": [cfg.width, cfg.height],
-        "_strip": [frames[i] for i in picks],
+        "_strip": strip,
     }
+
+
+def _render(poses, picks: set[int], data, model_vis, follow: Follower, jm, video: Path | None, fps: float):
+    """Frames of ``poses`` seen by ``follow``: all into ``video`` (mp4, swapped in when complete) if
+    given, else only those in ``picks``; returns the ``picks`` frames in order."""
+    import imageio.v2 as imageio
+    import mujoco
+
+    strip: list[np.ndarray] = []
+    tmp = video.with_name(f".{video.stem}.tmp{os.getpid()}.mp4") if video is not None else None
+    writer = (
+        imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7, macro_block_size=2, ffmpeg_log_level="error")
+        if tmp is not None
+        else None
+    )
+    try:
+        for k, pose in enumerate(poses):
+            centre = pose[jm.root_qpos : jm.root_qpos + 3]
+            if writer is None and k not in picks:
+                follow.follow(centre)  # the camera filter still sees every frame
+                continue
+            data.qpos[:] = pose
+            mujoco.mj_kinematics(model_vis, data)
+            frame = follow.frame(data, centre)
+            if writer is not None:
+                writer.append_data(frame)
+            if k in picks:
+                strip.append(frame)
+        if writer is not None:
+            writer.close()
+            os.replace(tmp, video)
+    finally:
+        if writer is not None:
+            writer.close()
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+    return strip
 
 
 def play_skill_command(
