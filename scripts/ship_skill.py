@@ -13,9 +13,9 @@ runs' ``progress.jsonl``). The folder is swapped in whole, so a failed step leav
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
-import os
 import shutil
 import sys
 from dataclasses import dataclass
@@ -152,7 +152,6 @@ simulator and the update sharing both cores): **{sum(known) / 3600:.2f} h** in t
 
 def ship(name: str, cfg: ShipConfig) -> Path:
     """Build the shipped folder of skill ``name`` from ``cfg.checkpoint``; returns the folder."""
-    os.chdir(REPO)  # paths recorded relative to the repository
     d = load_checkpoint(cfg.checkpoint, ("config", "obs_layout"))
     if not any(isinstance(d.get(k), dict) for k in SKILL_WEIGHT_KEYS):
         raise QuadinspectError(f"{cfg.checkpoint}: not a skill checkpoint (none of {list(SKILL_WEIGHT_KEYS)})")
@@ -179,7 +178,8 @@ def ship(name: str, cfg: ShipConfig) -> Path:
         save_npz(stage_dir / "eval_raw.npz", compressed=True, **raw)
         skill_figures(stage_dir)
         # from the source checkpoint (same weights), so the ONNX metadata names where they came from
-        onnx = export_skill(Path(_rel(cfg.checkpoint)), stage_dir / "onnx")
+        with contextlib.chdir(REPO):  # so the metadata records the checkpoint relative to the repository
+            onnx = export_skill(Path(_rel(cfg.checkpoint)), stage_dir / "onnx")
         write_text(stage_dir / "README.md", _readme(name, links[0], doc, links, onnx, cfg))
     except BaseException:
         shutil.rmtree(stage_dir, ignore_errors=True)
