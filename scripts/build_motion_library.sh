@@ -21,14 +21,15 @@ QI=.venv/bin/quadinspect
 CAPTURE=runs/motions/capture
 LIB=src/quadinspect/motion/library
 ROBOTS=${ROBOTS:-"a1 laikago spirit40"}
-GAITS=${GAITS:-"walk run backward spin jump crawl fast_run turn_left turn_right side_left side_right"}
+GAITS=${GAITS:-"walk run backward spin jump crawl fast_run turn_left turn_right side_left side_right spin_cw high_step flying_trot"}
 CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
 [ -n "${RECAPTURE:-}" ] && REBUILD=1
 # Pairs left out (issue 10): Spirit40 has no crawl that is both steady and under the holes envelope.
 # At 0.5 h0 (duty 0.65, period 1.4) it trots straight at 0.40 m/s but its Go2 clip peaks at 0.268 m
 # (its keypoint floor is 24 mm); at 0.44 h0 a knee winds past 2π, at 0.40-0.42 h0 it falls; at 0.55-0.6
 # h0 it slides sideways (0.3-1.1 m/s) with the default timing.
-SKIP=${SKIP:-"spirit40_crawl"}
+# Laikago's flying trot (1.5 m/s) retargets to 1.27 m/s on Go2, no faster than its run.
+SKIP=${SKIP:-"spirit40_crawl laikago_flying_trot"}
 
 # Gait parameters per robot where the gait's default does not fit (issue 10): the crawl's height
 # keeps the retargeted Go2 under the holes envelope (every collision point < 0.24 m); the fast run
@@ -42,6 +43,9 @@ params() {
     a1_fast_run) echo "--params.speed 3.0" ;;
     spirit40_fast_run) echo "--params.speed 2.0" ;; # fell within 1.3 s at 2.5 and 3.0 m/s
     laikago_fast_run) echo "--params.speed ${LAIKAGO_FAST_RUN:-2.0}" ;;
+    # the fastest runs the shipped primitive tracks (6 of 6, untrained on them): Go2 2.35 and 1.86 m/s
+    a1_flying_trot) echo "--params.speed 2.2" ;;
+    spirit40_flying_trot) echo "--params.speed 1.8" ;;
     *) echo "" ;;
   esac
 }

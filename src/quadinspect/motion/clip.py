@@ -32,6 +32,7 @@ GaitName = Literal[
     "side_right",
     "spin_cw",
     "high_step",
+    "flying_trot",
 ]
 """A gait name, spelled out for type checkers and the command line."""
 GAITS: tuple[str, ...] = get_args(GaitName)

@@ -44,7 +44,9 @@ def default_command(gait: str) -> GaitCommand:
     −0.5 m/s, spin 1 rad/s in place, jump = repeated hops in place; crawl 0.4 m/s at 0.55 h0,
     fast run 2.5 m/s, turns 0.5 m/s at ±0.5 rad/s, side steps ±0.3 m/s; spin_cw −1 rad/s in place (the
     skill teacher's clockwise turn: a mirrored spin is a motion the primitive never learned); high_step a
-    0.6 m/s walk with the swing apex at 0.6 h0 (over the hurdles' bars)."""
+    0.6 m/s walk with the swing apex at 0.6 h0 (over the hurdles' bars); flying_trot the fast run's
+    schedule at 2.0 m/s, between run and fast run (the primitive tracks it where it does not track the
+    fast runs, so the skill teacher can run at it)."""
     table = {
         "walk": GaitCommand(gait="walk", vx=0.5),
         "run": GaitCommand(gait="run", vx=1.5),
@@ -59,6 +61,7 @@ def default_command(gait: str) -> GaitCommand:
         "side_right": GaitCommand(gait="side_right", vx=0.0, vy=-0.3),
         "spin_cw": GaitCommand(gait="spin_cw", vx=0.0, wz=-1.0),
         "high_step": GaitCommand(gait="high_step", vx=0.6),
+        "flying_trot": GaitCommand(gait="flying_trot", vx=2.0),
     }
     if gait not in table:
         raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
@@ -195,6 +198,7 @@ def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, pre
             # 0.6 h0 (A1 → Go2: ≈ 0.17 m); at 0.8 h0 A1 and Laikago fell within 1.3 s and Spirit40 wound a
             # knee past 2π
             "high_step": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.6 * h0),
+            "flying_trot": GaitTiming(period_s=FAST_RUN_PERIOD * trot, duty=0.45, swing_height_m=0.25 * h0),
         },
         raibert_gain_s=math.sqrt(h0 / G),
         hop_takeoff_speed_mps=math.sqrt(2.0 * G * 0.12 * h0),

@@ -59,6 +59,7 @@ def _category(gait: str) -> str | None:
         "walk": "forward",
         "run": "forward",
         "fast_run": "forward",
+        "flying_trot": "forward",
         "crawl": "crawl",
         "high_step": "high_step",
     }.get(gait)
