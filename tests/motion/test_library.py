@@ -28,10 +28,10 @@ def test_library_is_inside_the_installed_package():
     assert (library_dir() / MANIFEST_NAME).is_file()
 
 
-OMITTED = {"spirit40_crawl"}
-"""Expert × gait pairs the controller cannot perform within the issue's limits (scripts/
-build_motion_library.sh): Spirit40's steady crouched trot (0.5 h0) peaks at 0.268 m on Go2, lower it
-winds a knee past 2π or falls."""
+OMITTED = {"spirit40_crawl", "laikago_flying_trot"}
+"""Expert × gait pairs left out (scripts/build_motion_library.sh): Spirit40's steady crouched trot
+(0.5 h0) peaks at 0.268 m on Go2, lower it winds a knee past 2π or falls; Laikago's flying trot
+retargets no faster than its run (1.27 m/s on Go2)."""
 
 
 def test_manifest_has_every_expert_and_gait():
