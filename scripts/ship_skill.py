@@ -29,7 +29,7 @@ import yaml
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import save_npz, write_json, write_text
 from quadinspect.policies.checkpoint import load_checkpoint
-from quadinspect.policies.shipped_skills import SKILL_FILE, shipped_skills_dir
+from quadinspect.policies.shipped_skills import SKILL_FILE, checkpoint_label, shipped_skills_dir
 from quadinspect.report.skill import skill_figures
 from quadinspect.rl.codebook_env import PRIMITIVE_KEY, SKILL_WEIGHT_KEYS
 from quadinspect.rl.eval_skill import SkillEvalConfig, evaluate_skill
@@ -173,7 +173,7 @@ def ship(name: str, cfg: ShipConfig) -> Path:
         write_text(stage_dir / "config.yaml", yaml.safe_dump(d["config"], sort_keys=False))
         ev = SkillEvalConfig(trials=cfg.trials, seed=cfg.seed)
         doc, raw = evaluate_skill(NavigationConfig(scenario=name), ev, stage_dir / SKILL_FILE, None, "skill")
-        doc["checkpoint"] = f"shipped: quadinspect/pretrained/skills/{name}/{SKILL_FILE}"
+        doc["checkpoint"] = checkpoint_label(name, None)
         write_json(stage_dir / "eval.json", doc)
         save_npz(stage_dir / "eval_raw.npz", compressed=True, **raw)
         skill_figures(stage_dir)

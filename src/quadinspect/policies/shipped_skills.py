@@ -45,4 +45,19 @@ def shipped_skill_path(name: str) -> Path:
     return path
 
 
-__all__ = ["MISSION_SKILL", "SKILL_FILE", "shipped_skill_path", "shipped_skills", "shipped_skills_dir"]
+def checkpoint_label(name: str, checkpoint: Path | None, policy: str = "skill") -> str | None:
+    """What an output records as its checkpoint: the given file, else (for a network, not the teacher)
+    the shipped skill ``name``, named the same on every machine."""
+    if checkpoint is not None:
+        return str(checkpoint)
+    return f"shipped: quadinspect/pretrained/skills/{name}/{SKILL_FILE}" if policy != "teacher" else None
+
+
+__all__ = [
+    "MISSION_SKILL",
+    "SKILL_FILE",
+    "checkpoint_label",
+    "shipped_skill_path",
+    "shipped_skills",
+    "shipped_skills_dir",
+]

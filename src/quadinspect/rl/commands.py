@@ -180,6 +180,7 @@ def eval_skill_command(
         primitive: Frozen primitive the skill decodes through (default: the shipped one).
         cfg: Evaluation settings.
     """
+    from quadinspect.policies.shipped_skills import checkpoint_label
     from quadinspect.report.skill import skill_figures
     from quadinspect.rl.eval_skill import evaluate_skill
     from quadinspect.rl.evaluate import write_json
@@ -189,8 +190,7 @@ def eval_skill_command(
     doc, raw = evaluate_skill(
         NavigationConfig(scenario=scenario), cfg, checkpoint, str(primitive) if primitive else None, policy
     )
-    shipped = f"shipped: quadinspect/pretrained/skills/{scenario}/skill.pt" if policy != "teacher" else None
-    doc["checkpoint"] = str(checkpoint) if checkpoint else shipped
+    doc["checkpoint"] = checkpoint_label(scenario, checkpoint, policy)
     with staged_dir(out, "--out") as stage:
         write_json(stage / "eval.json", doc)
         save_npz(stage / "eval_raw.npz", compressed=True, **raw)

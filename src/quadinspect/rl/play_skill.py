@@ -20,6 +20,7 @@ import numpy as np
 import tyro
 
 from quadinspect.fileio import atomic_path, dumps_json
+from quadinspect.policies.shipped_skills import checkpoint_label
 from quadinspect.rl.motion_matching import MotionMatchingConfig
 from quadinspect.rl.play import FollowCamera, Follower, check_render_settings, style_scene, write_strip
 
@@ -139,10 +140,7 @@ def play_skill(
     strip = summary.pop("_strip")
     write_strip(strip, cfg.strip_scale, out / f"{scenario}_strip.png")
     summary["strip"] = str(out / f"{scenario}_strip.png")
-    if checkpoint is not None:
-        summary["checkpoint"] = str(checkpoint)
-    elif policy != "teacher":
-        summary["checkpoint"] = f"shipped: quadinspect/pretrained/skills/{scenario}/skill.pt"
+    summary["checkpoint"] = checkpoint_label(scenario, checkpoint, policy)
     atomic_path(out / f"{scenario}_play.json", lambda p: p.write_text(dumps_json(summary, p) + "\n"))
     return summary
 
