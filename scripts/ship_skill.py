@@ -85,10 +85,16 @@ def lineage(checkpoint: Path) -> list[dict]:
 
 
 def _find(path: Path) -> Path | None:
-    for p in (path, REPO / path, REPO / str(path).replace("runs/", "checkpoints/", 1)):
-        if p.is_file():
-            return p
-    return None
+    """The recorded warm-start file inside this repository first: a path recorded as absolute on the
+    training machine (``/somewhere/checkpoints/skill/...``) is looked up by its ``checkpoints/`` or
+    ``runs/`` suffix, so the lineage reads the same in any clone."""
+    parts = path.parts
+    tails = [Path(*parts[i:]) for i, part in enumerate(parts) if part in ("checkpoints", "runs")]
+    for tail in [*tails, path]:
+        for p in (REPO / tail, REPO / str(tail).replace("runs/", "checkpoints/", 1)):
+            if p.is_file():
+                return p
+    return path if path.is_file() else None
 
 
 def _rel(path: Path) -> Path:

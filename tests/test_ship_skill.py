@@ -35,6 +35,18 @@ def test_lineage_follows_the_warm_starts_into_checkpoints() -> None:
     assert all(x["wall_s"] > 0 for x in links)
 
 
+@pytest.mark.skipif(not CUBES.is_file(), reason="committed cubes prior missing")
+def test_lineage_finds_a_warm_start_recorded_as_another_clones_absolute_path(tmp_path) -> None:
+    """Runs record the absolute path they were started from; in another clone the lineage must follow
+    the same file under this repository's checkpoints/, not stop or report the foreign path."""
+    recorded = "/elsewhere/clone/checkpoints/skill/flat_v2/prior/prior.pt"
+    head = tmp_path / "prior.pt"
+    torch.save({"config": {"task": {"scenario": "flat"}, "prior": {"init_checkpoint": recorded}}, "iter": 7}, head)
+    links = _script().lineage(head)
+    assert [x["checkpoint"] for x in links[1:]] == ["checkpoints/skill/flat_v2/prior/prior.pt"]
+    assert links[0]["iterations"] == 7 and links[1]["iterations"] == 400
+
+
 def test_refuses_a_checkpoint_of_another_scenario_or_without_weights(tmp_path) -> None:
     ship = _script()
     with pytest.raises(QuadinspectError, match="trained on 'cubes', not 'holes'"):
