@@ -21,7 +21,7 @@ QI=.venv/bin/quadinspect
 CAPTURE=runs/motions/capture
 LIB=src/quadinspect/motion/library
 ROBOTS=${ROBOTS:-"a1 laikago spirit40"}
-GAITS=${GAITS:-"walk run backward spin jump crawl fast_run turn_left turn_right side_left side_right spin_cw high_step flying_trot"}
+GAITS=${GAITS:-"walk run backward spin jump crawl fast_run turn_left turn_right side_left side_right spin_cw high_step flying_trot fast_crawl"}
 CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
 [ -n "${RECAPTURE:-}" ] && REBUILD=1
 # Pairs left out (issue 10): Spirit40 has no crawl that is both steady and under the holes envelope.
@@ -29,7 +29,10 @@ CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
 # (its keypoint floor is 24 mm); at 0.44 h0 a knee winds past 2π, at 0.40-0.42 h0 it falls; at 0.55-0.6
 # h0 it slides sideways (0.3-1.1 m/s) with the default timing.
 # Laikago's flying trot (1.5 m/s) retargets to 1.27 m/s on Go2, no faster than its run.
-SKIP=${SKIP:-"spirit40_crawl laikago_flying_trot"}
+# Spirit40's fast crawl (0.5 h0, 0.8 m/s) slid sideways at 0.2 m/s and reached 0.66 m/s (outside
+# tolerance), peaking at 0.51 m on Go2. Laikago's (0.4 h0, params below) is good (0.68 m/s on Go2,
+# peak 0.238 m, tracked 6 of 6) but left out for the library's 15 MB budget: A1's is faster (0.85 m/s).
+SKIP=${SKIP:-"spirit40_crawl laikago_flying_trot spirit40_fast_crawl laikago_fast_crawl"}
 
 # Gait parameters per robot where the gait's default does not fit (issue 10): the crawl's height
 # keeps the retargeted Go2 under the holes envelope (every collision point < 0.24 m); the fast run
@@ -46,6 +49,9 @@ params() {
     # the fastest runs the shipped primitive tracks (6 of 6, untrained on them): Go2 2.35 and 1.86 m/s
     a1_flying_trot) echo "--params.speed 2.2" ;;
     spirit40_flying_trot) echo "--params.speed 1.8" ;;
+    # at the default 0.5 h0 Laikago's Go2 clip peaks at 0.26 m; at 0.4 h0 0.238 m (0.68 m/s on Go2,
+    # tracked 6 of 6); at 1.0 m/s (0.85 on Go2) it peaks at 0.27 m and the primitive tracks it 0 of 6
+    laikago_fast_crawl) echo "--params.body-height 0.4" ;;
     *) echo "" ;;
   esac
 }

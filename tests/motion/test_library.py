@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
+from pathlib import Path
 
 import pytest
 
@@ -28,10 +30,15 @@ def test_library_is_inside_the_installed_package():
     assert (library_dir() / MANIFEST_NAME).is_file()
 
 
-OMITTED = {"spirit40_crawl", "laikago_flying_trot"}
-"""Expert × gait pairs left out (scripts/build_motion_library.sh): Spirit40's steady crouched trot
-(0.5 h0) peaks at 0.268 m on Go2, lower it winds a knee past 2π or falls; Laikago's flying trot
-retargets no faster than its run (1.27 m/s on Go2)."""
+def _omitted() -> set[str]:
+    """Expert × gait pairs the build script leaves out (its ``SKIP``, each with its reason there)."""
+    script = (Path(__file__).resolve().parents[2] / "scripts/build_motion_library.sh").read_text()
+    m = re.search(r'^SKIP=\$\{SKIP:-"([^"]*)"\}', script, re.M)
+    assert m, "scripts/build_motion_library.sh has no SKIP list"
+    return set(m.group(1).split())
+
+
+OMITTED = _omitted()
 
 
 def test_manifest_has_every_expert_and_gait():

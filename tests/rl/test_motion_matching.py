@@ -166,13 +166,35 @@ def test_the_teacher_slows_to_a_walk_before_crawling_under_a_rail():
     )
     t.level[:] = 2.0
     crawl = t.bank.category.index("crawl")
-    override = t.obstacle_cues(env)
+    slow_v = torch.full((3,), float(t.bank.speed[crawl]))  # commanded at the first crawl's own pace
+    override = t.obstacle_cues(env, slow_v)
     assert override.tolist() == [-1, -1, crawl]
     assert t.level.tolist() == [2.0, WALK_LEVEL_MPS, WALK_LEVEL_MPS]
     want = t.desired_clip(torch.tensor([[10.0, 0.0, 2.5]]).repeat(3, 1), t.level, override)
     speeds = t.bank.speed[want]
     assert speeds[0] > 1.2 and speeds[1] < 0.7 and int(want[2]) == crawl
-    assert _teacher(3, crawl_lookahead_m=0.5, crawl_slow_m=0.0).obstacle_cues(env).tolist() == [-1, -1, crawl]
+    assert _teacher(3, crawl_lookahead_m=0.5, crawl_slow_m=0.0).obstacle_cues(env, slow_v).tolist() == [-1, -1, crawl]
+
+
+def test_the_teacher_crawls_with_the_crawl_nearest_the_commanded_speed():
+    """Of the library's crawls (0.34–0.85 m/s on Go2) the teacher takes the one nearest v*: a fast command
+    crawls under the rail with the fastest, a slow one with the slowest."""
+    from types import SimpleNamespace
+
+    from quadinspect.sim.world import Obstacle, World
+
+    rail = World(obstacles=[Obstacle(kind="box", pos=(2.0, 0.0, 0.35), size=(0.05, 3.0, 0.05))])
+    t = _teacher(2, crawl_lookahead_m=0.5, crawl_slow_m=0.0)
+    crawls = [i for i, k in enumerate(t.bank.category) if k == "crawl"]
+    speeds = t.bank.speed[crawls]
+    assert len(crawls) >= 2 and float(speeds.max() - speeds.min()) > 0.3
+    env = SimpleNamespace(
+        sim=SimpleNamespace(env_worlds=[rail] * 2),
+        root_pos=torch.tensor([[1.5, 0.0, 0.3], [1.5, 0.0, 0.3]]),
+        root_quat=torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(2, 1),
+    )
+    got = t.obstacle_cues(env, torch.tensor([3.0, 0.3])).tolist()
+    assert got == [crawls[int(speeds.argmax())], crawls[int(speeds.argmin())]]
 
 
 def test_the_teacher_steps_high_over_a_bar_and_spins_clockwise_with_the_librarys_clip():
@@ -188,7 +210,7 @@ def test_the_teacher_steps_high_over_a_bar_and_spins_clockwise_with_the_librarys
         root_quat=torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(2, 1),
     )
     high = t.bank.category.index("high_step")
-    assert t.obstacle_cues(env).tolist() == [-1, high]
+    assert t.obstacle_cues(env, torch.ones(2)).tolist() == [-1, high]
     # the library holds clockwise spins, so no spin is mirrored and a target on the right turns clockwise
     assert not any(n.endswith("_mirrored") for n in t.bank.names)
     right = t.desired_clip(torch.tensor([[0.0, -5.0, 1.0]]))

@@ -33,6 +33,7 @@ GaitName = Literal[
     "spin_cw",
     "high_step",
     "flying_trot",
+    "fast_crawl",
 ]
 """A gait name, spelled out for type checkers and the command line."""
 GAITS: tuple[str, ...] = get_args(GaitName)

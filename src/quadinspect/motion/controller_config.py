@@ -46,7 +46,9 @@ def default_command(gait: str) -> GaitCommand:
     skill teacher's clockwise turn: a mirrored spin is a motion the primitive never learned); high_step a
     0.6 m/s walk with the swing apex at 0.6 h0 (over the hurdles' bars); flying_trot the fast run's
     schedule at 2.0 m/s, between run and fast run (the primitive tracks it where it does not track the
-    fast runs, so the skill teacher can run at it)."""
+    fast runs, so the skill teacher can run at it); fast_crawl a crawl at 0.8 m/s at 0.5 h0 on a shorter,
+    half-duty cycle (the holes' rails at twice the crawl's pace: three rails crawled at 0.4 m/s do not fit
+    the time limit at v* ≥ 1.5)."""
     table = {
         "walk": GaitCommand(gait="walk", vx=0.5),
         "run": GaitCommand(gait="run", vx=1.5),
@@ -62,6 +64,7 @@ def default_command(gait: str) -> GaitCommand:
         "spin_cw": GaitCommand(gait="spin_cw", vx=0.0, wz=-1.0),
         "high_step": GaitCommand(gait="high_step", vx=0.6),
         "flying_trot": GaitCommand(gait="flying_trot", vx=2.0),
+        "fast_crawl": GaitCommand(gait="fast_crawl", vx=0.8, height=0.5),
     }
     if gait not in table:
         raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
@@ -199,6 +202,9 @@ def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, pre
             # knee past 2π
             "high_step": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.6 * h0),
             "flying_trot": GaitTiming(period_s=FAST_RUN_PERIOD * trot, duty=0.45, swing_height_m=0.25 * h0),
+            # A1 at 0.8 m/s: duty 0.5 and 0.8 of the trot period ran straight (vy 0.01 m/s); 0.48 h0 fell
+            # (period 0.8) or slid sideways (period 1.0); duty 0.55 peaked at 0.254 m on Go2, 0.5 at 0.232
+            "fast_crawl": GaitTiming(period_s=0.8 * trot, duty=0.5, swing_height_m=0.08 * h0),
         },
         raibert_gain_s=math.sqrt(h0 / G),
         hop_takeoff_speed_mps=math.sqrt(2.0 * G * 0.12 * h0),

@@ -61,6 +61,7 @@ def _category(gait: str) -> str | None:
         "fast_run": "forward",
         "flying_trot": "forward",
         "crawl": "crawl",
+        "fast_crawl": "crawl",
         "high_step": "high_step",
     }.get(gait)
 

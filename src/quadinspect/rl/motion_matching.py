@@ -306,7 +306,7 @@ class MotionMatchingTeacher:
         share the label instead of one of them being "right"."""
         proprio = obs["proprio"]
         command = self.steer_command(obs["command"], env, obs["rays"] if "rays" in obs.keys() else None)
-        override = self.obstacle_cues(env)
+        override = self.obstacle_cues(env, command[:, 2])
         ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, override)
         z_e = self.net.encode(proprio, ref)
         _, idx = self.net.quantize(z_e)
@@ -314,9 +314,10 @@ class MotionMatchingTeacher:
         tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
         return idx, torch.softmax(-d / tau, dim=-1)
 
-    def obstacle_cues(self, env) -> torch.Tensor | None:
+    def obstacle_cues(self, env, speed: torch.Tensor) -> torch.Tensor | None:
         """[N] the clip an obstacle ahead asks for, −1 where none does (None without any cue): the crawl
-        under a low rail (:class:`~quadinspect.rl.overhead.OverheadCue`), the high step over a bar
+        under a low rail (:class:`~quadinspect.rl.overhead.OverheadCue`; of the library's crawls the one
+        nearest the commanded speed ``speed`` [N], as for the forward gaits), the high step over a bar
         (:class:`~quadinspect.rl.overhead.StepOverCue`). Both cap the speed level at a walk, the crawl
         from ``crawl_slow_m`` before its zone on."""
         crawl = self._crawl and self.cfg.crawl_lookahead_m > 0
@@ -331,7 +332,9 @@ class MotionMatchingTeacher:
             out[high], slow = self._high[0], slow | high
         if crawl:
             crouch = torch.from_numpy(self.overhead(worlds, xy, yaw))
-            out[crouch], slow = self._crawl[0], slow | crouch
+            crawls = torch.tensor(self._crawl)
+            nearest = crawls[(self.bank.speed[crawls][None, :] - speed[:, None]).abs().argmin(-1)]
+            out, slow = torch.where(crouch, nearest, out), slow | crouch
             if self.overhead_slow.lookahead_m > 0:
                 slow |= torch.from_numpy(self.overhead_slow(worlds, xy, yaw))
         self.level = torch.where(slow, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
