@@ -217,6 +217,27 @@ def test_the_teacher_steps_high_over_a_bar_and_spins_clockwise_with_the_librarys
     assert t.bank.category[int(right[0])] == "spin_cw" and t.bank.names[int(right[0])].endswith("spin_cw")
 
 
+def test_the_ray_detour_caps_the_speed_level_only_while_the_way_is_blocked():
+    """``gap_max_speed_mps``: an obstacle in the rays' corridor caps the gait's speed level; open ground
+    leaves it; 0 never caps."""
+    from types import SimpleNamespace
+
+    from quadinspect.sim.sensors import RayRingConfig
+
+    env = SimpleNamespace(cfg=SimpleNamespace(sensors=SimpleNamespace(rays=RayRingConfig())), sim=None)
+    cmd = torch.tensor([[8.0, 0.0, 3.0], [8.0, 0.0, 3.0]])
+    rays = torch.full((2, 72), 5.0)
+    rays[1, :3] = rays[1, -2:] = 1.2  # env 1: something 1.2 m ahead
+    t = _teacher(n=2, detour_from="rays", gap_max_speed_mps=1.2)
+    t.level[:] = 2.5
+    t.steer_command(cmd, env, rays)
+    assert t.level.tolist() == pytest.approx([2.5, 1.2])
+    free = _teacher(n=2, detour_from="rays", gap_max_speed_mps=0.0)
+    free.level[:] = 2.5
+    free.steer_command(cmd, env, rays)
+    assert free.level.tolist() == pytest.approx([2.5, 2.5])
+
+
 def test_the_ray_detour_replaces_the_world_detour_and_needs_the_rays():
     """``detour_from="rays"`` steers by the observation's ray ring (never the world's obstacles)."""
     from types import SimpleNamespace

@@ -38,6 +38,8 @@ class RayGapCue:
         self.length_m, self.lookahead_m = float(length_m), float(lookahead_m)
         self.theta = torch.arange(num_rays, dtype=torch.float32) * (2.0 * math.pi / num_rays)
         self.dirs = torch.stack((torch.cos(self.theta), torch.sin(self.theta)), dim=-1)  # [K, 2]
+        self.blocked = torch.zeros(0, dtype=torch.bool)
+        """[N] after a call: whether the straight line to the target was blocked (the cue steered)."""
 
     def open_directions(self, rays: torch.Tensor, dirs: torch.Tensor, reach: torch.Tensor) -> torch.Tensor:
         """[N, C] whether each of the directions ``dirs`` [N, C, 2] (unit, heading frame) is open up to
@@ -60,6 +62,7 @@ class RayGapCue:
         bearing = torch.atan2(goal[:, 1], goal[:, 0])
         straight = torch.stack((torch.cos(bearing), torch.sin(bearing)), dim=-1)[:, None]  # [N, 1, 2]
         blocked = ~self.open_directions(rays, straight, reach)[:, 0]
+        self.blocked = blocked
         if not bool(blocked.any()):
             return command
         ids = blocked.nonzero().flatten()

@@ -125,6 +125,11 @@ class MotionMatchingConfig:
     """``"rays"``: half width of the corridor that must be free of ray hits (m; the cubes lane: 0.5)."""
     gap_length_m: float = 2.0
     """``"rays"``: how far ahead that corridor must be free (m), or to the target if nearer."""
+    gap_max_speed_mps: float = 1.2
+    """``"rays"``: cap the speed level at this (m/s) while the line to the target is blocked (the cue
+    steers round what the rays see), so that the flying trot (2.35 m/s) does not run into the obstacle;
+    0 = no cap. Cubes, 50 held-out trials (seed 1): no cap 70% (6 falls, 9 time-outs), 1.6 m/s 76% (2,
+    10), 1.2 m/s 78% (0, 11) and 84% (0, 8) on seed 2, 0.9 m/s 60% (0, 20)."""
     detour_clearance_m: float = 0.4
     """The detour keeps the base at least this far from an obstacle (Go2 half width 0.165 m; the cubes
     scenario keeps a lane 0.5 m to either side of its centre line free)."""
@@ -356,7 +361,11 @@ class MotionMatchingTeacher:
                     self.cfg.gap_length_m,
                     self.cfg.detour_lookahead_m,
                 )
-            return self.gap(rays, command)
+            out = self.gap(rays, command)
+            if self.cfg.gap_max_speed_mps > 0 and self.gap.blocked.numel():
+                cap = self.gap.blocked
+                self.level = torch.where(cap, self.level.clamp(max=self.cfg.gap_max_speed_mps), self.level)
+            return out
         worlds = env.sim.env_worlds
         if self.cfg.detour_lookahead_m <= 0 or not any(w.obstacles for w in worlds):
             return command
