@@ -256,3 +256,28 @@ def test_the_ray_detour_replaces_the_world_detour_and_needs_the_rays():
     rays[0, :3] = rays[0, -2:] = 1.2  # something 1.2 m ahead, ±10°
     out = t.steer_command(cmd, env, rays)
     assert float(out[0, :2].norm()) == pytest.approx(1.0, abs=1e-5) and abs(float(out[0, 1])) > 0.2
+
+
+def test_the_tilted_reference_rises_with_the_slope():
+    import math
+
+    env = _env_on_clip("a1_walk")
+    try:
+        t = _teacher(1, follow_slope=True)
+        t.clip[:] = t.bank.names.index("a1_walk")
+        t.phase[:] = 0
+        t._anchor(torch.arange(1), env.root_pos, env.root_quat)
+        zero = torch.zeros(1)
+        level = t.anchored_reference(env.root_pos, env.root_quat, env.root_pos[:, 2], zero)[0]
+        t.slope[:] = 0.2
+        tilted = t.anchored_reference(env.root_pos, env.root_quat, env.root_pos[:, 2], zero)[0]
+    finally:
+        env.close()
+    per = level.numel() // len(t.offsets)  # [rel 3, rot6d 6, joints 12, vel 3, ang 3] per future frame
+    for k in range(len(t.offsets)):
+        a, b = level[k * per : (k + 1) * per], tilted[k * per : (k + 1) * per]
+        assert float(b[2] - a[2]) == pytest.approx(0.2 * float(a[0]), abs=1e-5)  # the ground ahead is higher
+        assert torch.equal(a[9:21], b[9:21])  # joint targets untouched
+        theta = math.atan(0.2)
+        vx, vz = float(a[21]), float(a[23])
+        assert float(b[23]) == pytest.approx(vx * math.sin(theta) + vz * math.cos(theta), abs=1e-5)

@@ -33,6 +33,7 @@ from quadinspect.rl.clip_bank import CATEGORIES, MIRRORED, ClipBank
 from quadinspect.rl.detour import DetourCue
 from quadinspect.rl.gap import RayGapCue
 from quadinspect.rl.overhead import OverheadCue, StepOverCue
+from quadinspect.rl.slope import ground_gradient
 from quadinspect.tasks import quat as Q
 
 WALK_LEVEL_MPS = 0.5
@@ -135,6 +136,13 @@ class MotionMatchingConfig:
     scenario keeps a lane 0.5 m to either side of its centre line free)."""
     crawl_clearance_m: float = 0.40
     """Underside height (m above the ground) below which an obstacle blocks a standing Go2 (its top: 0.366)."""
+    follow_slope: bool = True
+    """Tilt the reference onto the terrain's slope along the heading (:mod:`quadinspect.rl.slope`,
+    privileged: the terrain without obstacles, ±0.8 m as the height map): the trunk pitched with the
+    ground, the future path and velocity rising with it. The clips were all captured on flat ground, and
+    a level reference on a ramp asks the primitive for flat-ground legs. Rough, 50 held-out trials,
+    seeds 1 / 2: level 26% / 38% (2 and 4 falls), tilted 34% / 48% (6, 2). On ramps of 9° or more 1 of
+    the 46 tilted trials arrives: the gaits climb a metre and slide back down (flat-ground primitive)."""
     use_turn_clips: bool = False
     """Use the turn_left/right clips between the turn and spin bearings instead of steering the
     forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
@@ -164,6 +172,8 @@ class MotionMatchingTeacher:
         self.anchor_yaw = torch.zeros(num_envs)
         """Rotation from the clip's frame to the world (anchored mode)."""
         self.level = torch.full((num_envs,), WALK_LEVEL_MPS)
+        self.slope = torch.zeros(num_envs)
+        """Ground gradient along the heading (rise per metre) the reference is tilted by (``follow_slope``)."""
         """Speed level of each env's forward gait (m/s), ramping toward v*."""
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
         self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
@@ -262,6 +272,12 @@ class MotionMatchingTeacher:
         b = self.bank
         now = b.start[self.clip] + self.phase
         hq = Q.heading_quat(root_quat)
+        # nose up on an uphill gradient: a negative rotation about the heading frame's y (left) axis
+        half_pitch = -0.5 * torch.atan(self.slope)
+        pitch = torch.stack(
+            [torch.cos(half_pitch), torch.zeros_like(half_pitch), torch.sin(half_pitch), torch.zeros_like(half_pitch)],
+            -1,
+        )
         parts = []
         for k in self.offsets.tolist():
             row = b.start[self.clip] + torch.minimum(self.phase + k, b.length[self.clip] - 1)
@@ -275,6 +291,10 @@ class MotionMatchingTeacher:
             rel[:, 2] = b.pos[row, 2] - root_height
             orient = Q.quat_mul(Q.quat_conj(hq), Q.quat_mul(Q.yaw_quat(turn), b.quat[row]))
             vel = Q.quat_rotate_inv(hq, Q.quat_rotate(Q.yaw_quat(turn), b.lin_vel[row]))
+            if self.cfg.follow_slope:
+                rel[:, 2] = rel[:, 2] + rel[:, 0] * self.slope  # the ground ahead is higher by x·gradient
+                orient = Q.quat_mul(pitch, orient)
+                vel = Q.quat_rotate(pitch, vel)
             up = torch.zeros_like(vel)
             up[:, 2] = 1.0
             turned = Q.quat_mul(Q.yaw_quat(turn), b.quat[row])
@@ -310,6 +330,9 @@ class MotionMatchingTeacher:
         the batch's mean nearest-code distance — neighbouring codes that decode to nearly the same action
         share the label instead of one of them being "right"."""
         proprio = obs["proprio"]
+        if self.cfg.follow_slope:
+            grad = ground_gradient(env.sim.env_worlds, env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy())
+            self.slope = torch.from_numpy(grad).float()
         command = self.steer_command(obs["command"], env, obs["rays"] if "rays" in obs.keys() else None)
         override = self.obstacle_cues(env, command[:, 2])
         ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, override)
