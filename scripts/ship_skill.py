@@ -67,8 +67,10 @@ def lineage(checkpoint: Path) -> list[dict]:
         progress = path.parent / "progress.jsonl"
         if not progress.is_file():
             progress = path.parents[1] / "progress.jsonl"  # a checkpoints/model_N.pt inside the stage
-        rows = progress.read_text().splitlines() if progress.is_file() else []
-        last = json.loads(rows[-1]) if rows else {}
+        rows = [json.loads(r) for r in progress.read_text().splitlines()] if progress.is_file() else []
+        last = rows[-1] if rows else {}
+        if "iter" in d:  # a checkpoint taken before the run's end: the wall time up to its iteration
+            last = next((r for r in rows if r.get("iter") == int(d["iter"])), last)
         out.append(
             {
                 "checkpoint": str(_rel(path)),

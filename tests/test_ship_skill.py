@@ -55,3 +55,15 @@ def test_refuses_a_checkpoint_of_another_scenario_or_without_weights(tmp_path) -
     torch.save({"config": {"task": {"scenario": "flat"}}, "obs_layout": {}}, bare)
     with pytest.raises(QuadinspectError, match="not a skill checkpoint"):
         ship.ship("flat", ship.ShipConfig(checkpoint=bare))
+
+
+HOLES_300 = REPO / "checkpoints/skill/holes_v5/prior/checkpoints/model_300.pt"
+
+
+@pytest.mark.skipif(not HOLES_300.is_file(), reason="committed holes checkpoints missing")
+def test_a_checkpoint_taken_mid_run_counts_the_wall_time_up_to_its_iteration() -> None:
+    ship = _script()
+    mid = ship.lineage(HOLES_300)[0]
+    end = ship.lineage(HOLES_300.parents[1] / "prior.pt")[0]
+    assert (mid["iterations"], end["iterations"]) == (300, 600)
+    assert 0 < mid["wall_s"] < 0.7 * end["wall_s"]
