@@ -178,6 +178,7 @@ class MotionMatchingTeacher:
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
         self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
         self._crawl = [i for i, k in enumerate(bank.category) if k == "crawl"]
+        self._crawl_ids = torch.tensor(self._crawl, dtype=torch.long)
         self._high = [i for i, k in enumerate(bank.category) if k == "high_step"]
         self._steered = torch.tensor([k in ("forward", "crawl", "high_step") for k in bank.category])
         cw = [i for i, (n, k) in enumerate(zip(bank.names, bank.category, strict=True)) if k == "spin_cw"]
@@ -273,11 +274,10 @@ class MotionMatchingTeacher:
         now = b.start[self.clip] + self.phase
         hq = Q.heading_quat(root_quat)
         # nose up on an uphill gradient: a negative rotation about the heading frame's y (left) axis
-        half_pitch = -0.5 * torch.atan(self.slope)
-        pitch = torch.stack(
-            [torch.cos(half_pitch), torch.zeros_like(half_pitch), torch.sin(half_pitch), torch.zeros_like(half_pitch)],
-            -1,
-        )
+        if self.cfg.follow_slope:
+            half_pitch = -0.5 * torch.atan(self.slope)
+            zero = torch.zeros_like(half_pitch)
+            pitch = torch.stack([torch.cos(half_pitch), zero, torch.sin(half_pitch), zero], -1)
         parts = []
         for k in self.offsets.tolist():
             row = b.start[self.clip] + torch.minimum(self.phase + k, b.length[self.clip] - 1)
@@ -360,7 +360,7 @@ class MotionMatchingTeacher:
             out[high], slow = self._high[0], slow | high
         if crawl:
             crouch = torch.from_numpy(self.overhead(worlds, xy, yaw))
-            crawls = torch.tensor(self._crawl)
+            crawls = self._crawl_ids
             nearest = crawls[(self.bank.speed[crawls][None, :] - speed[:, None]).abs().argmin(-1)]
             out, slow = torch.where(crouch, nearest, out), slow | crouch
             if self.overhead_slow.lookahead_m > 0:
