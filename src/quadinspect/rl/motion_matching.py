@@ -172,9 +172,9 @@ class MotionMatchingTeacher:
         self.anchor_yaw = torch.zeros(num_envs)
         """Rotation from the clip's frame to the world (anchored mode)."""
         self.level = torch.full((num_envs,), WALK_LEVEL_MPS)
+        """Speed level of each env's forward gait (m/s), ramping toward v*."""
         self.slope = torch.zeros(num_envs)
         """Ground gradient along the heading (rise per metre) the reference is tilted by (``follow_slope``)."""
-        """Speed level of each env's forward gait (m/s), ramping toward v*."""
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
         self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
         self._crawl = [i for i, k in enumerate(bank.category) if k == "crawl"]
