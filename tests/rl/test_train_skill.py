@@ -219,3 +219,39 @@ def test_a_finished_prior_continues_when_asked_for_more_iterations(tiny_primitiv
     rows = [json.loads(r) for r in (tmp_path / "prior" / "progress.jsonl").read_text().splitlines()]
     assert [r["iter"] for r in rows] == [1, 2]
     assert torch.load(first, weights_only=False)["iter"] == 2
+
+
+def test_polyak_update_moves_the_average_toward_the_model_and_copies_buffers():
+    from quadinspect.rl.skill_prior import polyak_update
+
+    avg, model = torch.nn.BatchNorm1d(3), torch.nn.BatchNorm1d(3)
+    with torch.no_grad():
+        avg.weight.fill_(1.0), model.weight.fill_(3.0)
+        avg.running_mean.fill_(-1.0), model.running_mean.fill_(5.0)
+    polyak_update(avg, model, 0.75)
+    assert torch.allclose(avg.weight, torch.full((3,), 1.5))  # 0.75·1 + 0.25·3
+    assert torch.equal(avg.running_mean, model.running_mean)  # statistics are copied, not averaged
+    assert torch.equal(model.weight, torch.full((3,), 3.0))  # the model is untouched
+
+
+def test_the_averaged_student_is_checkpointed_for_evaluation_and_resumes(tiny_primitive: Path, tmp_path: Path):
+    """--prior.ema-decay: checkpoints hand evaluation the average and keep the online network apart; a
+    resume continues both (the average from the average, the online from the online)."""
+    cfg = SkillTrainConfig(out=str(tmp_path / "a"), primitive=str(tiny_primitive), save_every=1, stage="prior")
+    cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1
+    start = Path(train_skill(cfg)["prior"])
+    w0 = torch.load(start, weights_only=False)["student_state_dict"]["head.weight"]
+    cfg.out, cfg.prior.init_checkpoint, cfg.prior.ema_decay = str(tmp_path / "b"), str(start), 0.5
+    final = Path(train_skill(cfg)["prior"])
+    one = torch.load(final.parent / "checkpoints" / "model_1.pt", weights_only=False)
+    online1, avg1 = one["online_state_dict"]["head.weight"], one["student_state_dict"]["head.weight"]
+    assert not torch.allclose(online1, w0)  # the online network learned
+    assert torch.allclose(avg1, 0.5 * w0 + 0.5 * online1)
+    assert torch.equal(torch.load(final, weights_only=False)["student_state_dict"]["head.weight"], avg1)
+    cfg.prior.iterations = 2
+    train_skill(cfg, resume=True)
+    two = torch.load(final.parent / "checkpoints" / "model_2.pt", weights_only=False)
+    online2 = two["online_state_dict"]["head.weight"]
+    assert not torch.allclose(online2, online1)
+    assert torch.allclose(two["student_state_dict"]["head.weight"], 0.5 * avg1 + 0.5 * online2)

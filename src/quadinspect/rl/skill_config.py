@@ -37,6 +37,12 @@ class SkillPriorConfig:
     iterations; factor 1.0 made the labels nearly uniform (≈ 5.4 nats) and reached 0.16 after 75; 0.1
     reached 0.29 after 250 — but that prior still does not walk to the target (0 of 30 held-out trials,
     argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
+    ema_decay: float = 0.0
+    """Polyak average of the student's weights, ``avg ← d·avg + (1 − d)·student`` after every iteration
+    (0 = off). The averaged network is what the checkpoints hand to evaluation (``student_state_dict``);
+    the online one keeps rolling out and learning (``online_state_dict``). Why: held-out success of the
+    online student swung 10–15 points between checkpoints 25 iterations apart (holes v5: 16, 0, 2, 4 %
+    at 300–375), more than the 50-trial noise (±6 points)."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
     init_checkpoint: str = ""
     """Start the student from this skill network (a ``prior.pt``, or a PPO ``skill.pt`` / ``model_N.pt``:

@@ -13,6 +13,7 @@ is a cross-entropy through a recurrent student.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -66,6 +67,22 @@ class _Prior:
     gen: torch.Generator
     replay: SequenceReplay
     cfg: SkillPriorConfig
+    average: SkillModel | None = None
+    """Polyak average of ``student`` (``cfg.ema_decay`` > 0), the network evaluation receives."""
+
+    def shipped(self) -> SkillModel:
+        """The network a checkpoint hands to evaluation: the average where one is kept."""
+        return self.average if self.average is not None else self.student
+
+
+def polyak_update(average: torch.nn.Module, model: torch.nn.Module, decay: float) -> None:
+    """``average ← decay·average + (1 − decay)·model`` on the parameters; buffers (the observation
+    normaliser's statistics) are copied, since they are estimates of the data, not learnt weights."""
+    with torch.no_grad():
+        for a, m in zip(average.parameters(), model.parameters(), strict=True):
+            a.lerp_(m, 1.0 - decay)
+        for a, m in zip(average.buffers(), model.buffers(), strict=True):
+            a.copy_(m)
 
 
 def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
@@ -193,9 +210,14 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
             # no primitive check: DAgger relabels every step, so a network trained on another primitive
             # (a retrained vocabulary) is a fair start for its perception and memory
             load_skill_weights(student, Path(pc.init_checkpoint))
+        p.average = copy.deepcopy(student) if pc.ema_decay > 0 else None
         return p, 0, 0.0, 0
     d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
-    student.load_state_dict(d["student_state_dict"])
+    # a checkpoint written with an average holds the online network apart; without one they are the same
+    student.load_state_dict(d.get("online_state_dict", d["student_state_dict"]))
+    if pc.ema_decay > 0:
+        p.average = copy.deepcopy(student)
+        p.average.load_state_dict(d["student_state_dict"])
     opt.load_state_dict(d["optimizer_state_dict"])
     for g in opt.param_groups:  # a resumed run may change the learning rate from the command line
         g["lr"] = pc.learning_rate
@@ -223,6 +245,8 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
             obs, st = _rollout(p, obs, beta)
             t_upd = time.time()
             loss = _update(p)
+            if p.average is not None:
+                polyak_update(p.average, p.student, pc.ema_decay)
             times = {"rollout_s": t_upd - t_roll, "update_s": time.time() - t_upd}
             it += 1
             bar.update(1)
@@ -242,7 +266,7 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
             final,
             {
                 "kind": "quadinspect.skill_prior",
-                "student_state_dict": p.student.state_dict(),
+                "student_state_dict": p.shipped().state_dict(),
                 "config": config_to_dict(cfg),
                 "obs_layout": p.env.env.layout,
                 PRIMITIVE_KEY: p.env.primitive.fingerprint(),
@@ -257,8 +281,10 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
 
 def _payload(p: _Prior, cfg: SkillTrainConfig, it: int, wall_s: float, env_steps: int) -> dict:
     """A periodic checkpoint's contents."""
+    extra = {"online_state_dict": p.student.state_dict()} if p.average is not None else {}
     return {
-        "student_state_dict": p.student.state_dict(),
+        "student_state_dict": p.shipped().state_dict(),
+        **extra,
         "optimizer_state_dict": p.opt.state_dict(),
         "iter": it,
         "wall_s": wall_s,
