@@ -26,4 +26,3 @@ def test_the_gradient_follows_the_heading_and_ignores_obstacles():
     yaw = np.array([0.0, math.pi, math.pi / 2, 0.0])
     g = ground_gradient(worlds, xy, yaw)
     assert g == pytest.approx([0.2, -0.2, 0.0, 0.0], abs=1e-6)
-

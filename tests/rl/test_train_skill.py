@@ -255,3 +255,17 @@ def test_the_averaged_student_is_checkpointed_for_evaluation_and_resumes(tiny_pr
     online2 = two["online_state_dict"]["head.weight"]
     assert not torch.allclose(online2, online1)
     assert torch.allclose(two["student_state_dict"]["head.weight"], 0.5 * avg1 + 0.5 * online2)
+    # evaluation reads the average as the prior, the online network on request
+    from quadinspect.policies.primitive import load_primitive
+    from quadinspect.rl.codebook_env import CodebookEnv
+    from quadinspect.rl.eval_skill import load_skill_policy
+    from quadinspect.tasks.navigation import NavigationEnv
+
+    env = CodebookEnv(NavigationEnv(cfg.task), load_primitive(str(tiny_primitive)))
+    try:
+        obs, ckpt = env.get_observations(), final.parent / "checkpoints" / "model_2.pt"
+        for policy, want in (("prior", two["student_state_dict"]), ("online", two["online_state_dict"])):
+            got = load_skill_policy(obs, ckpt, policy, env.primitive, "flat").state_dict()["head.weight"]
+            assert torch.equal(got, want["head.weight"]), policy
+    finally:
+        env.close()

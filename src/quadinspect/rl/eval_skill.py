@@ -82,15 +82,20 @@ def evaluate_skill(
 
 
 def load_skill_policy(obs, checkpoint: Path | None, policy: str, primitive, scenario: str):
-    """The skill network (``policy="skill"``: a PPO checkpoint's actor, else the prior it holds) or the
-    prior (``"prior"``: a prior checkpoint's student), in eval mode; without a checkpoint, the shipped
-    skill of ``scenario``."""
+    """The skill network (``policy="skill"``: a PPO checkpoint's actor, else the prior it holds), the
+    prior (``"prior"``: a prior checkpoint's student, its Polyak average where it keeps one) or that
+    prior's online network (``"online"``: the un-averaged student, the same as ``"prior"`` in a run
+    without an average), in eval mode; without a checkpoint, the shipped skill of ``scenario``."""
     model = make_skill_model(obs)
     if checkpoint is None:
-        if policy == "prior":
-            raise QuadinspectError("--policy prior needs --checkpoint PRIOR.pt (the shipped skills are --policy skill)")
+        if policy != "skill":
+            raise QuadinspectError(
+                f"--policy {policy} needs --checkpoint PRIOR.pt (the shipped skills are --policy skill)"
+            )
         checkpoint = shipped_skill_path(scenario)
-    keys = SKILL_WEIGHT_KEYS if policy == "skill" else ("student_state_dict",)
+    keys = {"skill": SKILL_WEIGHT_KEYS, "online": ("online_state_dict", "student_state_dict")}.get(
+        policy, ("student_state_dict",)
+    )
     load_skill_weights(model, checkpoint, keys, primitive)
     return model.eval()
 
