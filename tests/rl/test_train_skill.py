@@ -269,3 +269,26 @@ def test_the_averaged_student_is_checkpointed_for_evaluation_and_resumes(tiny_pr
             assert torch.equal(got, want["head.weight"]), policy
     finally:
         env.close()
+
+
+def test_an_envs_driver_is_drawn_per_episode_not_per_rollout(tiny_primitive: Path, tmp_path: Path):
+    """driver_switch="episode": an env keeps its driver (teacher or student) across rollouts until its
+    episode ends, so student-driven episodes are the student's alone."""
+    from quadinspect.rl.skill_prior import _rollout, _start
+
+    cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), stage="prior")
+    cfg.task = NavigationConfig(num_envs=16, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.num_steps_per_env = 3
+    p, *_ = _start(cfg, tmp_path / "prior", resume=False)
+    try:
+        obs = p.env.get_observations()
+        obs, _ = _rollout(p, obs, 0.5)
+        first = p.driven.clone()
+        assert 0 < int(first.sum()) < 16  # both drivers present
+        for _ in range(3):
+            obs, _ = _rollout(p, obs, 0.5)
+        running = p.env.env.episode_length_buf >= 4 * cfg.prior.num_steps_per_env  # never reset so far
+        assert int(running.sum()) > 8
+        assert torch.equal(p.driven[running], first[running])
+    finally:
+        p.env.close()

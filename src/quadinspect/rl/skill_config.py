@@ -31,6 +31,13 @@ class SkillPriorConfig:
     the teacher's code 2% of the time and codes whose decoded action lay farther from the teacher's
     (1.91) than a random code's does (0.77, action units; measured by
     ``benchmarks/skill/prior_diagnosis.py``)."""
+    driver_switch: Literal["episode", "rollout"] = "episode"
+    """When an env's driver (teacher with probability β, else the student) is drawn: at each of its
+    episode starts, so that student-driven episodes are the student's alone from start to end, as in
+    evaluation; ``"rollout"`` (the earlier runs, holes v5 and before): afresh every rollout of
+    ``num_steps_per_env`` steps, so each episode is driven by both in turns of 0.24 s. Those mixed
+    episodes arrived in 60–80% of the holes v5 run's training episodes while its students, alone, reached
+    2–16% of 50 held-out trials: the student never met the states its own long stretches lead to."""
     label_temperature: float = 0.1
     """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × mean nearest-code distance; 0 = the teacher's
     code as a hard label. Measured on flat ground (256 envs): hard labels reached agreement 0.12 after 30

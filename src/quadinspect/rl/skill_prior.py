@@ -2,7 +2,7 @@
 
 The skill network runs in the scenario and learns by cross-entropy to pick the teacher's code (soft
 labels over neighbouring codes, :meth:`~quadinspect.rl.motion_matching.MotionMatchingTeacher.act_soft`);
-the teacher drives a share β of the envs (:func:`dagger_beta`), so the student learns on the states its
+the teacher drives a share β of the episodes (:func:`dagger_beta`), so the student learns on the states its
 own choices lead to while teacher-driven envs keep walking states in every batch. The last rollouts are
 kept (:class:`~quadinspect.rl.sequence_replay.SequenceReplay`) and every update mixes them.
 
@@ -67,6 +67,8 @@ class _Prior:
     gen: torch.Generator
     replay: SequenceReplay
     cfg: SkillPriorConfig
+    driven: torch.Tensor | None = None
+    """[N] bool: the envs the teacher drives (:attr:`SkillPriorConfig.driver_switch` says when it is drawn)."""
     average: SkillModel | None = None
     """Polyak average of ``student`` (``cfg.ema_decay`` > 0), the network evaluation receives."""
 
@@ -94,7 +96,9 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
     seq_obs, seq_label, seq_done = [], [], []
     st = {"success": 0, "fell": 0, "done": 0, "agree": 0.0, "agree_t": 0.0, "agree_s": 0.0, "v_err": 0.0}
     with torch.inference_mode():
-        driven = torch.rand(n, generator=p.gen) < beta
+        if p.driven is None or pc.driver_switch == "rollout":
+            p.driven = torch.rand(n, generator=p.gen) < beta
+        driven = p.driven
         for _ in range(pc.num_steps_per_env):
             label, soft = p.teacher.act_soft(obs, env.env, max(pc.label_temperature, 1e-6))
             s_code = p.student(obs, stochastic_output=False).reshape(-1).long()
