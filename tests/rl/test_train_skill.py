@@ -234,28 +234,28 @@ def test_polyak_update_moves_the_average_toward_the_model_and_copies_buffers():
     assert torch.equal(model.weight, torch.full((3,), 3.0))  # the model is untouched
 
 
-def test_the_averaged_student_is_checkpointed_for_evaluation_and_resumes(tiny_primitive: Path, tmp_path: Path):
-    """--prior.ema-decay: checkpoints hand evaluation the average and keep the online network apart; a
-    resume continues both (the average from the average, the online from the online)."""
+def test_the_averaged_student_is_checkpointed_beside_it_and_resumes(tiny_primitive: Path, tmp_path: Path):
+    """--prior.ema-decay: checkpoints keep the Polyak average beside the student; a resume continues both
+    (the average from the average, the student from the student); eval's --policy average reads it."""
     cfg = SkillTrainConfig(out=str(tmp_path / "a"), primitive=str(tiny_primitive), save_every=1, stage="prior")
     cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
     cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1
     start = Path(train_skill(cfg)["prior"])
+    assert "average_state_dict" not in torch.load(start, weights_only=False)  # none kept by default
     w0 = torch.load(start, weights_only=False)["student_state_dict"]["head.weight"]
     cfg.out, cfg.prior.init_checkpoint, cfg.prior.ema_decay = str(tmp_path / "b"), str(start), 0.5
     final = Path(train_skill(cfg)["prior"])
     one = torch.load(final.parent / "checkpoints" / "model_1.pt", weights_only=False)
-    online1, avg1 = one["online_state_dict"]["head.weight"], one["student_state_dict"]["head.weight"]
-    assert not torch.allclose(online1, w0)  # the online network learned
+    online1, avg1 = one["student_state_dict"]["head.weight"], one["average_state_dict"]["head.weight"]
+    assert not torch.allclose(online1, w0)  # the student learned
     assert torch.allclose(avg1, 0.5 * w0 + 0.5 * online1)
-    assert torch.equal(torch.load(final, weights_only=False)["student_state_dict"]["head.weight"], avg1)
+    assert torch.equal(torch.load(final, weights_only=False)["average_state_dict"]["head.weight"], avg1)
     cfg.prior.iterations = 2
     train_skill(cfg, resume=True)
     two = torch.load(final.parent / "checkpoints" / "model_2.pt", weights_only=False)
-    online2 = two["online_state_dict"]["head.weight"]
+    online2 = two["student_state_dict"]["head.weight"]
     assert not torch.allclose(online2, online1)
-    assert torch.allclose(two["student_state_dict"]["head.weight"], 0.5 * avg1 + 0.5 * online2)
-    # evaluation reads the average as the prior, the online network on request
+    assert torch.allclose(two["average_state_dict"]["head.weight"], 0.5 * avg1 + 0.5 * online2)
     from quadinspect.policies.primitive import load_primitive
     from quadinspect.rl.codebook_env import CodebookEnv
     from quadinspect.rl.eval_skill import load_skill_policy
@@ -264,9 +264,17 @@ def test_the_averaged_student_is_checkpointed_for_evaluation_and_resumes(tiny_pr
     env = CodebookEnv(NavigationEnv(cfg.task), load_primitive(str(tiny_primitive)))
     try:
         obs, ckpt = env.get_observations(), final.parent / "checkpoints" / "model_2.pt"
-        for policy, want in (("prior", two["student_state_dict"]), ("online", two["online_state_dict"])):
+        for policy, key in (("prior", "student_state_dict"), ("average", "average_state_dict")):
             got = load_skill_policy(obs, ckpt, policy, env.primitive, "flat").state_dict()["head.weight"]
-            assert torch.equal(got, want["head.weight"]), policy
+            assert torch.equal(got, two[key]["head.weight"]), policy
+        with pytest.raises(QuadinspectError, match=r"model_1.pt: not a skill checkpoint \(none of \['average_state_dict'\]\)"):
+            load_skill_policy(
+                obs,
+                start.parent.parent.parent / "a" / "prior" / "checkpoints" / "model_1.pt",
+                "average",
+                env.primitive,
+                "flat",
+            )
     finally:
         env.close()
 

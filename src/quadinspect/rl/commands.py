@@ -165,7 +165,7 @@ def eval_skill_command(
     scenario: Annotated[Literal["flat", "holes", "hurdles", "rough", "cubes"], tyro.conf.Positional],
     out: Path,
     checkpoint: Path | None = None,
-    policy: Literal["skill", "prior", "online", "teacher"] = "skill",
+    policy: Literal["skill", "prior", "average", "teacher"] = "skill",
     primitive: Path | None = None,
     cfg: Annotated[SkillEvalConfig, tyro.conf.arg(name="")] = SkillEvalConfig(),  # noqa: B008 - tyro reads the default
 ) -> int:
@@ -176,8 +176,8 @@ def eval_skill_command(
         out: Output directory.
         checkpoint: skill.pt (policy skill) or prior.pt (policy prior); not needed for the teacher.
             Default with policy skill: the skill shipped for this scenario (quadinspect/pretrained/skills/).
-        policy: The trained skill, its DAgger prior (its Polyak average where the run kept one), that
-            prior's online network, or the blind motion-matching teacher as a baseline.
+        policy: The trained skill, its DAgger prior, the Polyak average of that prior (where its run kept
+            one, --prior.ema-decay), or the blind motion-matching teacher as a baseline.
         primitive: Frozen primitive the skill decodes through (default: the shipped one).
         cfg: Evaluation settings.
     """

@@ -23,6 +23,7 @@ from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.shipped_skills import shipped_skill_path
 from quadinspect.policies.skill import sharpen_
 from quadinspect.rl.codebook_env import (
+    AVERAGE_KEY,
     SKILL_WEIGHT_KEYS,
     CodebookEnv,
     load_skill_weights,
@@ -83,9 +84,9 @@ def evaluate_skill(
 
 def load_skill_policy(obs, checkpoint: Path | None, policy: str, primitive, scenario: str):
     """The skill network (``policy="skill"``: a PPO checkpoint's actor, else the prior it holds), the
-    prior (``"prior"``: a prior checkpoint's student, its Polyak average where it keeps one) or that
-    prior's online network (``"online"``: the un-averaged student, the same as ``"prior"`` in a run
-    without an average), in eval mode; without a checkpoint, the shipped skill of ``scenario``."""
+    prior (``"prior"``: a prior checkpoint's student) or the Polyak average of that student the run kept
+    (``"average"``, ``--prior.ema-decay``), in eval mode; without a checkpoint, the shipped skill of
+    ``scenario``."""
     model = make_skill_model(obs)
     if checkpoint is None:
         if policy != "skill":
@@ -93,9 +94,7 @@ def load_skill_policy(obs, checkpoint: Path | None, policy: str, primitive, scen
                 f"--policy {policy} needs --checkpoint PRIOR.pt (the shipped skills are --policy skill)"
             )
         checkpoint = shipped_skill_path(scenario)
-    keys = {"skill": SKILL_WEIGHT_KEYS, "online": ("online_state_dict", "student_state_dict")}.get(
-        policy, ("student_state_dict",)
-    )
+    keys = {"skill": SKILL_WEIGHT_KEYS, "average": (AVERAGE_KEY,)}.get(policy, ("student_state_dict",))
     load_skill_weights(model, checkpoint, keys, primitive)
     return model.eval()
 

@@ -242,7 +242,7 @@ def play_skill_command(
     scenario: Annotated[Literal["flat", "holes", "hurdles", "rough", "cubes"], tyro.conf.Positional],
     out: Path,
     checkpoint: Path | None = None,
-    policy: Literal["skill", "prior", "online", "teacher"] = "skill",
+    policy: Literal["skill", "prior", "average", "teacher"] = "skill",
     primitive: Path | None = None,
     cfg: Annotated[PlaySkillConfig, tyro.conf.arg(name="")] = _DEFAULTS,
 ) -> int:

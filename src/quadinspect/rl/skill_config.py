@@ -46,8 +46,8 @@ class SkillPriorConfig:
     argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
     ema_decay: float = 0.0
     """Polyak average of the student's weights, ``avg ← d·avg + (1 − d)·student`` after every iteration
-    (0 = off). The averaged network is what the checkpoints hand to evaluation (``student_state_dict``);
-    the online one keeps rolling out and learning (``online_state_dict``). Why: held-out success of the
+    (0 = off), checkpointed beside the student as ``average_state_dict`` (``eval skill --policy average``);
+    the student itself keeps rolling out and learning. Why: held-out success of the
     online student swung 10–15 points between checkpoints 25 iterations apart (holes v5: 16, 0, 2, 4 %
     at 300–375), more than the 50-trial noise (±6 points)."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)

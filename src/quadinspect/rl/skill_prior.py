@@ -26,6 +26,7 @@ from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.skill import SkillModel
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.codebook_env import (
+    AVERAGE_KEY,
     PRIMITIVE_KEY,
     CodebookEnv,
     load_skill_weights,
@@ -70,11 +71,7 @@ class _Prior:
     driven: torch.Tensor | None = None
     """[N] bool: the envs the teacher drives (:attr:`SkillPriorConfig.driver_switch` says when it is drawn)."""
     average: SkillModel | None = None
-    """Polyak average of ``student`` (``cfg.ema_decay`` > 0), the network evaluation receives."""
-
-    def shipped(self) -> SkillModel:
-        """The network a checkpoint hands to evaluation: the average where one is kept."""
-        return self.average if self.average is not None else self.student
+    """Polyak average of ``student`` (``cfg.ema_decay`` > 0), checkpointed as ``average_state_dict``."""
 
 
 def polyak_update(average: torch.nn.Module, model: torch.nn.Module, decay: float) -> None:
@@ -217,11 +214,10 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
         p.average = copy.deepcopy(student) if pc.ema_decay > 0 else None
         return p, 0, 0.0, 0
     d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
-    # a checkpoint written with an average holds the online network apart; without one they are the same
-    student.load_state_dict(d.get("online_state_dict", d["student_state_dict"]))
-    if pc.ema_decay > 0:
+    student.load_state_dict(d["student_state_dict"])
+    if pc.ema_decay > 0:  # the average continues (or starts from the student where none was kept)
         p.average = copy.deepcopy(student)
-        p.average.load_state_dict(d["student_state_dict"])
+        p.average.load_state_dict(d.get(AVERAGE_KEY, d["student_state_dict"]))
     opt.load_state_dict(d["optimizer_state_dict"])
     for g in opt.param_groups:  # a resumed run may change the learning rate from the command line
         g["lr"] = pc.learning_rate
@@ -270,7 +266,8 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
             final,
             {
                 "kind": "quadinspect.skill_prior",
-                "student_state_dict": p.shipped().state_dict(),
+                "student_state_dict": p.student.state_dict(),
+                **_average(p),
                 "config": config_to_dict(cfg),
                 "obs_layout": p.env.env.layout,
                 PRIMITIVE_KEY: p.env.primitive.fingerprint(),
@@ -283,12 +280,16 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
         p.env.close()
 
 
+def _average(p: _Prior) -> dict:
+    """The checkpoint entry of the Polyak average, where one is kept."""
+    return {AVERAGE_KEY: p.average.state_dict()} if p.average is not None else {}
+
+
 def _payload(p: _Prior, cfg: SkillTrainConfig, it: int, wall_s: float, env_steps: int) -> dict:
     """A periodic checkpoint's contents."""
-    extra = {"online_state_dict": p.student.state_dict()} if p.average is not None else {}
     return {
-        "student_state_dict": p.shipped().state_dict(),
-        **extra,
+        "student_state_dict": p.student.state_dict(),
+        **_average(p),
         "optimizer_state_dict": p.opt.state_dict(),
         "iter": it,
         "wall_s": wall_s,
