@@ -83,6 +83,7 @@ def test_dagger_beta_falls_linearly_to_its_floor_and_stays():
     assert dagger_beta(70, cfg) == pytest.approx(0.3)
     assert dagger_beta(1000, cfg) == pytest.approx(0.3)
     assert dagger_beta(1000, SkillPriorConfig(beta_min=0.0)) == 0.0
+    assert dagger_beta(0, SkillPriorConfig(beta_iterations=0, beta_min=0.4)) == 0.4  # the floor at once
 
 
 def test_tiny_skill_run_writes_prior_and_ppo_checkpoints(tiny_primitive: Path, tmp_path: Path):

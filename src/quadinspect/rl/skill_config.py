@@ -24,7 +24,11 @@ class SkillPriorConfig:
     """Rollouts kept for the update (dataset aggregation, :mod:`quadinspect.rl.sequence_replay`);
     1 = on-policy DAgger, the rollout fit and dropped."""
     beta_iterations: int = 100
-    """β (share of envs the teacher drives) falls linearly from 1 to ``beta_min`` over these iterations."""
+    """β (share of envs the teacher drives) falls linearly from 1 to ``beta_min`` over these iterations;
+    0 = ``beta_min`` from the first iteration. Warm-started students need 0: with drivers drawn per
+    episode, the first draw at β = 1 keeps every env on the teacher for its whole first episode (≈ 80
+    iterations in holes), and fitting the teacher's states alone for that long broke the holes prior
+    (16% of 50 held-out trials → 0% at iteration 75, 26 falls; holes v7)."""
     beta_min: float = 0.5
     """Floor of β: teacher-driven envs keep walking states in every batch. Without one (β → 0, no replay)
     the prior forgot them: the committed 225-iteration prior, run on teacher-driven flat episodes, picked

@@ -53,8 +53,11 @@ from quadinspect.tasks.navigation import NavigationEnv
 
 
 def dagger_beta(iteration: int, cfg: SkillPriorConfig) -> float:
-    """Share of envs the teacher drives at ``iteration``: 1 → ``beta_min`` linearly over ``beta_iterations``."""
-    return max(cfg.beta_min, 1.0 - iteration / max(cfg.beta_iterations, 1))
+    """Share of envs the teacher drives at ``iteration``: 1 → ``beta_min`` linearly over ``beta_iterations``
+    (0: ``beta_min`` from the start, for a student that already walks)."""
+    if cfg.beta_iterations <= 0:
+        return cfg.beta_min
+    return max(cfg.beta_min, 1.0 - iteration / cfg.beta_iterations)
 
 
 @dataclass
