@@ -268,7 +268,9 @@ def test_the_averaged_student_is_checkpointed_beside_it_and_resumes(tiny_primiti
         for policy, key in (("prior", "student_state_dict"), ("average", "average_state_dict")):
             got = load_skill_policy(obs, ckpt, policy, env.primitive, "flat").state_dict()["head.weight"]
             assert torch.equal(got, two[key]["head.weight"]), policy
-        with pytest.raises(QuadinspectError, match=r"model_1.pt: not a skill checkpoint \(none of \['average_state_dict'\]\)"):
+        with pytest.raises(
+            QuadinspectError, match=r"model_1.pt: not a skill checkpoint \(none of \['average_state_dict'\]\)"
+        ):
             load_skill_policy(
                 obs,
                 start.parent.parent.parent / "a" / "prior" / "checkpoints" / "model_1.pt",
@@ -287,7 +289,7 @@ def test_an_envs_driver_is_drawn_per_episode_not_per_rollout(tiny_primitive: Pat
 
     cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), stage="prior")
     cfg.task = NavigationConfig(num_envs=16, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
-    cfg.prior.num_steps_per_env = 3
+    cfg.prior.num_steps_per_env, cfg.prior.driver_switch = 3, "episode"
     p, *_ = _start(cfg, tmp_path / "prior", resume=False)
     try:
         obs = p.env.get_observations()

@@ -25,8 +25,8 @@ class SkillPriorConfig:
     1 = on-policy DAgger, the rollout fit and dropped."""
     beta_iterations: int = 100
     """β (share of envs the teacher drives) falls linearly from 1 to ``beta_min`` over these iterations;
-    0 = ``beta_min`` from the first iteration. Warm-started students need 0: with drivers drawn per
-    episode, the first draw at β = 1 keeps every env on the teacher for its whole first episode (≈ 80
+    0 = ``beta_min`` from the first iteration. Warm-started students need 0 with ``driver_switch=
+    "episode"``: the first draw at β = 1 keeps every env on the teacher for its whole first episode (≈ 80
     iterations in holes), and fitting the teacher's states alone for that long broke the holes prior
     (16% of 50 held-out trials → 0% at iteration 75, 26 falls; holes v7)."""
     beta_min: float = 0.5
@@ -35,13 +35,15 @@ class SkillPriorConfig:
     the teacher's code 2% of the time and codes whose decoded action lay farther from the teacher's
     (1.91) than a random code's does (0.77, action units; measured by
     ``benchmarks/skill/prior_diagnosis.py``)."""
-    driver_switch: Literal["episode", "rollout"] = "episode"
-    """When an env's driver (teacher with probability β, else the student) is drawn: at each of its
-    episode starts, so that student-driven episodes are the student's alone from start to end, as in
-    evaluation; ``"rollout"`` (the earlier runs, holes v5 and before): afresh every rollout of
-    ``num_steps_per_env`` steps, so each episode is driven by both in turns of 0.24 s. Those mixed
-    episodes arrived in 60–80% of the holes v5 run's training episodes while its students, alone, reached
-    2–16% of 50 held-out trials: the student never met the states its own long stretches lead to."""
+    driver_switch: Literal["rollout", "episode"] = "rollout"
+    """When an env's driver (the teacher with probability β, else the student) is drawn: afresh every
+    rollout of ``num_steps_per_env`` steps, so each episode is driven by both in turns of 0.24 s and the
+    teacher keeps pulling the student's states back toward walking; ``"episode"``: at each episode start,
+    so student-driven episodes are the student's alone, as in evaluation. Measured on holes from the
+    shipped prior (16% of 50 held-out trials, seed 1): per episode, its training episodes fell in 53 of 53
+    and the prior collapsed to 11 codes, 49 falls in 50 held-out trials after 50 iterations (lr 3e-4;
+    holes v9); per rollout, 2–32% at iterations 100–200 (holes v6), although its mixed training episodes
+    arrive far more often (60–80%) than the student alone does."""
     label_temperature: float = 0.1
     """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × mean nearest-code distance; 0 = the teacher's
     code as a hard label. Measured on flat ground (256 envs): hard labels reached agreement 0.12 after 30

@@ -2,7 +2,7 @@
 
 The skill network runs in the scenario and learns by cross-entropy to pick the teacher's code (soft
 labels over neighbouring codes, :meth:`~quadinspect.rl.motion_matching.MotionMatchingTeacher.act_soft`);
-the teacher drives a share β of the episodes (:func:`dagger_beta`), so the student learns on the states its
+the teacher drives a share β of the envs (:func:`dagger_beta`), so the student learns on the states its
 own choices lead to while teacher-driven envs keep walking states in every batch. The last rollouts are
 kept (:class:`~quadinspect.rl.sequence_replay.SequenceReplay`) and every update mixes them.
 
