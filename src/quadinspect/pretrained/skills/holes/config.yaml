@@ -1,4 +1,4 @@
-out: runs/skill/holes_v5
+out: runs/skill/holes_v10
 primitive: ''
 save_every: 25
 keep: 30
@@ -74,15 +74,17 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 600
+  iterations: 200
   num_steps_per_env: 24
-  learning_rate: 0.001
+  learning_rate: 0.0003
   epochs: 4
   num_mini_batches: 4
   replay_rollouts: 16
-  beta_iterations: 50
+  beta_iterations: 0
   beta_min: 0.5
+  driver_switch: rollout
   label_temperature: 0.1
+  ema_decay: 0.98
   teacher:
     spin_bearing_rad: 0.9
     turn_bearing_rad: 0.25
@@ -90,7 +92,7 @@ prior:
     velocity_weight: 0.003
     steer_gain: 2.0
     steer_max_rate: 0.6
-    accel_mps2: 0.5
+    accel_mps2: 2.0
     mirror_spin: false
     anchored: true
     max_lead_m: 0.35
@@ -101,17 +103,19 @@ prior:
     - laikago_run
     - a1_run
     crawl_lookahead_m: 0.5
-    crawl_slow_m: 0.5
+    crawl_slow_m: 0.0
     step_lookahead_m: 0.6
     step_max_top_m: 0.25
     detour_lookahead_m: 1.0
     detour_from: world
     gap_half_width_m: 0.3
     gap_length_m: 2.0
+    gap_max_speed_mps: 1.2
     detour_clearance_m: 0.4
     crawl_clearance_m: 0.4
+    follow_slope: true
     use_turn_clips: false
-  init_checkpoint: /work/main/checkpoints/skill/holes_v4/prior/prior.pt
+  init_checkpoint: /work/main/checkpoints/skill/holes_v5/prior/checkpoints/model_300.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
