@@ -60,7 +60,9 @@ class MotionMatchingConfig:
     """> 0: forward gaits step up gradually — the clip is chosen for a speed level that rises from a walk
     toward v* at this rate (back to a walk when turning on the spot); 0: chosen by v* at once. On 50 flat
     trials (spins counter-clockwise): 0 → 35 successes (11 time-outs: a run entered from a stand or a spin
-    shuffled at 0.3–0.5 m/s), 0.5 → 40, 1.0 → 37."""
+    shuffled at 0.3–0.5 m/s), 0.5 → 40, 1.0 → 37. Holes (rails 2–4 m apart, 50 held-out trials): 0.5 →
+    70%, 1.0 → 84%, 2.0 → 86% (90% with ``crawl_slow_m`` 0); rough 34% at 0.5 and 2.0, cubes (rays) 78% /
+    76%: the holes runs pass 2.0."""
     mirror_spin: bool = False
     """Where the bank has no clockwise spin of the library's own (``spin_cw``, used whenever the primitive
     tracks it): turn clockwise with a mirrored spin; False: every turn on the spot is counter-clockwise
@@ -102,7 +104,9 @@ class MotionMatchingConfig:
     while crawling), so a run does not turn into a crawl at once; 0 = no slow-down. Holes, 50 held-out
     trials, crawling from 0.8 m ahead: without it 16% (16 falls, 26 time-outs), 0.8 m 26% (2, 35); from
     0.5 m ahead 0.5 m: 32% (0, 34). All its time-outs had v* ≥ 1.5 m/s (none of 20 at v* ≥ 2 arrived):
-    the crawl clips' 0.34–0.44 m/s under 2–5 rails does not fit the time limit 2·d/v* + 5 s."""
+    the crawl clips' 0.34–0.44 m/s under 2–5 rails does not fit the time limit 2·d/v* + 5 s. With the
+    fast crawl (0.85 m/s, faster than the walk) and ``accel_mps2`` 2.0: 0.5 m 86%, 0.25 m 88%, 0 m 90%
+    (0 falls each)."""
     step_lookahead_m: float = 0.6
     """Step high (the library's high_step clip, steered; the forward gait capped at a walk) while a bar
     lower than ``step_max_top_m`` lies under the base or within this distance ahead (privileged); 0 =
