@@ -84,9 +84,9 @@ def make_skill_model(obs: TensorDict, critic: bool = False) -> SkillModel:
 
 SKILL_WEIGHT_KEYS: tuple[str, ...] = ("actor_state_dict", "student_state_dict")
 PRIMITIVE_KEY = "primitive_fingerprint"
+"""Skill checkpoints record :meth:`FrozenPrimitive.fingerprint` of the primitive they were trained on."""
 AVERAGE_KEY = "average_state_dict"
 """A DAgger checkpoint's Polyak average of its student (``--prior.ema-decay``), beside ``student_state_dict``."""
-"""Skill checkpoints record :meth:`FrozenPrimitive.fingerprint` of the primitive they were trained on."""
 
 
 def check_primitive(d: dict, fingerprint: str, path: Path | str) -> None:

@@ -174,7 +174,8 @@ def eval_skill_command(
     Args:
         scenario: Scenario family.
         out: Output directory.
-        checkpoint: skill.pt (policy skill) or prior.pt (policy prior); not needed for the teacher.
+        checkpoint: skill.pt (policy skill) or prior.pt / model_N.pt (policy prior or average); not
+            needed for the teacher.
             Default with policy skill: the skill shipped for this scenario (quadinspect/pretrained/skills/).
         policy: The trained skill, its DAgger prior, the Polyak average of that prior (where its run kept
             one, --prior.ema-decay), or the blind motion-matching teacher as a baseline.

@@ -53,9 +53,11 @@ class SkillPriorConfig:
     ema_decay: float = 0.0
     """Polyak average of the student's weights, ``avg ← d·avg + (1 − d)·student`` after every iteration
     (0 = off), checkpointed beside the student as ``average_state_dict`` (``eval skill --policy average``);
-    the student itself keeps rolling out and learning. Why: held-out success of the
-    online student swung 10–15 points between checkpoints 25 iterations apart (holes v5: 16, 0, 2, 4 %
-    at 300–375), more than the 50-trial noise (±6 points)."""
+    the student itself keeps rolling out and learning. Tried because held-out success swung 10–15 points
+    between checkpoints 25 iterations apart (holes v5: 16, 0, 2, 4% at 300–375), more than the 50-trial
+    noise (±6 points). Measured (d = 0.98, 50 held-out trials, student / average): holes v6 100: 2 / 8%,
+    200: 32 / 16%; holes v10 150: 50 / 40%, 300: 8 / 36% — it softens the dips but is not better on the
+    whole, so it is off by default."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
     init_checkpoint: str = ""
     """Start the student from this skill network (a ``prior.pt``, or a PPO ``skill.pt`` / ``model_N.pt``:
