@@ -356,6 +356,8 @@ class NavigationEnv:
             extras["done_v_cmd"] = self.v_cmd[ids].clone()
             extras["done_success"] = arrived[ids].clone()
             extras["done_fell"] = (fell | diverged)[ids].clone()
+            extras["done_distance_m"] = d[ids].clone()  # left to the target (where a failure stopped)
+            extras["done_duration_s"] = elapsed[ids].clone()
             self._reset_envs(ids)
         self._obs = self._observe()
         return self._obs, reward, done, extras
