@@ -1,4 +1,4 @@
-out: runs/skill/holes_v10
+out: runs/skill/holes_v11
 primitive: ''
 save_every: 25
 keep: 30
@@ -74,9 +74,9 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 400
+  iterations: 250
   num_steps_per_env: 24
-  learning_rate: 0.0003
+  learning_rate: 0.0001
   epochs: 4
   num_mini_batches: 4
   replay_rollouts: 16
@@ -84,7 +84,7 @@ prior:
   beta_min: 0.5
   driver_switch: rollout
   label_temperature: 0.1
-  ema_decay: 0.98
+  ema_decay: 0.0
   teacher:
     spin_bearing_rad: 0.9
     turn_bearing_rad: 0.25
@@ -115,7 +115,7 @@ prior:
     crawl_clearance_m: 0.4
     follow_slope: true
     use_turn_clips: false
-  init_checkpoint: /work/main/checkpoints/skill/holes_v5/prior/checkpoints/model_300.pt
+  init_checkpoint: /work/main/checkpoints/skill/holes_v10/prior/checkpoints/model_350.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
