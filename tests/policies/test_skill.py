@@ -5,7 +5,13 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict
 
-from quadinspect.policies.skill import CategoricalDistribution, CircularConv1d, PerceptionEncoder, SkillModel
+from quadinspect.policies.skill import (
+    CategoricalDistribution,
+    CircularConv1d,
+    PerceptionEncoder,
+    SkillModel,
+    latent_mean_code,
+)
 
 
 def _obs(n: int = 3) -> TensorDict:
@@ -93,3 +99,25 @@ def test_sharpening_divides_the_logits_and_keeps_the_most_likely_code():
     assert (ent(after) < ent(before)).all()
     with pytest.raises(ValueError):
         sharpen_(m, 0.0)
+
+
+def test_latent_mean_code_follows_the_probability_mass_not_the_single_most_likely_code():
+    # code 0 alone holds 0.31; codes 1-3 sit together far from it and hold 0.23 each
+    codebook = torch.tensor([[5.0, 0.0], [0.0, 0.0], [0.1, 0.0], [0.0, 0.1], [-5.0, -5.0]])
+    p = torch.tensor([[0.31, 0.23, 0.23, 0.23, 0.0]])
+    logits = p.clamp(min=1e-9).log()
+    assert int(logits.argmax()) == 0
+    assert int(latent_mean_code(logits, codebook)[0]) in (1, 2, 3)
+
+
+def test_latent_mean_code_recovers_the_centre_of_soft_labels():
+    gen = torch.Generator().manual_seed(0)
+    codebook = torch.randn(256, 32, generator=gen)
+    z = codebook[:16] + 0.3 * torch.randn(16, 32, generator=gen)  # latents near codes 0..15
+    d = torch.cdist(z, codebook).square()
+    tau = 0.1 * d.min(-1).values.mean()
+    logits = -d / tau  # the prior's soft labels, as logits
+    assert torch.equal(latent_mean_code(logits, codebook), d.argmin(-1))
+    one_hot = torch.full((3, 256), -1e4)
+    one_hot[torch.arange(3), torch.tensor([7, 100, 255])] = 0.0
+    assert latent_mean_code(one_hot, codebook).tolist() == [7, 100, 255]

@@ -85,3 +85,25 @@ def test_without_hold_every_step_takes_a_new_code():
     _run_trials(env, None, SkillEvalConfig(trials=2, parallel=2), _CountingModel(), None)
     codes = torch.stack(env.applied)
     assert bool((codes[1:] != codes[:-1]).all())
+
+
+class _LogitModel:
+    """Logits that put (nearly) all mass on code 5 and a little on code 9, whose vector is far away."""
+
+    def logits(self, obs) -> torch.Tensor:
+        lg = torch.full((2, 256), -30.0)
+        lg[:, 5], lg[:, 9] = 0.0, -1.0
+        return lg
+
+    def reset(self, done) -> None:
+        pass
+
+
+def test_latent_mean_decision_applies_the_code_nearest_the_expected_code_vector():
+    env = _FakeEnv()
+    book = torch.zeros(256, 2)
+    book[:, 0] = torch.arange(256).float()  # code k sits at (k, 0)
+    env.primitive = SimpleNamespace(codebook=book)
+    _run_trials(env, None, SkillEvalConfig(trials=2, parallel=2, decision="latent_mean"), _LogitModel(), None)
+    # the mean of codes 5 and 9 weighted 1 : e^-1 lies at 6.08: code 6, neither the argmax nor code 9
+    assert set(torch.stack(env.applied).flatten().tolist()) == {6.0}

@@ -262,3 +262,13 @@ def sharpen_(model: SkillModel, temperature: float) -> None:
     with torch.no_grad():
         model.head.weight.div_(temperature)
         model.head.bias.div_(temperature)
+
+
+def latent_mean_code(logits: torch.Tensor, codebook: torch.Tensor) -> torch.Tensor:
+    """[N] the code nearest the expected code vector Σ_k p_k e_k under ``softmax(logits)`` ([N, K]; codebook
+    [K, D]). The prior is fit to soft labels q_k ∝ exp(−‖z_e − e_k‖²/τ) around the teacher's latent z_e, so
+    the expected code vector estimates z_e, and its nearest code is the teacher's; the argmax of a broad
+    distribution instead flips between near-tied codes that may decode to different gaits. Measured worse
+    than the argmax (``eval skill --decision``); a diagnostic."""
+    mean = torch.softmax(logits, dim=-1) @ codebook
+    return torch.cdist(mean, codebook).argmin(-1)

@@ -14,6 +14,7 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import torch
@@ -21,7 +22,7 @@ import torch
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.shipped_skills import shipped_skill_path
-from quadinspect.policies.skill import sharpen_
+from quadinspect.policies.skill import latent_mean_code, sharpen_
 from quadinspect.rl.codebook_env import (
     AVERAGE_KEY,
     SKILL_WEIGHT_KEYS,
@@ -46,6 +47,12 @@ class SkillEvalConfig:
     """Sample codes from the categorical instead of taking the most likely one."""
     temperature: float = 1.0
     """With ``sample``: the logits are divided by this first (< 1 sharper; PPO's ``init_temperature``)."""
+    decision: Literal["argmax", "latent_mean"] = "argmax"
+    """Without ``sample``: the most likely code, or (a diagnostic) the code nearest the probability-weighted
+    mean of the code vectors (:func:`~quadinspect.policies.skill.latent_mean_code`). Tried because two holes
+    priors 50 iterations apart (8% and 62% of 50 held-out trials) agree on the argmax in only 56% of
+    teacher-driven steps: their distributions are broad (entropy 4.6 nats against the labels' 2.7, top
+    code 0.11). The mean is worse: the 62% prior scored 0% (18 falls, 32 time-outs; holes v10 350)."""
     trace_trial: int = 0
     """Trial whose speed is logged every step for the speed-vs-command figure."""
     hold_steps: int = 1
@@ -111,11 +118,14 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
     age = torch.zeros(n, dtype=torch.long)  # policy steps into each env's trial (for hold_steps)
     held = torch.zeros(n, 1)
     trace: list[tuple[float, float, float]] = []
+    codebook = env.primitive.codebook if cfg.decision == "latent_mean" else None
     torch.set_num_threads(1)
     with torch.inference_mode():
         while len(trials) < cfg.trials:
             if model is None:
                 act = teacher.act(obs, env.env)[:, None].float()
+            elif cfg.decision == "latent_mean" and not cfg.sample:
+                act = latent_mean_code(model.logits(obs), codebook)[:, None].float()
             else:
                 act = model(obs, stochastic_output=cfg.sample)
             if cfg.hold_steps > 1:
@@ -185,6 +195,7 @@ def _document(
         "sampled": cfg.sample,
         "temperature": cfg.temperature if cfg.sample else None,
         "hold_steps": cfg.hold_steps,
+        "decision": None if cfg.sample or policy == "teacher" else cfg.decision,
         "wall_s": wall_s,
         "per_trial": trials,
     }
