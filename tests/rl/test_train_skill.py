@@ -303,3 +303,43 @@ def test_an_envs_driver_is_drawn_per_episode_not_per_rollout(tiny_primitive: Pat
         assert torch.equal(p.driven[running], first[running])
     finally:
         p.env.close()
+
+
+def test_a_stalled_student_driven_env_is_handed_to_the_teacher(tiny_primitive: Path, tmp_path: Path):
+    """stall_handover_s: a student-driven env that stops getting nearer its target is driven by the
+    teacher (its label is what the env receives) for stall_recover_s, then the student drives again."""
+    from quadinspect.rl.skill_prior import _rollout, _start
+
+    cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), stage="prior")
+    cfg.task = NavigationConfig(num_envs=8, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.num_steps_per_env, cfg.prior.driver_switch = 6, "episode"
+    p, *_ = _start(cfg, tmp_path / "prior", resume=False)
+    dt = p.env.env.dt
+    cfg.prior.stall_handover_s, cfg.prior.stall_progress_m, cfg.prior.stall_recover_s = 3 * dt, 100.0, 4 * dt
+    from quadinspect.rl.skill_prior import _watch_stalls
+
+    _watch_stalls(p)  # every env "stalls" (100 m of progress asked for) once its episode is 4 steps old
+    real_act, real_step, seen = p.teacher.act_soft, p.env.step, []
+
+    def act_soft(obs, env, temperature):
+        _, soft = real_act(obs, env, temperature)
+        return torch.full((env.num_envs,), 7, dtype=torch.long), soft  # the teacher's code: always 7
+
+    def step(actions):
+        seen.append((actions.reshape(-1).clone(), p.handover.clone()))
+        return real_step(actions)
+
+    p.teacher.act_soft, p.env.step = act_soft, step
+    try:
+        obs = p.env.get_observations()
+        _, st = _rollout(p, obs, 0.0)  # β = 0: the student drives every env
+        _, st2 = _rollout(p, obs, 0.0)
+        assert st["handovers"] > 0
+        for actions, handover in seen:
+            assert torch.all(actions[handover > 0] == 7)  # handed over: the teacher's code
+        handed = torch.stack([h for _, h in seen])  # [steps, envs]
+        assert int(handed.max()) == 4  # stall_recover_s in steps
+        student_codes = torch.stack([a for a, _ in seen])[handed == 0]
+        assert bool((student_codes != 7).any())  # elsewhere the student's own codes
+    finally:
+        p.env.close()

@@ -44,6 +44,12 @@ class SkillPriorConfig:
     and the prior collapsed to 11 codes, 49 falls in 50 held-out trials after 50 iterations (lr 3e-4;
     holes v9); per rollout, 2–32% at iterations 100–200 (holes v6), although its mixed training episodes
     arrive far more often (60–80%) than the student alone does."""
+    stall_handover_s: float = 0.0
+    """> 0: a student-driven env that got less than ``stall_progress_m`` nearer its target over this many
+    seconds is driven by the teacher for ``stall_recover_s`` (:mod:`quadinspect.rl.stall`); meant for
+    ``driver_switch="episode"``, whose student stints are long enough to stall. 0 = off."""
+    stall_progress_m: float = 0.2
+    stall_recover_s: float = 2.0
     label_temperature: float = 0.1
     """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × mean nearest-code distance; 0 = the teacher's
     code as a hard label. Measured on flat ground (256 envs): hard labels reached agreement 0.12 after 30

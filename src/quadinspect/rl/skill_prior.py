@@ -49,6 +49,7 @@ from quadinspect.rl.runlog import (
 from quadinspect.rl.sequence_replay import SequenceReplay
 from quadinspect.rl.skill_config import SkillPriorConfig, SkillTrainConfig
 from quadinspect.rl.stage import stage_finished
+from quadinspect.rl.stall import StallWatch
 from quadinspect.tasks.navigation import NavigationEnv
 
 
@@ -75,6 +76,10 @@ class _Prior:
     """[N] bool: the envs the teacher drives (:attr:`SkillPriorConfig.driver_switch` says when it is drawn)."""
     average: SkillModel | None = None
     """Polyak average of ``student`` (``cfg.ema_decay`` > 0), checkpointed as ``average_state_dict``."""
+    stall: StallWatch | None = None
+    """Watches student-driven envs for stalls (``cfg.stall_handover_s`` > 0)."""
+    handover: torch.Tensor | None = None
+    """[N] policy steps the teacher still drives an env that stalled."""
 
 
 def polyak_update(average: torch.nn.Module, model: torch.nn.Module, decay: float) -> None:
@@ -95,11 +100,12 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
     h0 = tuple(h.clone() for h in h0) if h0 is not None else None
     seq_obs, seq_label, seq_done = [], [], []
     st = {"success": 0, "fell": 0, "done": 0, "agree": 0.0, "agree_t": 0.0, "agree_s": 0.0, "v_err": 0.0}
+    st["handovers"] = 0
     with torch.inference_mode():
         if p.driven is None or pc.driver_switch == "rollout":
             p.driven = torch.rand(n, generator=p.gen) < beta
-        driven = p.driven
         for _ in range(pc.num_steps_per_env):
+            driven = p.driven if p.handover is None else p.driven | (p.handover > 0)
             label, soft = p.teacher.act_soft(obs, env.env, max(pc.label_temperature, 1e-6))
             s_code = p.student(obs, stochastic_output=False).reshape(-1).long()
             hit = (s_code == label).float()
@@ -114,10 +120,18 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
             obs, _, done, ex = env.step(torch.where(driven, label, s_code)[:, None].float())
             seq_done.append(done.clone())
             p.student.reset(done)
+            if p.stall is not None:
+                stalled = p.stall.update(env.env.dist_hist[:, 0], env.env.episode_length_buf) & ~driven
+                st["handovers"] += int(stalled.sum())
+                p.handover = torch.where(
+                    stalled, int(round(pc.stall_recover_s / env.env.dt)), (p.handover - 1).clamp(min=0)
+                )
             if "done_ids" in ex:
                 _count_student_episodes(st, ex, ~driven[ex["done_ids"]])
                 p.teacher.reset(ex["done_ids"])
-                driven[ex["done_ids"]] = torch.rand(len(ex["done_ids"]), generator=p.gen) < beta
+                p.driven[ex["done_ids"]] = torch.rand(len(ex["done_ids"]), generator=p.gen) < beta
+                if p.handover is not None:
+                    p.handover[ex["done_ids"]] = 0
     rnn = p.student.rnn.rnn
     p.replay.add(seq_obs, seq_label, seq_done, h0, (rnn.num_layers, rnn.hidden_size))
     return obs, {k: v / pc.num_steps_per_env if k.startswith("agree") else v for k, v in st.items()}
@@ -185,6 +199,7 @@ def _row(it: int, env_steps: int, wall_s: float, beta: float, loss: float, st: d
         "student_success_rate": st["success"] / done,
         "student_fall_rate": st["fell"] / done,
         "student_speed_error_mps": st["v_err"] / done,
+        "stall_handovers": st["handovers"],
         **times,
     }
 
@@ -215,6 +230,7 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
             # (a retrained vocabulary) is a fair start for its perception and memory
             load_skill_weights(student, Path(pc.init_checkpoint))
         p.average = copy.deepcopy(student) if pc.ema_decay > 0 else None
+        _watch_stalls(p)
         return p, 0, 0.0, 0
     d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
     student.load_state_dict(d["student_state_dict"])
@@ -224,7 +240,16 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     opt.load_state_dict(d["optimizer_state_dict"])
     for g in opt.param_groups:  # a resumed run may change the learning rate from the command line
         g["lr"] = pc.learning_rate
+    _watch_stalls(p)
     return p, d["iter"], d["wall_s"], d["env_steps"]
+
+
+def _watch_stalls(p: _Prior) -> None:
+    """Set up the stall hand-over where the config asks for one (episodes restart on resume, so it does)."""
+    pc, e = p.cfg, p.env.env
+    if pc.stall_handover_s > 0:
+        p.stall = StallWatch(e.num_envs, int(round(pc.stall_handover_s / e.dt)), pc.stall_progress_m)
+        p.handover = torch.zeros(e.num_envs, dtype=torch.long)
 
 
 def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | None:
