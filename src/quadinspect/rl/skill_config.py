@@ -47,7 +47,11 @@ class SkillPriorConfig:
     stall_handover_s: float = 0.0
     """> 0: a student-driven env that got less than ``stall_progress_m`` nearer its target over this many
     seconds is driven by the teacher for ``stall_recover_s`` (:mod:`quadinspect.rl.stall`); meant for
-    ``driver_switch="episode"``, whose student stints are long enough to stall. 0 = off."""
+    ``driver_switch="episode"``, whose student stints are long enough to stall. 0 = off. Measured from
+    the shipped holes prior (59.0% of 200 held-out trials) with whole-episode drivers, β = 0.5, lr 1e-4,
+    3 s: 743 hand-overs in 142 iterations, all 59 student-driven training episodes timed out, and at 50
+    iterations the prior fell in 37 of 50 held-out trials (0% success, 64 codes; holes v13) — the
+    episode drivers still collapse it, hand-over or not."""
     stall_progress_m: float = 0.2
     stall_recover_s: float = 2.0
     label_temperature: float = 0.1
