@@ -50,7 +50,7 @@ class SkillPriorConfig:
     ``driver_switch="episode"``, whose student stints are long enough to stall. 0 = off. Measured from
     the shipped holes prior (59.0% of 200 held-out trials) with whole-episode drivers, β = 0.5, lr 1e-4,
     3 s: 743 hand-overs in 142 iterations, all 59 student-driven training episodes timed out, and at 50
-    iterations the prior fell in 37 of 50 held-out trials (0% success, 64 codes; holes v13) — the
+    iterations the prior fell in 37 of 50 held-out trials (0% success, 64 codes), at 100 in 45 (holes v13) — the
     episode drivers still collapse it, hand-over or not."""
     stall_progress_m: float = 0.2
     stall_recover_s: float = 2.0
