@@ -1,8 +1,8 @@
 """Stall detection for DAgger's teacher hand-over: an env that stopped getting nearer its target.
 
 Why: a held-out holes student that stalls (crouched under or beside a rail, creeping back) arrives in 3
-of 13 such episodes, while the teacher taking over at the stall arrives in 11 of 13
-(``benchmarks/skill/holes_stalls.py``): the teacher's labels lead out of those states, but with
+of 13 such episodes (seed 3; seed 4: 1 of 9), while the teacher taking over at the stall arrives in 11
+of 13 (6 of 9; ``benchmarks/skill/holes_stalls.py``): the teacher's labels lead out of those states, but with
 drivers drawn every rollout (0.24 s) a student-driven env almost never stays stuck for seconds in
 training, so those states are missing from what the student learns on. With whole-episode drivers
 the student meets them, and the hand-over on a stall supplies the way out.
