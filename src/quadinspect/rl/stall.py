@@ -2,10 +2,11 @@
 
 Why: a held-out holes student that stalls (crouched under or beside a rail, creeping back) arrives in 3
 of 13 such episodes (seed 3; seed 4: 1 of 9), while the teacher taking over at the stall arrives in 11
-of 13 (6 of 9; ``benchmarks/skill/holes_stalls.py``): the teacher's labels lead out of those states, but with
-drivers drawn every rollout (0.24 s) a student-driven env almost never stays stuck for seconds in
-training, so those states are missing from what the student learns on. With whole-episode drivers
-the student meets them, and the hand-over on a stall supplies the way out.
+of 13 (6 of 9; ``benchmarks/skill/holes_stalls.py``): the teacher's labels lead out of those states,
+but with drivers drawn every rollout (0.24 s) a student-driven env almost never stays stuck for seconds
+in training, so those states are missing from what the student learns on. With whole-episode drivers
+the student meets them and the hand-over supplies the way out; measured, that student still collapsed
+(:attr:`~quadinspect.rl.skill_config.SkillPriorConfig.stall_handover_s`), so the option is off.
 """
 
 from __future__ import annotations
