@@ -71,6 +71,11 @@ def test_missing_shipped_skill_names_the_shipped_ones() -> None:
 def test_eval_without_checkpoint_runs_the_shipped_skill() -> None:
     doc, _ = evaluate_skill(NavigationConfig(scenario=MISSION_SKILL), SkillEvalConfig(trials=2), None, None, "skill")
     assert doc["trials"] == 2 and doc["policy"] == "skill"
+    slow, _ = evaluate_skill(
+        NavigationConfig(scenario=MISSION_SKILL), SkillEvalConfig(trials=3, speed_range=(2.8, 3.0)), None, None, "skill"
+    )
+    assert slow["speed_range_mps"] == [2.8, 3.0] and doc["speed_range_mps"] == [0.5, 3.0]
+    assert all(2.8 <= t["speed_cmd_mps"] <= 3.0 for t in slow["per_trial"])
     with pytest.raises(QuadinspectError, match="--policy prior needs --checkpoint"):
         evaluate_skill(NavigationConfig(scenario=MISSION_SKILL), SkillEvalConfig(trials=2), None, None, "prior")
 

@@ -53,6 +53,9 @@ class SkillEvalConfig:
     priors 50 iterations apart (8% and 62% of 50 held-out trials) agree on the argmax in only 56% of
     teacher-driven steps: their distributions are broad (entropy 4.6 nats against the labels' 2.7, top
     code 0.11). The mean is worse: the 62% prior scored 0% (18 falls, 32 time-outs; holes v10 350)."""
+    speed_range: tuple[float, float] | None = None
+    """Draw the commanded speeds from this range (m/s) instead of the task's U(0.5, 3): one speed band's
+    success, e.g. ``--speed-range 0.5 0.9`` for the slow commands."""
     trace_trial: int = 0
     """Trial whose speed is logged every step for the speed-vs-command figure."""
     hold_steps: int = 1
@@ -72,6 +75,8 @@ def evaluate_skill(
     task = dataclasses.replace(
         task, num_envs=n, seed=cfg.seed, world_refresh_prob=1.0, scenario_seed_offset=EVAL_SEED_OFFSET
     )
+    if cfg.speed_range is not None:
+        task = dataclasses.replace(task, speed_range=tuple(cfg.speed_range))
     env = CodebookEnv(NavigationEnv(task), load_primitive(primitive))
     try:
         obs = env.get_observations()
@@ -195,6 +200,7 @@ def _document(
         "sampled": cfg.sample,
         "temperature": cfg.temperature if cfg.sample else None,
         "hold_steps": cfg.hold_steps,
+        "speed_range_mps": list(task.speed_range),
         "decision": None if cfg.sample or policy == "teacher" else cfg.decision,
         "wall_s": wall_s,
         "per_trial": trials,
