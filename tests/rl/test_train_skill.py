@@ -343,3 +343,41 @@ def test_a_stalled_student_driven_env_is_handed_to_the_teacher(tiny_primitive: P
         assert bool((student_codes != 7).any())  # elsewhere the student's own codes
     finally:
         p.env.close()
+
+
+def test_drivers_take_turns_of_stint_s_staggered_across_envs(tiny_primitive: Path, tmp_path: Path):
+    """driver_switch="stint": an env keeps its driver for stint_s (or until its episode ends), then a new
+    one is drawn; the turns of different envs end at different steps."""
+    from quadinspect.rl.skill_prior import _rollout, _start
+
+    cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), stage="prior")
+    cfg.task = NavigationConfig(num_envs=16, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.num_steps_per_env, cfg.prior.driver_switch = 4, "stint"
+    p, *_ = _start(cfg, tmp_path / "prior", resume=False)
+    cfg.prior.stint_s = 5 * p.env.env.dt
+    real_step, seen = p.env.step, []
+
+    def step(actions):
+        seen.append((p.driven.clone(), p.stint_left.clone(), p.env.env.episode_length_buf.clone()))
+        return real_step(actions)
+
+    p.env.step = step
+    try:
+        obs = p.env.get_observations()
+        for _ in range(5):
+            obs, _ = _rollout(p, obs, 0.5)
+        driven = torch.stack([d for d, _, _ in seen])  # [20 steps, 16 envs]
+        left = torch.stack([s for _, s, _ in seen])
+        age = torch.stack([a for _, _, a in seen])
+        assert int(left.max()) <= 5 and int(left.min()) >= 1
+        assert len(set(left[0].tolist())) > 1  # staggered: the first turns end at different steps
+        for t in range(1, len(seen)):
+            same_turn = (left[t] == left[t - 1] - 1) & (age[t] == age[t - 1] + 1)
+            assert torch.equal(driven[t][same_turn], driven[t - 1][same_turn])  # a turn keeps its driver
+            new_turn = left[t - 1] == 1
+            assert torch.all(left[t][new_turn] == 5)  # after the last step of a turn, a full one starts
+        switched = (driven[1:] != driven[:-1]).any(0)
+        assert int(switched.sum()) > 2  # drivers are redrawn within episodes, unlike "episode"
+        assert 0 < int(driven.float().mean(1).mul(16).min()) and int(driven.float().mean(1).mul(16).max()) < 16
+    finally:
+        p.env.close()

@@ -35,7 +35,7 @@ class SkillPriorConfig:
     the teacher's code 2% of the time and codes whose decoded action lay farther from the teacher's
     (1.91) than a random code's does (0.77, action units; measured by
     ``benchmarks/skill/prior_diagnosis.py``)."""
-    driver_switch: Literal["rollout", "episode"] = "rollout"
+    driver_switch: Literal["rollout", "episode", "stint"] = "rollout"
     """When an env's driver (the teacher with probability β, else the student) is drawn: afresh every
     rollout of ``num_steps_per_env`` steps, so each episode is driven by both in turns of 0.24 s and the
     teacher keeps pulling the student's states back toward walking; ``"episode"``: at each episode start,
@@ -43,7 +43,12 @@ class SkillPriorConfig:
     shipped prior (16% of 50 held-out trials, seed 1): per episode, its training episodes fell in 53 of 53
     and the prior collapsed to 11 codes, 49 falls in 50 held-out trials after 50 iterations (lr 3e-4;
     holes v9); per rollout, 2–32% at iterations 100–200 (holes v6), although its mixed training episodes
-    arrive far more often (60–80%) than the student alone does."""
+    arrive far more often (60–80%) than the student alone does. ``"stint"``: every ``stint_s`` seconds
+    of each env (staggered across envs) and at each episode start, in between the two."""
+    stint_s: float = 3.0
+    """Length of a driver's turn with ``driver_switch="stint"`` (s): long enough for a student-driven env
+    to reach the states where the held-out student stalls (3 s crouched in a crawl zone,
+    ``benchmarks/skill/holes_stalls.py``), short enough that the teacher soon drives it out again."""
     stall_handover_s: float = 0.0
     """> 0: a student-driven env that got less than ``stall_progress_m`` nearer its target over this many
     seconds is driven by the teacher for ``stall_recover_s`` (:mod:`quadinspect.rl.stall`); meant for

@@ -80,6 +80,8 @@ class _Prior:
     """Watches student-driven envs for stalls (``cfg.stall_handover_s`` > 0)."""
     handover: torch.Tensor | None = None
     """[N] policy steps the teacher still drives an env that stalled."""
+    stint_left: torch.Tensor | None = None
+    """[N] policy steps left in each env's turn with the driver it has (``driver_switch="stint"``)."""
 
 
 def polyak_update(average: torch.nn.Module, model: torch.nn.Module, decay: float) -> None:
@@ -104,6 +106,8 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
     with torch.inference_mode():
         if p.driven is None or pc.driver_switch == "rollout":
             p.driven = torch.rand(n, generator=p.gen) < beta
+        if pc.driver_switch == "stint" and p.stint_left is None:  # staggered, so turns end a few at a time
+            p.stint_left = torch.randint(1, _stint_steps(p) + 1, (n,), generator=p.gen)
         for _ in range(pc.num_steps_per_env):
             driven = p.driven if p.handover is None else p.driven | (p.handover > 0)
             label, soft = p.teacher.act_soft(obs, env.env, max(pc.label_temperature, 1e-6))
@@ -126,15 +130,33 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
                 p.handover = torch.where(
                     stalled, int(round(pc.stall_recover_s / env.env.dt)), (p.handover - 1).clamp(min=0)
                 )
+            if p.stint_left is not None:
+                p.stint_left -= 1
+                _end_turns(p, p.stint_left <= 0, beta)
             if "done_ids" in ex:
                 _count_student_episodes(st, ex, ~driven[ex["done_ids"]])
                 p.teacher.reset(ex["done_ids"])
-                p.driven[ex["done_ids"]] = torch.rand(len(ex["done_ids"]), generator=p.gen) < beta
+                ended = torch.zeros(n, dtype=torch.bool)
+                ended[ex["done_ids"]] = True
+                _end_turns(p, ended, beta)
                 if p.handover is not None:
                     p.handover[ex["done_ids"]] = 0
     rnn = p.student.rnn.rnn
     p.replay.add(seq_obs, seq_label, seq_done, h0, (rnn.num_layers, rnn.hidden_size))
     return obs, {k: v / pc.num_steps_per_env if k.startswith("agree") else v for k, v in st.items()}
+
+
+def _stint_steps(p: _Prior) -> int:
+    """``stint_s`` in policy steps (at least one)."""
+    return max(1, int(round(p.cfg.stint_s / p.env.env.dt)))
+
+
+def _end_turns(p: _Prior, ended: torch.Tensor, beta: float) -> None:
+    """Draw a new driver (the teacher with probability β) for the envs ``ended`` [N] bool, and start a
+    full turn for them where turns have a length."""
+    p.driven[ended] = torch.rand(int(ended.sum()), generator=p.gen) < beta
+    if p.stint_left is not None:
+        p.stint_left[ended] = _stint_steps(p)
 
 
 def _count_student_episodes(st: dict, ex: dict, own: torch.Tensor) -> None:
