@@ -281,3 +281,23 @@ def test_the_tilted_reference_rises_with_the_slope():
         theta = math.atan(0.2)
         vx, vz = float(a[21]), float(a[23])
         assert float(b[23]) == pytest.approx(vx * math.sin(theta) + vz * math.cos(theta), abs=1e-5)
+
+
+def test_resync_rematches_only_the_envs_another_driver_moved():
+    """After resync(mask) the masked envs re-enter their clip at the frame of the robot's pose now; the
+    others' clip clocks run on by one frame."""
+    t = _teacher(2)
+    b = t.bank
+    c = b.names.index("a1_walk")
+    cmd = torch.tensor([[10.0, 0.0, 0.5], [10.0, 0.0, 0.5]])
+    q0 = b.joint_pos[b.start[c]][None].repeat(2, 1)
+    qd0 = b.joint_vel[b.start[c]][None].repeat(2, 1)
+    t.advance(cmd, torch.full((2,), 0.3), q0, qd0, override=torch.tensor([c, c]))  # both enter a1_walk
+    before = t.phase.clone()
+    frame = 437
+    q = b.joint_pos[b.start[c] + frame][None].repeat(2, 1)  # both robots are now elsewhere in the gait
+    qd = b.joint_vel[b.start[c] + frame][None].repeat(2, 1)
+    t.resync(torch.tensor([True, False]))
+    t.advance(cmd, torch.full((2,), 0.3), q, qd, override=torch.tensor([c, c]))
+    assert torch.allclose(b.joint_pos[b.start[c] + t.phase[0] - 1], q[0], atol=2e-2)  # matched, then advanced
+    assert int(t.phase[1]) == int(before[1]) + 1  # not resynced: one frame on

@@ -203,6 +203,13 @@ class MotionMatchingTeacher:
         self.fresh[ids] = True
         self.level[ids] = WALK_LEVEL_MPS
 
+    def resync(self, mask: torch.Tensor) -> None:
+        """Envs ``mask`` [N] bool were moved by another driver this step: at the next :meth:`advance` they
+        enter the clip the rules want at the frame nearest the robot's pose, anchored at the robot, as a
+        teacher taking over would (their speed level keeps ramping). Otherwise the teacher's clip clock runs
+        on while the student drives, and its label is the code of a phase the robot is not in."""
+        self.fresh |= mask
+
     def desired_clip(
         self, command: torch.Tensor, speed_level: torch.Tensor | None = None, override: torch.Tensor | None = None
     ) -> torch.Tensor:

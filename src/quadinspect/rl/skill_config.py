@@ -49,6 +49,11 @@ class SkillPriorConfig:
     """Length of a driver's turn with ``driver_switch="stint"`` (s): long enough for a student-driven env
     to reach the states where the held-out student stalls (3 s crouched in a crawl zone,
     ``benchmarks/skill/holes_stalls.py``), short enough that the teacher soon drives it out again."""
+    teacher_resync: bool = False
+    """Where the student drives, re-match the teacher's clip phase and anchor to the robot every step
+    (:meth:`~quadinspect.rl.motion_matching.MotionMatchingTeacher.resync`), so each label is the code a
+    teacher taking over there would pick; False: its clip clock runs on under the student, and after a
+    long student turn its label is for a phase the robot is not in."""
     stall_handover_s: float = 0.0
     """> 0: a student-driven env that got less than ``stall_progress_m`` nearer its target over this many
     seconds is driven by the teacher for ``stall_recover_s`` (:mod:`quadinspect.rl.stall`); meant for

@@ -124,6 +124,8 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
             obs, _, done, ex = env.step(torch.where(driven, label, s_code)[:, None].float())
             seq_done.append(done.clone())
             p.student.reset(done)
+            if pc.teacher_resync:
+                p.teacher.resync(~driven)
             if p.stall is not None:
                 stalled = p.stall.update(env.env.dist_hist[:, 0], env.env.episode_length_buf) & ~driven
                 st["handovers"] += int(stalled.sum())
