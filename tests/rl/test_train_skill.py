@@ -381,3 +381,28 @@ def test_drivers_take_turns_of_stint_s_staggered_across_envs(tiny_primitive: Pat
         assert 0 < int(driven.float().mean(1).mul(16).min()) and int(driven.float().mean(1).mul(16).max()) < 16
     finally:
         p.env.close()
+
+
+def test_stagger_desynchronises_episodes_without_updating_the_student(tiny_primitive: Path, tmp_path: Path):
+    """stagger_s: the first episodes end at random ages up to stagger_s, the replay fills meanwhile, and
+    the student's weights are not touched before the first iteration."""
+    from quadinspect.rl.skill_prior import _stagger, _start
+
+    cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), stage="prior")
+    cfg.task = NavigationConfig(num_envs=16, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.num_steps_per_env = 4
+    p, *_ = _start(cfg, tmp_path / "prior", resume=False)
+    e = p.env.env
+    cfg.prior.stagger_s = 10 * e.dt
+    before = {k: v.clone() for k, v in p.student.state_dict().items() if "normalizer" not in k}
+    try:
+        assert int(e.episode_length_buf.max()) == 0  # a fresh batch: every episode at age 0
+        _stagger(p, p.env.get_observations(), 0.5)
+        age = e.episode_length_buf
+        assert int(age.max()) < 12  # 12 steps rolled out: every first episode was cut by age 10
+        assert len(set(age.tolist())) > 3  # and at different ages, so the new ones are out of step
+        assert p.replay.filled == 3  # ceil(10 / 4) rollouts kept for the first update
+        after = p.student.state_dict()
+        assert all(torch.equal(v, after[k]) for k, v in before.items())
+    finally:
+        p.env.close()

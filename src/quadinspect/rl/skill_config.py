@@ -48,12 +48,21 @@ class SkillPriorConfig:
     stint_s: float = 3.0
     """Length of a driver's turn with ``driver_switch="stint"`` (s): long enough for a student-driven env
     to reach the states where the held-out student stalls (3 s crouched in a crawl zone,
-    ``benchmarks/skill/holes_stalls.py``), short enough that the teacher soon drives it out again."""
+    ``benchmarks/skill/holes_stalls.py``), short enough that the teacher soon drives it out again.
+    Measured from the shipped holes prior (59.0% of 200), β = 0.5, lr 1e-4, 3 s turns: 50 held-out
+    trials (seed 1) at 50 iterations 0% (50 falls, 13 codes in use), at 100 0% (39 falls; holes v14) —
+    it collapses as whole-episode drivers do, so "rollout" stays the default."""
     teacher_resync: bool = False
     """Where the student drives, re-match the teacher's clip phase and anchor to the robot every step
     (:meth:`~quadinspect.rl.motion_matching.MotionMatchingTeacher.resync`), so each label is the code a
     teacher taking over there would pick; False: its clip clock runs on under the student, and after a
-    long student turn its label is for a phase the robot is not in."""
+    long student turn its label is for a phase the robot is not in. Measured, the clock does not drift
+    away: while the shipped holes skill drives, the following teacher's clip frame is 0.18–0.21 rad (RMS
+    over the joints) from the robot's pose whether it matched 0.25 s or 8 s ago, the best-matching frame
+    0.13–0.15 (``benchmarks/skill/label_drift.py``). And the resynced label teaches standing: a teacher
+    anchored at the robot sees no lead to close (with 3 s turns: 26% of 50 held-out trials at 50
+    iterations, 0% at 100 with 50 time-outs; holes v15; the teacher re-matching every step drives 8% of
+    holes trials against 90%). Off by default."""
     stall_handover_s: float = 0.0
     """> 0: a student-driven env that got less than ``stall_progress_m`` nearer its target over this many
     seconds is driven by the teacher for ``stall_recover_s`` (:mod:`quadinspect.rl.stall`); meant for
@@ -64,6 +73,12 @@ class SkillPriorConfig:
     episode drivers still collapse it, hand-over or not."""
     stall_progress_m: float = 0.2
     stall_recover_s: float = 2.0
+    stagger_s: float = 0.0
+    """> 0: before the first update (of a fresh or a resumed stage) each env's first episode is cut short
+    at a uniform random age up to this (s, :meth:`~quadinspect.tasks.navigation.NavigationEnv.cut_episodes`)
+    and rollouts fill the replay for this long without updates, so training starts on episodes of every
+    age. Without it all episodes start together, and an iteration covers 0.24 s of them: the first 50
+    iterations fit only the first 12 s of every course, the replay a 3.8 s slice of it."""
     label_temperature: float = 0.1
     """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × mean nearest-code distance; 0 = the teacher's
     code as a hard label. Measured on flat ground (256 envs): hard labels reached agreement 0.12 after 30

@@ -148,6 +148,17 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
     return obs, {k: v / pc.num_steps_per_env if k.startswith("agree") else v for k, v in st.items()}
 
 
+def _stagger(p: _Prior, obs, beta: float):
+    """Cut the first episodes at random ages up to ``stagger_s`` and roll out that long into the replay
+    without updating (:attr:`SkillPriorConfig.stagger_s`); returns the last observations."""
+    e, pc = p.env.env, p.cfg
+    steps = max(1, int(round(pc.stagger_s / e.dt)))
+    e.cut_episodes(torch.randint(1, steps + 1, (e.num_envs,), generator=p.gen))
+    for _ in range(-(-steps // pc.num_steps_per_env)):
+        obs, _ = _rollout(p, obs, beta)
+    return obs
+
+
 def _stint_steps(p: _Prior) -> int:
     """``stint_s`` in policy steps (at least one)."""
     return max(1, int(round(p.cfg.stint_s / p.env.env.dt)))
@@ -289,6 +300,8 @@ def train_skill_prior(cfg: SkillTrainConfig, resume: bool = False) -> Path | Non
         writer = tensorboard_writer(out / "tb")
         obs, n = p.env.get_observations(), p.env.num_envs
         t0 = time.time() - t_offset
+        if pc.stagger_s > 0 and start < pc.iterations:
+            obs = _stagger(p, obs, dagger_beta(start, pc))
         bar = progress_bar(pc.iterations, start, "skill prior")
         it = start
         while it < pc.iterations:

@@ -259,6 +259,13 @@ class NavigationEnv:
         self.episode_length_buf[ids] = 0
         self.history.fill(ids, self._proprio_frame()[ids])
 
+    def cut_episodes(self, max_steps: torch.Tensor) -> None:
+        """End each env's current episode by age ``max_steps`` [N] (steps) at the latest, as a time-out
+        (truncation); later episodes get their own time limits. Desynchronises the episodes of a fresh
+        batch, which all start together (legged_gym's random initial episode length, but with the robots
+        really where their age puts them)."""
+        self.time_limit = torch.minimum(self.time_limit, max_steps.to(self.time_limit).clamp(min=1))
+
     # --- state and observations -------------------------------------------------------------------------
     def _read_state(self) -> None:
         for k, v in read_robot_state(self.sim).items():
