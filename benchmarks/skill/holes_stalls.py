@@ -17,10 +17,10 @@ teach what its labels show).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import torch
+from probe_cli import run_probe
 
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
@@ -101,22 +101,12 @@ def probe(args: argparse.Namespace) -> dict:
     return {"checkpoint": args.checkpoint or "shipped", "handover": args.handover, "envs": n, **rows}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--checkpoint", default="")
-    ap.add_argument("--envs", type=int, default=32)
-    ap.add_argument("--seed", type=int, default=3)
+def _options(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--speed-lo", type=float, default=0.5)
     ap.add_argument("--speed-hi", type=float, default=3.0)
     ap.add_argument("--crouch-m", type=float, default=0.22, help="trunk height below which the robot crouches")
     ap.add_argument("--handover", action="store_true")
-    ap.add_argument("--json", default="")
-    args = ap.parse_args()
-    out = probe(args)
-    print(json.dumps(out, indent=1))
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":
-    main()
+    run_probe(__doc__, probe, _options)

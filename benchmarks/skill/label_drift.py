@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 from pathlib import Path
 
 import torch
+from probe_cli import run_probe
 
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
@@ -102,20 +102,10 @@ def probe(args: argparse.Namespace) -> dict:
     }
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--checkpoint", default="")
+def _options(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--scenario", default="holes")
-    ap.add_argument("--envs", type=int, default=32)
-    ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--teacher-drives", action="store_true")
-    ap.add_argument("--json", default="")
-    args = ap.parse_args()
-    out = probe(args)
-    print(json.dumps(out, indent=1))
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":
-    main()
+    run_probe(__doc__, probe, _options)
