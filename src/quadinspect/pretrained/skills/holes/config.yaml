@@ -74,7 +74,7 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 250
+  iterations: 400
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
@@ -83,6 +83,11 @@ prior:
   beta_iterations: 0
   beta_min: 0.5
   driver_switch: rollout
+  stint_s: 3.0
+  teacher_resync: false
+  stall_handover_s: 0.0
+  stall_progress_m: 0.2
+  stall_recover_s: 2.0
   label_temperature: 0.1
   ema_decay: 0.0
   teacher:
