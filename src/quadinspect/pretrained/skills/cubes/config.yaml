@@ -1,7 +1,7 @@
-out: runs/skill/cubes_rays
+out: runs/skill/cubes_v9
 primitive: ''
 save_every: 25
-keep: 2
+keep: 30
 seed: 0
 task:
   scenario: cubes
@@ -74,15 +74,23 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 700
+  iterations: 200
   num_steps_per_env: 24
-  learning_rate: 0.001
+  learning_rate: 0.0001
   epochs: 4
   num_mini_batches: 4
   replay_rollouts: 16
-  beta_iterations: 50
+  beta_iterations: 0
   beta_min: 0.5
+  driver_switch: rollout
+  stint_s: 3.0
+  teacher_resync: false
+  stall_handover_s: 0.0
+  stall_progress_m: 0.2
+  stall_recover_s: 2.0
+  stagger_s: 20.0
   label_temperature: 0.1
+  ema_decay: 0.0
   teacher:
     spin_bearing_rad: 0.9
     turn_bearing_rad: 0.25
@@ -100,6 +108,8 @@ prior:
     exclude_clips:
     - laikago_run
     - a1_run
+    - a1_flying_trot
+    - spirit40_flying_trot
     crawl_lookahead_m: 0.5
     crawl_slow_m: 0.5
     step_lookahead_m: 0.6
@@ -108,10 +118,12 @@ prior:
     detour_from: rays
     gap_half_width_m: 0.3
     gap_length_m: 2.0
+    gap_max_speed_mps: 0.0
     detour_clearance_m: 0.4
     crawl_clearance_m: 0.4
+    follow_slope: true
     use_turn_clips: false
-  init_checkpoint: runs/skill/cubes_v4/prior/prior.pt
+  init_checkpoint: /work/main/checkpoints/skill/cubes_rays/prior/prior.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
