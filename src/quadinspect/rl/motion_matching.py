@@ -206,8 +206,9 @@ class MotionMatchingTeacher:
     def resync(self, mask: torch.Tensor) -> None:
         """Envs ``mask`` [N] bool were moved by another driver this step: at the next :meth:`advance` they
         enter the clip the rules want at the frame nearest the robot's pose, anchored at the robot, as a
-        teacher taking over would (their speed level keeps ramping). Otherwise the teacher's clip clock runs
-        on while the student drives, and its label is the code of a phase the robot is not in."""
+        teacher taking over would (their speed level keeps ramping); otherwise the teacher's clip clock runs
+        on while the student drives. Measured, that clock does not drift away from the robot, and labels
+        resynced every step teach standing (:attr:`~quadinspect.rl.skill_config.SkillPriorConfig.teacher_resync`)."""
         self.fresh |= mask
 
     def desired_clip(

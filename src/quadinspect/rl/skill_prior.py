@@ -148,7 +148,7 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
     return obs, {k: v / pc.num_steps_per_env if k.startswith("agree") else v for k, v in st.items()}
 
 
-def _stagger(p: _Prior, obs, beta: float):
+def _stagger(p: _Prior, obs, beta: float) -> object:
     """Cut the first episodes at random ages up to ``stagger_s`` and roll out that long into the replay
     without updating (:attr:`SkillPriorConfig.stagger_s`); returns the last observations."""
     e, pc = p.env.env, p.cfg
