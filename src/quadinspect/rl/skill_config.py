@@ -82,8 +82,9 @@ class SkillPriorConfig:
     lr 1e-4, 50 held-out trials, seed 1): from the holes v10 prior (62%) 64% at 50 iterations, where the
     same run without it scored 28% (holes v11; 32% with a larger replay, v12), then 48 / 28 / 62 / 66% at
     100–250 (holes v16); from the shipped cubes prior (62%) 74 / 68 / 72 / 72% at 50–200 (cubes v9),
-    where three continuations without it scored 28–58% at 100–200. Off by default, so that older runs
-    resume as they were trained."""
+    where three continuations without it scored 28–58% at 100–200; but from the shipped holes prior
+    (66%) 38 / 44 / 20% at 50 / 75 / 100 (holes v17), so it does not always keep a warm start level.
+    Off by default, so that older runs resume as they were trained."""
     label_temperature: float = 0.1
     """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × mean nearest-code distance; 0 = the teacher's
     code as a hard label. Measured on flat ground (256 envs): hard labels reached agreement 0.12 after 30
