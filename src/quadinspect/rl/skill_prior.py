@@ -134,13 +134,11 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
                 )
             if p.stint_left is not None:
                 p.stint_left -= 1
-                _end_turns(p, p.stint_left <= 0, beta)
+                _end_turns(p, (p.stint_left <= 0).nonzero().flatten(), beta)
             if "done_ids" in ex:
                 _count_student_episodes(st, ex, ~driven[ex["done_ids"]])
                 p.teacher.reset(ex["done_ids"])
-                ended = torch.zeros(n, dtype=torch.bool)
-                ended[ex["done_ids"]] = True
-                _end_turns(p, ended, beta)
+                _end_turns(p, ex["done_ids"], beta)
                 if p.handover is not None:
                     p.handover[ex["done_ids"]] = 0
     rnn = p.student.rnn.rnn
@@ -164,12 +162,12 @@ def _stint_steps(p: _Prior) -> int:
     return max(1, int(round(p.cfg.stint_s / p.env.env.dt)))
 
 
-def _end_turns(p: _Prior, ended: torch.Tensor, beta: float) -> None:
-    """Draw a new driver (the teacher with probability β) for the envs ``ended`` [N] bool, and start a
-    full turn for them where turns have a length."""
-    p.driven[ended] = torch.rand(int(ended.sum()), generator=p.gen) < beta
+def _end_turns(p: _Prior, ids: torch.Tensor, beta: float) -> None:
+    """Draw a new driver (the teacher with probability β) for the envs ``ids``, and start a full turn for
+    them where turns have a length."""
+    p.driven[ids] = torch.rand(len(ids), generator=p.gen) < beta
     if p.stint_left is not None:
-        p.stint_left[ended] = _stint_steps(p)
+        p.stint_left[ids] = _stint_steps(p)
 
 
 def _count_student_episodes(st: dict, ex: dict, own: torch.Tensor) -> None:
