@@ -17,15 +17,12 @@ teach what its labels show).
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import torch
-from probe_cli import run_probe
+from probe_cli import probe_policies, run_probe
 
 from quadinspect.policies.primitive import load_primitive
-from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
-from quadinspect.rl.eval_skill import load_skill_policy
-from quadinspect.rl.motion_matching import MotionMatchingConfig
+from quadinspect.rl.codebook_env import CodebookEnv
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
 WINDOW_S = 3.0
@@ -43,11 +40,7 @@ def probe(args: argparse.Namespace) -> dict:
     env = CodebookEnv(NavigationEnv(task), load_primitive(None))
     try:
         e, obs = env.env, env.get_observations()
-        teacher = teacher_for(e, None, MotionMatchingConfig(accel_mps2=2.0, crawl_slow_m=0.0))
-        ckpt = Path(args.checkpoint) if args.checkpoint else None
-        model = load_skill_policy(
-            obs, ckpt, "prior" if ckpt and ckpt.name != "skill.pt" else "skill", env.primitive, "holes"
-        )
+        model, teacher = probe_policies(env, obs, args.checkpoint, "holes")
         window = int(round(WINDOW_S / e.dt))
         dist = torch.zeros(window, n)  # ring of distances to the target
         running = torch.ones(n, dtype=torch.bool)

@@ -6,7 +6,7 @@
 DAgger labels every state with the motion-matching teacher's code, but the teacher is stateful: it
 re-matches its clip phase to the robot's pose only when it switches clips, and otherwise its clock runs
 on (:mod:`quadinspect.rl.motion_matching`). Here the skill (the shipped one of ``--scenario`` by
-default) drives every env for one episode while the teacher follows along, as in a student-driven DAgger
+default) drives every env for one episode while the teacher (the holes runs' settings) follows along, as in a student-driven DAgger
 turn. Each step records, binned by the time since the teacher's last phase match:
 
 * ``pose_gap_rad``: RMS over the 12 joints between the teacher's current clip frame and the robot's pose;
@@ -22,15 +22,12 @@ from __future__ import annotations
 
 import argparse
 import copy
-from pathlib import Path
 
 import torch
-from probe_cli import run_probe
+from probe_cli import probe_policies, run_probe
 
 from quadinspect.policies.primitive import load_primitive
-from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
-from quadinspect.rl.eval_skill import load_skill_policy
-from quadinspect.rl.motion_matching import MotionMatchingConfig
+from quadinspect.rl.codebook_env import CodebookEnv
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
 BINS_S = (0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 1e9)
@@ -48,13 +45,8 @@ def probe(args: argparse.Namespace) -> dict:
     count = torch.zeros(nb, dtype=torch.float64)
     try:
         e, obs = env.env, env.get_observations()
-        mm = MotionMatchingConfig(accel_mps2=2.0, crawl_slow_m=0.0)
-        teacher = teacher_for(e, None, mm)
+        model, teacher = probe_policies(env, obs, args.checkpoint, args.scenario)
         fresh = copy.deepcopy(teacher)  # resynced every step: the teacher that would take over now
-        ckpt = Path(args.checkpoint) if args.checkpoint else None
-        model = load_skill_policy(
-            obs, ckpt, "prior" if ckpt and ckpt.name != "skill.pt" else "skill", env.primitive, args.scenario
-        )
         b = teacher.bank
         running = torch.ones(n, dtype=torch.bool)
         since = torch.zeros(n, dtype=torch.long)  # steps since the following teacher last matched its phase

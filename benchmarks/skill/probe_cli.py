@@ -1,4 +1,5 @@
-"""The command line the skill probes share: ``--checkpoint --envs --seed --json``, JSON to stdout."""
+"""What the skill probes share: their command line (``--checkpoint --envs --seed --json``, JSON to stdout)
+and the skill and teacher they run."""
 
 from __future__ import annotations
 
@@ -6,6 +7,10 @@ import argparse
 import json
 from collections.abc import Callable
 from pathlib import Path
+
+from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
+from quadinspect.rl.eval_skill import load_skill_policy
+from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher
 
 
 def run_probe(
@@ -24,3 +29,13 @@ def run_probe(
     print(json.dumps(out, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
+
+
+def probe_policies(env: CodebookEnv, obs, checkpoint: str, scenario: str) -> tuple[object, MotionMatchingTeacher]:
+    """(the skill of ``checkpoint`` — a prior's file, or a PPO ``skill.pt``; empty = the shipped skill of
+    ``scenario`` —, the motion-matching teacher with the holes runs' settings: ramp 2 m/s², no walk
+    before a crawl)."""
+    ckpt = Path(checkpoint) if checkpoint else None
+    kind = "prior" if ckpt and ckpt.name != "skill.pt" else "skill"
+    model = load_skill_policy(obs, ckpt, kind, env.primitive, scenario)
+    return model, teacher_for(env.env, None, MotionMatchingConfig(accel_mps2=2.0, crawl_slow_m=0.0))
