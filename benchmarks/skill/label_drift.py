@@ -6,8 +6,8 @@
 DAgger labels every state with the motion-matching teacher's code, but the teacher is stateful: it
 re-matches its clip phase to the robot's pose only when it switches clips, and otherwise its clock runs
 on (:mod:`quadinspect.rl.motion_matching`). Here the skill (the shipped one of ``--scenario`` by
-default) drives every env for one episode while the teacher (the holes runs' settings) follows along, as in a student-driven DAgger
-turn. Each step records, binned by the time since the teacher's last phase match:
+default) drives every env for one episode while the teacher (the holes runs' settings) follows along,
+as in a student-driven DAgger turn. Each step records, binned by the time since the teacher's last phase match:
 
 * ``pose_gap_rad``: RMS over the 12 joints between the teacher's current clip frame and the robot's pose;
 * ``best_gap_rad``: the same for the frame a fresh match picks (what a teacher taking over would use);
