@@ -20,6 +20,8 @@ categorical distribution, so :class:`CategoricalDistribution` adds one through i
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
@@ -272,3 +274,25 @@ def latent_mean_code(logits: torch.Tensor, codebook: torch.Tensor) -> torch.Tens
     than the argmax (``eval skill --decision``); a diagnostic."""
     mean = torch.softmax(logits, dim=-1) @ codebook
     return torch.cdist(mean, codebook).argmin(-1)
+
+
+def action_mode_code(
+    logits: torch.Tensor,
+    decode: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    proprio: torch.Tensor,
+    top: int = 32,
+    sigma: float = 0.1,
+) -> torch.Tensor:
+    """[N] the code at the densest point of the policy's *action* distribution: of the ``top`` most
+    likely codes, the one whose decoded action has the most probability mass within ≈ ``sigma`` of it
+    (Gaussian kernel, in the decoder's action units). ``decode(codes [B], proprio [B, P]) → [B, 12]``
+    is the frozen primitive's decoder, ``proprio`` [N, P] its raw input. Several codes may decode to
+    nearly one action; the argmax takes the single most likely code even where a group of near-equal
+    codes holds more mass on another gait."""
+    n = logits.shape[0]
+    top = min(top, logits.shape[-1])
+    p, idx = torch.softmax(logits, dim=-1).topk(top, dim=-1)
+    actions = decode(idx.reshape(-1), proprio.repeat_interleave(top, dim=0)).view(n, top, -1)
+    kernel = torch.exp(-torch.cdist(actions, actions).square() / (2.0 * sigma**2))
+    mass = (kernel * p[:, None, :]).sum(-1)
+    return idx.gather(1, mass.argmax(-1, keepdim=True)).squeeze(1)

@@ -22,7 +22,7 @@ import torch
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.shipped_skills import shipped_skill_path
-from quadinspect.policies.skill import latent_mean_code, sharpen_
+from quadinspect.policies.skill import action_mode_code, latent_mean_code, sharpen_
 from quadinspect.rl.codebook_env import (
     AVERAGE_KEY,
     SKILL_WEIGHT_KEYS,
@@ -47,12 +47,18 @@ class SkillEvalConfig:
     """Sample codes from the categorical instead of taking the most likely one."""
     temperature: float = 1.0
     """With ``sample``: the logits are divided by this first (< 1 sharper; PPO's ``init_temperature``)."""
-    decision: Literal["argmax", "latent_mean"] = "argmax"
+    decision: Literal["argmax", "latent_mean", "action_mode"] = "argmax"
     """Without ``sample``: the most likely code, or (a diagnostic) the code nearest the probability-weighted
     mean of the code vectors (:func:`~quadinspect.policies.skill.latent_mean_code`). Tried because two holes
     priors 50 iterations apart (8% and 62% of 50 held-out trials) agree on the argmax in only 56% of
     teacher-driven steps: their distributions are broad (entropy 4.6 nats against the labels' 2.7, top
-    code 0.11). The mean is worse: the 62% prior scored 0% (18 falls, 32 time-outs; holes v10 350)."""
+    code 0.11). The mean is worse: the 62% prior scored 0% (18 falls, 32 time-outs; holes v10 350).
+    ``action_mode``: of the ``--mode-top`` most likely codes, the one whose decoded action gathers the most
+    probability within ``--mode-sigma`` (:func:`~quadinspect.policies.skill.action_mode_code`)."""
+    mode_top: int = 32
+    """``action_mode``: codes considered (the most likely ones)."""
+    mode_sigma: float = 0.5
+    """``action_mode``: kernel width in the decoder's action units (× action_scale = rad of PD target)."""
     speed_range: tuple[float, float] | None = None
     """Draw the commanded speeds from this range (m/s) instead of the task's U(0.5, 3): one speed band's
     success, e.g. ``--speed-range 0.5 0.9`` for the slow commands."""
@@ -131,6 +137,10 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
                 act = teacher.act(obs, env.env)[:, None].float()
             elif cfg.decision == "latent_mean" and not cfg.sample:
                 act = latent_mean_code(model.logits(obs), codebook)[:, None].float()
+            elif cfg.decision == "action_mode" and not cfg.sample:
+                logits = model.logits(obs)
+                act = action_mode_code(logits, env.primitive.decode, env.env.history.flat(), cfg.mode_top, cfg.mode_sigma)
+                act = act[:, None].float()
             else:
                 act = model(obs, stochastic_output=cfg.sample)
             if cfg.hold_steps > 1:
