@@ -83,6 +83,14 @@ class MotionMatchingConfig:
     rematch_every_step: bool = False
     """Re-match the phase to the robot's pose at every step instead of only on a clip switch: the teacher's
     code is then a function of what the student observes (proprioception + command), with no hidden clock."""
+    resync_every_step: bool = False
+    """Re-enter the wanted clip at the frame nearest the robot's pose and re-anchor it at the robot at every
+    step (as a teacher taking over would): no clip clock, no accumulated lead, so the code is a function of
+    the robot's state, the command and the cues alone. Needs ``anchor_lead_s`` > 0, or the reference never
+    runs ahead of the robot and the primitive stands."""
+    anchor_lead_s: float = 0.0
+    """On (re-)anchoring, place the reference's root this far of the clip's own motion ahead of the robot
+    (its pose stays the matched frame's) instead of on it: the lead a tracking robot keeps."""
     min_primitive_success: float = 0.9
     """Leave out clips the primitive completes in fewer than this share of its evaluation episodes
     (``eval.json`` beside the primitive checkpoint; all clips when there is none): a clip it cannot track
@@ -316,9 +324,16 @@ class MotionMatchingTeacher:
 
     def _anchor(self, ids: torch.Tensor, root_pos: torch.Tensor, root_quat: torch.Tensor) -> None:
         """Put the current clip frame of envs ``ids`` at the robot, facing the robot's heading."""
-        now = self.bank.start[self.clip[ids]] + self.phase[ids]
+        b = self.bank
+        now = b.start[self.clip[ids]] + self.phase[ids]
         self.anchor_xy[ids] = root_pos[ids, :2]
-        self.anchor_yaw[ids] = Q.yaw_of(root_quat[ids]) - self.bank.yaw[now]
+        self.anchor_yaw[ids] = Q.yaw_of(root_quat[ids]) - b.yaw[now]
+        lead = int(round(self.cfg.anchor_lead_s / self.dt))
+        if lead > 0:
+            ahead = b.start[self.clip[ids]] + torch.minimum(self.phase[ids] + lead, b.length[self.clip[ids]] - 1)
+            disp = torch.zeros(len(ids), 3)
+            disp[:, :2] = b.pos[ahead, :2] - b.pos[now, :2]
+            self.anchor_xy[ids] += Q.quat_rotate(Q.yaw_quat(self.anchor_yaw[ids]), disp)[:, :2]
 
     def _advance_anchor(self, yaw_rate: torch.Tensor) -> None:
         """Move the anchor to the next clip frame (the phase has advanced by one), turning by yaw_rate·dt."""
@@ -428,6 +443,8 @@ class MotionMatchingTeacher:
         Anchored mode needs the robot's world ``root_pos`` and ``root_quat``; ``override`` [N] is an
         obstacle cue's clip or −1 (:meth:`desired_clip`)."""
         anchored = self.cfg.anchored and root_pos is not None and root_quat is not None
+        if self.cfg.resync_every_step:
+            self.fresh[:] = True
         want = self.desired_clip(command, self.level if self.cfg.accel_mps2 > 0 else None, override)
         min_dwell = max(1, round(self.cfg.min_dwell_s / self.dt))
         switch = self.fresh | ((want != self.clip) & (self.dwell >= min_dwell))
