@@ -89,8 +89,9 @@ class MotionMatchingConfig:
     the robot's state, the command and the cues alone. Needs ``anchor_lead_s`` > 0, or the reference never
     runs ahead of the robot and the primitive stands."""
     anchor_lead_s: float = 0.0
-    """On (re-)anchoring, place the reference's root this far of the clip's own motion ahead of the robot
-    (its pose stays the matched frame's) instead of on it: the lead a tracking robot keeps."""
+    """Enter a clip this far ahead of the robot instead of level with it: at the matched frame + this
+    much, its root where the clip carries it from the robot's place in that time (the lag a tracking
+    robot keeps behind its reference)."""
     min_primitive_success: float = 0.9
     """Leave out clips the primitive completes in fewer than this share of its evaluation episodes
     (``eval.json`` beside the primitive checkpoint; all clips when there is none): a clip it cannot track
@@ -206,6 +207,7 @@ class MotionMatchingTeacher:
             raise ValueError(f"teacher detour_from must be 'world' or 'rays', got {self.cfg.detour_from!r}")
         self.gap: RayGapCue | None = None
         self.step_over = StepOverCue(self.cfg.step_lookahead_m if self._high else 0.0, self.cfg.step_max_top_m)
+        self._lead_frames = int(round(self.cfg.anchor_lead_s / dt))
 
     def reset(self, ids: torch.Tensor) -> None:
         self.fresh[ids] = True
@@ -253,7 +255,7 @@ class MotionMatchingTeacher:
         d = (b.joint_pos[rows] - joint_pos[ids][:, None]).square().sum(-1)
         d = d + self.cfg.velocity_weight * (b.joint_vel[rows] - joint_vel[ids][:, None]).square().sum(-1)
         d = torch.where(frames[None, :] < usable[:, None], d, torch.inf)
-        self.clip[ids], self.phase[ids] = clip, d.argmin(-1)
+        self.clip[ids], self.phase[ids] = clip, torch.minimum(d.argmin(-1) + self._lead_frames, usable - 1)
         self.dwell[ids] = 0
 
     def reference(self, root_height: torch.Tensor, yaw_rate: torch.Tensor | None = None) -> torch.Tensor:
@@ -325,15 +327,14 @@ class MotionMatchingTeacher:
     def _anchor(self, ids: torch.Tensor, root_pos: torch.Tensor, root_quat: torch.Tensor) -> None:
         """Put the current clip frame of envs ``ids`` at the robot, facing the robot's heading."""
         b = self.bank
-        now = b.start[self.clip[ids]] + self.phase[ids]
-        self.anchor_xy[ids] = root_pos[ids, :2]
-        self.anchor_yaw[ids] = Q.yaw_of(root_quat[ids]) - b.yaw[now]
-        lead = int(round(self.cfg.anchor_lead_s / self.dt))
-        if lead > 0:
-            ahead = b.start[self.clip[ids]] + torch.minimum(self.phase[ids] + lead, b.length[self.clip[ids]] - 1)
-            disp = torch.zeros(len(ids), 3)
-            disp[:, :2] = b.pos[ahead, :2] - b.pos[now, :2]
-            self.anchor_xy[ids] += Q.quat_rotate(Q.yaw_quat(self.anchor_yaw[ids]), disp)[:, :2]
+        start = b.start[self.clip[ids]]
+        now = start + self.phase[ids]
+        # with a lead, the robot stands where the clip was ``lead`` frames before the current one
+        behind = start + (self.phase[ids] - self._lead_frames).clamp(min=0)
+        self.anchor_yaw[ids] = Q.yaw_of(root_quat[ids]) - b.yaw[behind]
+        disp = torch.zeros(len(ids), 3)
+        disp[:, :2] = b.pos[now, :2] - b.pos[behind, :2]
+        self.anchor_xy[ids] = root_pos[ids, :2] + Q.quat_rotate(Q.yaw_quat(self.anchor_yaw[ids]), disp)[:, :2]
 
     def _advance_anchor(self, yaw_rate: torch.Tensor) -> None:
         """Move the anchor to the next clip frame (the phase has advanced by one), turning by yaw_rate·dt."""
