@@ -23,6 +23,7 @@ from proprioception, command and perception (DAgger, :mod:`quadinspect.rl.skill`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -156,6 +157,12 @@ class MotionMatchingConfig:
     a level reference on a ramp asks the primitive for flat-ground legs. Rough, 50 held-out trials,
     seeds 1 / 2: level 26% / 38% (2 and 4 falls), tilted 34% / 48% (6, 2). On ramps of 9° or more 1 of
     the 46 tilted trials arrives: the gaits climb a metre and slide back down (flat-ground primitive)."""
+    slope_gait: Literal["none", "walk", "crawl", "high_step"] = "none"
+    """On ground steeper than ``slope_gait_deg`` along the heading: ``"walk"`` caps the speed level at a
+    walk, ``"crawl"`` / ``"high_step"`` take that clip (where the library has it); ``"none"``: the
+    command's gait."""
+    slope_gait_deg: float = 5.0
+    """Slope (degrees, along the heading, ``follow_slope``'s gradient) above which ``slope_gait`` applies."""
     use_turn_clips: bool = False
     """Use the turn_left/right clips between the turn and spin bearings instead of steering the
     forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
@@ -363,12 +370,30 @@ class MotionMatchingTeacher:
             self.slope = torch.from_numpy(grad).float()
         command = self.steer_command(obs["command"], env, obs["rays"] if "rays" in obs.keys() else None)
         override = self.obstacle_cues(env, command[:, 2])
+        override = self.slope_cue(command[:, 2], override)
         ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, override)
         z_e = self.net.encode(proprio, ref)
         _, idx = self.net.quantize(z_e)
         d = torch.cdist(z_e, self.net.codebook).square()
         tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
         return idx, torch.softmax(-d / tau, dim=-1)
+
+    def slope_cue(self, speed: torch.Tensor, override: torch.Tensor | None) -> torch.Tensor | None:
+        """Where the ground along the heading is steeper than ``slope_gait_deg`` (``follow_slope``'s
+        gradient), ask for ``slope_gait``: the speed level capped at a walk, the crawl nearest ``speed`` or
+        the high step (an obstacle cue's clip stays). Returns the new ``override``."""
+        c = self.cfg
+        if c.slope_gait == "none" or not c.follow_slope:
+            return override
+        steep = self.slope.abs() > math.tan(math.radians(c.slope_gait_deg))
+        self.level = torch.where(steep, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
+        ids = {"crawl": self._crawl, "high_step": self._high}.get(c.slope_gait, [])
+        if not ids:
+            return override
+        pool = torch.tensor(ids)
+        clip = pool[(self.bank.speed[pool][None, :] - speed[:, None]).abs().argmin(-1)]
+        out = torch.full_like(speed, -1, dtype=torch.long) if override is None else override
+        return torch.where(steep & (out < 0), clip, out)
 
     def obstacle_cues(self, env, speed: torch.Tensor) -> torch.Tensor | None:
         """[N] the clip an obstacle ahead asks for, −1 where none does (None without any cue): the crawl
