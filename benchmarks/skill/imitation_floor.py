@@ -8,7 +8,8 @@ The teacher (the holes runs' settings) drives every env; the skill network (the 
 step records the student's cross-entropy to the teacher's soft label (the DAgger loss), the label's
 own entropy (the least that loss can be), the student's entropy and whether its argmax is the
 teacher's code, with the teacher's hidden state: its clip kind, the time since it last matched its
-clip phase (a clip switch), and the lead of its reference (metres and heading from the robot).
+clip phase (a clip switch), and the lead of its reference (metres and heading from the robot); and,
+decoded by the primitive, how far the student's code's action lies from the teacher's.
 
 Then the steps are split by env (three quarters to fit, a quarter held out) and a small MLP head is
 fitted to correct the student's logits (logits + head(x), cross-entropy to the soft labels) from
@@ -121,6 +122,25 @@ def _binned(x: torch.Tensor, edges: tuple[float, ...], cols: dict[str, torch.Ten
     return rows
 
 
+def action_distances(d: dict[str, torch.Tensor], seed: int, samples: int = 4000) -> dict[str, float]:
+    """Median distance (decoder action units) from the teacher's code's decoded action to that of the
+    student's argmax, of the label's second most likely code and of a random code, on ``samples`` steps."""
+    prim = load_primitive(None)
+    g = torch.Generator().manual_seed(seed)
+    idx = torch.randperm(len(d["label"]), generator=g)[:samples]
+    proprio = d["seen"][idx, : prim.proprio_dim]
+    teacher = prim.decode(d["label"][idx], proprio)
+    codes = {
+        "student_argmax": d["logits"][idx].argmax(-1),
+        "label_second_code": d["soft"][idx].topk(2, -1).indices[:, 1],
+        "random_code": torch.randint(0, d["soft"].shape[1], (len(idx),), generator=g),
+    }
+    out = {"teacher_action_norm": round(float(teacher.norm(dim=-1).median()), 3)}
+    for k, c in codes.items():
+        out[k] = round(float((prim.decode(c, proprio) - teacher).norm(dim=-1).median()), 3)
+    return out
+
+
 def fit_head(x: torch.Tensor, logits: torch.Tensor, soft: torch.Tensor, train: torch.Tensor, epochs: int) -> float:
     """Held-out cross-entropy of logits + MLP(x) fitted on the ``train`` rows (inputs standardised)."""
     torch.manual_seed(0)
@@ -161,6 +181,7 @@ def probe(args: argparse.Namespace) -> dict:
             by_kind.append(
                 {"kind": k, "steps": int(m.sum()), **{c: round(float(v[m].mean()), 3) for c, v in cols.items()}}
             )
+    actions = action_distances(d, args.seed)
     torch.set_num_threads(2)
     train = d["env"] % 4 != 0
     test = ~train
@@ -176,6 +197,7 @@ def probe(args: argparse.Namespace) -> dict:
         "by_time_since_phase_match_s": _binned(d["since"], SINCE_BINS_S, cols),
         "by_reference_lead_m": _binned(d["lead"], LEAD_BINS_M, cols),
         "by_clip_kind": by_kind,
+        "action_distance_to_teacher_median": actions,
         "held_out_cross_entropy": {
             "student": round(float(ce[test].mean()), 3),
             "label_entropy": round(float(cols["label_entropy"][test].mean()), 3),

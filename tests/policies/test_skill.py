@@ -10,6 +10,7 @@ from quadinspect.policies.skill import (
     CircularConv1d,
     PerceptionEncoder,
     SkillModel,
+    action_mode_code,
     latent_mean_code,
 )
 
@@ -121,3 +122,18 @@ def test_latent_mean_code_recovers_the_centre_of_soft_labels():
     one_hot = torch.full((3, 256), -1e4)
     one_hot[torch.arange(3), torch.tensor([7, 100, 255])] = 0.0
     assert latent_mean_code(one_hot, codebook).tolist() == [7, 100, 255]
+
+
+def test_action_mode_code_picks_the_code_in_the_densest_group_of_decoded_actions():
+    # code 0 alone holds 0.31 and decodes far away; codes 1-3 decode to nearly one action and hold 0.23 each
+    table = torch.tensor([[5.0, 0.0], [0.0, 0.0], [0.05, 0.0], [0.0, 0.05], [-5.0, -5.0]])
+
+    def decode(codes: torch.Tensor, proprio: torch.Tensor) -> torch.Tensor:
+        return table[codes] + proprio[:, :2]  # the state shifts every action alike
+
+    p = torch.tensor([[0.31, 0.23, 0.23, 0.23, 0.0], [0.31, 0.23, 0.23, 0.23, 0.0]])
+    logits = p.clamp(min=1e-9).log()
+    proprio = torch.randn(2, 4)
+    assert action_mode_code(logits, decode, proprio, top=5, sigma=0.5).tolist()[0] in (1, 2, 3)
+    # a kernel far narrower than the group's spread falls back to the most likely code
+    assert action_mode_code(logits, decode, proprio, top=5, sigma=1e-3).tolist() == [0, 0]

@@ -301,3 +301,53 @@ def test_resync_rematches_only_the_envs_another_driver_moved():
     t.advance(cmd, torch.full((2,), 0.3), q, qd, override=torch.tensor([c, c]))
     assert torch.allclose(b.joint_pos[b.start[c] + t.phase[0] - 1], q[0], atol=2e-2)  # matched, then advanced
     assert int(t.phase[1]) == int(before[1]) + 1  # not resynced: one frame on
+
+
+def test_anchor_lead_enters_the_clip_ahead_of_the_robot_in_phase_and_place():
+    """With ``anchor_lead_s`` the clip is entered that much past the frame matching the robot's pose, and
+    its root is put where the clip carries it from the robot's place in that time."""
+    env = _env_on_clip("a1_run")
+    try:
+        lead_s = 0.1
+        t = _teacher(1, anchor_lead_s=lead_s)
+        b = t.bank
+        c = b.names.index("a1_run")
+        t._match(torch.arange(1), torch.tensor([c]), env.joint_pos, env.joint_vel)
+        matched = _teacher(1)
+        matched._match(torch.arange(1), torch.tensor([c]), env.joint_pos, env.joint_vel)
+        assert int(t.phase[0]) == int(matched.phase[0]) + 10  # 0.1 s at 100 Hz
+        t._anchor(torch.arange(1), env.root_pos, env.root_quat)
+        lead = float((t.anchor_xy - env.root_pos[:, :2]).norm())
+        now, behind = b.start[c] + t.phase[0], b.start[c] + matched.phase[0]
+        assert lead == pytest.approx(float((b.pos[now, :2] - b.pos[behind, :2]).norm()), abs=1e-5)
+        assert lead > 0.1  # the run covers ≈ 0.16 m in 0.1 s
+    finally:
+        env.close()
+
+
+def test_resync_every_step_rematches_every_env_at_every_step():
+    t = _teacher(1, resync_every_step=True)
+    b = t.bank
+    c = b.names.index("a1_walk")
+    cmd = torch.tensor([[10.0, 0.0, 0.5]])
+    for frame in (100, 437, 250):  # the robot jumps around the gait: the phase follows it each step
+        q = b.joint_pos[b.start[c] + frame][None]
+        qd = b.joint_vel[b.start[c] + frame][None]
+        t.advance(cmd, torch.full((1,), 0.3), q, qd, override=torch.tensor([c]))
+        assert torch.allclose(b.joint_pos[b.start[c] + t.phase[0] - 1], q[0], atol=2e-2)
+
+
+@pytest.mark.parametrize("gait", ["crawl", "walk"])
+def test_the_slope_gait_applies_only_on_steep_ground(gait):
+    t = _teacher(2, slope_gait=gait, slope_gait_deg=5.0)
+    t.slope[:] = torch.tensor([0.05, 0.12])  # 2.9° and 6.8°
+    t.level[:] = 2.0
+    out = t.slope_cue(torch.tensor([2.0, 2.0]), None)
+    assert float(t.level[0]) == 2.0 and float(t.level[1]) == pytest.approx(0.5)  # a walk on the steep one
+    if gait == "crawl":
+        assert int(out[0]) == -1 and t.bank.category[int(out[1])] == "crawl"
+    else:
+        assert out is None
+    keep = torch.tensor([3, -1])  # an obstacle cue's clip stays
+    got = t.slope_cue(torch.tensor([2.0, 2.0]), keep)
+    assert int(got[0]) == 3 and (int(got[1]) == -1 if gait == "walk" else t.bank.category[int(got[1])] == "crawl")
