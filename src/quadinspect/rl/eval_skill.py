@@ -138,8 +138,8 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
             elif cfg.decision == "latent_mean" and not cfg.sample:
                 act = latent_mean_code(model.logits(obs), codebook)[:, None].float()
             elif cfg.decision == "action_mode" and not cfg.sample:
-                logits = model.logits(obs)
-                act = action_mode_code(logits, env.primitive.decode, env.env.history.flat(), cfg.mode_top, cfg.mode_sigma)
+                proprio = env.env.history.flat()
+                act = action_mode_code(model.logits(obs), env.primitive.decode, proprio, cfg.mode_top, cfg.mode_sigma)
                 act = act[:, None].float()
             else:
                 act = model(obs, stochastic_output=cfg.sample)
