@@ -54,7 +54,8 @@ class SkillEvalConfig:
     teacher-driven steps: their distributions are broad (entropy 4.6 nats against the labels' 2.7, top
     code 0.11). The mean is worse: the 62% prior scored 0% (18 falls, 32 time-outs; holes v10 350).
     ``action_mode``: of the ``--mode-top`` most likely codes, the one whose decoded action gathers the most
-    probability within ``--mode-sigma`` (:func:`~quadinspect.policies.skill.action_mode_code`)."""
+    probability within ``--mode-sigma`` (:func:`~quadinspect.policies.skill.action_mode_code`): the
+    shipped holes skill 12% of 50 (13 falls) against 66% argmax, also a diagnostic."""
     mode_top: int = 32
     """``action_mode``: codes considered (the most likely ones)."""
     mode_sigma: float = 0.5
