@@ -25,7 +25,7 @@ import argparse
 
 import torch
 import torch.nn.functional as F
-from probe_cli import probe_policies, run_probe
+from probe_cli import probe_policies, run_probe, teacher_step
 
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.codebook_env import CodebookEnv
@@ -91,10 +91,7 @@ def collect(args: argparse.Namespace) -> dict[str, torch.Tensor]:
                 rec["lead"].append(lead.norm(dim=-1))
                 rec["kind"].append(kind_of[teacher.clip])
                 rec["env"].append(torch.arange(n))
-                obs, _, done, ex = env.step(label[:, None].float())
-                model.reset(done)
-                if "done_ids" in ex:
-                    teacher.reset(ex["done_ids"])
+                obs = teacher_step(env, label, model, teacher)
     finally:
         env.close()
     out = {k: torch.cat(v) for k, v in rec.items()}

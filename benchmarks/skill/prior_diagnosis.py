@@ -22,6 +22,7 @@ import json
 from pathlib import Path
 
 import torch
+from probe_cli import teacher_step
 
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.checkpoint import load_checkpoint
@@ -71,10 +72,7 @@ def diagnose(checkpoint: Path, envs: int, steps: int, seed: int) -> dict:
                 acc["action_error_random_code"] += float(dist.mean())
                 acc["action_error_nearest_other_code"] += float(others.min(-1).values.mean())
                 acc["argmax_rank"] += float((dist < dist[rows, pick][:, None]).sum(-1).float().mean())
-                obs, _, done, ex = env.step(label[:, None].float())
-                net.reset(done)
-                if "done_ids" in ex:
-                    teacher.reset(ex["done_ids"])
+                obs = teacher_step(env, label, net, teacher)
     finally:
         env.close()
     return {

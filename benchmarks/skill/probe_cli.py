@@ -39,3 +39,13 @@ def probe_policies(env: CodebookEnv, obs, checkpoint: str, scenario: str) -> tup
     kind = "prior" if ckpt and ckpt.name != "skill.pt" else "skill"
     model = load_skill_policy(obs, ckpt, kind, env.primitive, scenario)
     return model, teacher_for(env.env, None, MotionMatchingConfig(accel_mps2=2.0, crawl_slow_m=0.0))
+
+
+def teacher_step(env: CodebookEnv, label, follower, teacher: MotionMatchingTeacher):
+    """Step ``env`` with the teacher's codes ``label`` [N]; reset the following network's LSTM and the
+    teacher where episodes ended. Returns the new observations."""
+    obs, _, done, ex = env.step(label[:, None].float())
+    follower.reset(done)
+    if "done_ids" in ex:
+        teacher.reset(ex["done_ids"])
+    return obs
