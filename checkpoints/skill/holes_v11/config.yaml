@@ -74,7 +74,7 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 400
+  iterations: 600
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
@@ -88,6 +88,7 @@ prior:
   stall_handover_s: 0.0
   stall_progress_m: 0.2
   stall_recover_s: 2.0
+  stagger_s: 20.0
   label_temperature: 0.1
   ema_decay: 0.0
   teacher:
@@ -103,6 +104,8 @@ prior:
     max_lead_m: 0.35
     max_heading_error_rad: 0.6
     rematch_every_step: false
+    resync_every_step: false
+    anchor_lead_s: 0.0
     min_primitive_success: 0.9
     exclude_clips:
     - laikago_run
