@@ -217,6 +217,9 @@ class MotionMatchingTeacher:
         self.gap: RayGapCue | None = None
         self.step_over = StepOverCue(self.cfg.step_lookahead_m if self._high else 0.0, self.cfg.step_max_top_m)
         self._lead_frames = int(round(self.cfg.anchor_lead_s / dt))
+        slope_ids = {"crawl": self._crawl, "high_step": self._high}.get(self.cfg.slope_gait, [])
+        self._slope_pool = torch.tensor(slope_ids, dtype=torch.long)
+        """Clips ``slope_gait`` picks from (empty: only the speed cap)."""
 
     def reset(self, ids: torch.Tensor) -> None:
         self.fresh[ids] = True
@@ -334,7 +337,8 @@ class MotionMatchingTeacher:
         return torch.cat(parts, dim=-1)
 
     def _anchor(self, ids: torch.Tensor, root_pos: torch.Tensor, root_quat: torch.Tensor) -> None:
-        """Put the current clip frame of envs ``ids`` at the robot, facing the robot's heading."""
+        """Put the current clip frame of envs ``ids`` at the robot, facing the robot's heading (with
+        ``anchor_lead_s``: the frame that long before it, so the current one lies ahead)."""
         b = self.bank
         start = b.start[self.clip[ids]]
         now = start + self.phase[ids]
@@ -389,10 +393,9 @@ class MotionMatchingTeacher:
             return override
         steep = self.slope.abs() > math.tan(math.radians(c.slope_gait_deg))
         self.level = torch.where(steep, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
-        ids = {"crawl": self._crawl, "high_step": self._high}.get(c.slope_gait, [])
-        if not ids:
+        pool = self._slope_pool
+        if not len(pool):
             return override
-        pool = torch.tensor(ids)
         clip = pool[(self.bank.speed[pool][None, :] - speed[:, None]).abs().argmin(-1)]
         out = torch.full_like(speed, -1, dtype=torch.long) if override is None else override
         return torch.where(steep & (out < 0), clip, out)
