@@ -281,7 +281,7 @@ def action_mode_code(
     decode: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
     proprio: torch.Tensor,
     top: int = 32,
-    sigma: float = 0.1,
+    sigma: float = 0.5,
 ) -> torch.Tensor:
     """[N] the code at the densest point of the policy's *action* distribution: of the ``top`` most
     likely codes, the one whose decoded action has the most probability mass within ≈ ``sigma`` of it

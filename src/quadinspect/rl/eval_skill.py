@@ -76,8 +76,10 @@ def evaluate_skill(
     task: NavigationConfig, cfg: SkillEvalConfig, checkpoint: Path | None, primitive: str | None, policy: str
 ) -> tuple[dict, dict]:
     """Run the trials; returns (``eval.json`` document, raw arrays for figures)."""
-    if cfg.trials < 1 or cfg.parallel < 1 or cfg.hold_steps < 1:
-        raise QuadinspectError("--trials, --parallel and --hold-steps must be >= 1")
+    if cfg.trials < 1 or cfg.parallel < 1 or cfg.hold_steps < 1 or cfg.mode_top < 1:
+        raise QuadinspectError("--trials, --parallel, --hold-steps and --mode-top must be >= 1")
+    if not cfg.mode_sigma > 0:
+        raise QuadinspectError(f"--mode-sigma must be > 0, got {cfg.mode_sigma}")
     n = min(cfg.trials, cfg.parallel)
     task = dataclasses.replace(
         task, num_envs=n, seed=cfg.seed, world_refresh_prob=1.0, scenario_seed_offset=EVAL_SEED_OFFSET
@@ -213,6 +215,7 @@ def _document(
         "hold_steps": cfg.hold_steps,
         "speed_range_mps": list(task.speed_range),
         "decision": None if cfg.sample or policy == "teacher" else cfg.decision,
+        "mode_sigma": cfg.mode_sigma if cfg.decision == "action_mode" and not cfg.sample else None,
         "wall_s": wall_s,
         "per_trial": trials,
     }
