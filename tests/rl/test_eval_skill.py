@@ -52,6 +52,7 @@ class _FakeEnv:
                 "done_v_cmd": torch.ones(len(ids)),
                 "done_distance_m": torch.where(ids == 0, 0.2, 3.0),
                 "done_duration_s": self.t[ids].float() * 0.01,
+                "done_closest_m": torch.where(ids == 0, 0.2, 1.5),
             }
             self.t[ids] = 0
         return None, None, done, ex
@@ -66,10 +67,14 @@ def test_codes_are_held_for_k_steps_from_each_trial_start():
     assert {t["success"] for t in trials if t["params"]["seed"] == 0} == {True}
     # each record carries its own env's end state: env 0 arrives (0.2 m left) after 7 steps, env 1 falls after 11
     by_env = {
-        s: {(round(t["distance_left_m"], 6), round(t["duration_s"], 6)) for t in trials if t["params"]["seed"] == s}
+        s: {
+            (round(t["distance_left_m"], 6), round(t["duration_s"], 6), round(t["closest_m"], 6))
+            for t in trials
+            if t["params"]["seed"] == s
+        }
         for s in (0, 1)
     }
-    assert by_env == {0: {(0.2, 0.07)}, 1: {(3.0, 0.11)}}
+    assert by_env == {0: {(0.2, 0.07, 0.2)}, 1: {(3.0, 0.11, 1.5)}}
     codes = torch.stack(env.applied)  # [steps, 2]
     for e, length in ((0, 7), (1, 11)):
         age = 0

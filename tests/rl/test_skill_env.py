@@ -134,6 +134,23 @@ def test_time_limit_is_a_truncation():
         env.close()
 
 
+def test_a_time_out_reports_the_nearest_the_robot_came_to_the_target():
+    env = _env(n=2)
+    try:
+        env.closest[:] = torch.tensor([0.7, 50.0])  # env 0 passed the target at 0.7 m earlier on
+        env.time_limit[:] = 1
+        d = (env.target_xy - env.root_pos[:, :2]).norm(dim=-1)
+        _, _, done, ex = env.step_targets(env.joint_pos.clone())
+        assert done.all() and ex["time_outs"].all()
+        assert ex["done_closest_m"][0] == pytest.approx(0.7)
+        assert ex["done_closest_m"][1] == pytest.approx(float(ex["done_distance_m"][1]), abs=1e-6)
+        assert float(ex["done_closest_m"][1]) < 50.0 and float(ex["done_distance_m"][1]) > 10.0
+        new_d = (env.target_xy - env.root_pos[:, :2]).norm(dim=-1)  # the next episode starts afresh
+        assert torch.allclose(env.closest, new_d) and not torch.allclose(new_d, d)
+    finally:
+        env.close()
+
+
 def test_scenario_worlds_are_used_and_unknown_ones_refused():
     env = _env("hurdles", n=2)
     try:
@@ -144,3 +161,25 @@ def test_scenario_worlds_are_used_and_unknown_ones_refused():
         env.close()
     with pytest.raises(QuadinspectError, match="unknown scenario"):
         _env("lava")
+
+
+def test_teacher_soft_labels_peak_on_its_code_and_sharpen_with_lower_temperature():
+    from quadinspect.rl.codebook_env import teacher_for
+
+    env = CodebookEnv(_env(n=3), _primitive())  # the teacher encodes with the shipped primitive
+    try:
+        teacher = teacher_for(env.env, None)
+        obs = env.get_observations()
+        idx, soft = teacher.act_soft(obs, env.env, 0.1)
+        z = teacher.last_latent
+        assert z is not None and z.shape == (3, teacher.net.codebook.shape[1])
+        d = torch.cdist(z, teacher.net.codebook).square()
+        assert torch.equal(idx, d.argmin(-1)) and torch.equal(soft.argmax(-1), idx)
+        assert torch.allclose(soft.sum(-1), torch.ones(3))
+        tau = 0.1 * d.min(-1).values.mean()
+        assert torch.allclose(soft, torch.softmax(-d / tau, -1), atol=1e-6)
+        sharp = torch.softmax(-d / (0.01 * d.min(-1).values.mean()), -1)
+        own = torch.arange(3), idx
+        assert (sharp[own] >= soft[own]).all() and sharp[own].sum() > soft[own].sum()
+    finally:
+        env.close()

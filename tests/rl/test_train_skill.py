@@ -406,3 +406,29 @@ def test_stagger_desynchronises_episodes_without_updating_the_student(tiny_primi
         assert all(torch.equal(v, after[k]) for k, v in before.items())
     finally:
         p.env.close()
+
+
+def test_spin_weighted_labels_scale_each_steps_cross_entropy_by_its_weight():
+    from quadinspect.rl.skill_prior import spin_weighted
+
+    g = torch.Generator().manual_seed(0)
+    logits = torch.randn(4, 8, generator=g)
+    q = torch.softmax(torch.randn(4, 8, generator=g), -1)
+    spinning = torch.tensor([True, False, False, False])
+    wq = spin_weighted(q, spinning, 5.0)
+    w = torch.tensor([5.0, 1.0, 1.0, 1.0]) / 2.0  # mean weight 2
+    ce = -(q * torch.log_softmax(logits, -1)).sum(-1)
+    assert torch.allclose(wq.sum(-1), w)
+    assert torch.allclose(-(wq * torch.log_softmax(logits, -1)).sum(-1), w * ce)
+    # the batch loss is the weighted mean: the spinning step counts five times as much as any other
+    assert torch.allclose(F.cross_entropy(logits, wq), (w * ce).mean())
+    assert torch.equal(spin_weighted(q, torch.zeros(4, dtype=torch.bool), 5.0), q)
+
+
+def test_spin_weight_needs_soft_labels(tiny_primitive: Path, tmp_path: Path):
+    from quadinspect.rl.skill_prior import _start
+
+    cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), stage="prior")
+    cfg.prior.spin_label_weight, cfg.prior.label_temperature = 3.0, 0.0
+    with pytest.raises(QuadinspectError, match="spin_label_weight"):
+        _start(cfg, tmp_path / "prior", resume=False)

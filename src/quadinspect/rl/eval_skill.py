@@ -184,6 +184,7 @@ def _trial_record(trial: int, ex: dict, env_id: int, j: int, params: dict) -> di
         "avg_speed_mps": float(ex["done_v_bar"][j]),
         "speed_cmd_mps": float(ex["done_v_cmd"][j]),
         "distance_left_m": float(ex["done_distance_m"][j]),
+        "closest_m": float(ex["done_closest_m"][j]),
         "duration_s": float(ex["done_duration_s"][j]),
         "params": params,
     }

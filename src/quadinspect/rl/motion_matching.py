@@ -197,6 +197,8 @@ class MotionMatchingTeacher:
         """Speed level of each env's forward gait (m/s), ramping toward v*."""
         self.slope = torch.zeros(num_envs)
         """Ground gradient along the heading (rise per metre) the reference is tilted by (``follow_slope``)."""
+        self.last_latent: torch.Tensor | None = None
+        """[N, D] the encoder's output of the last :meth:`act_soft`, before quantising."""
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
         self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
         self._crawl = [i for i, k in enumerate(bank.category) if k == "crawl"]
@@ -224,6 +226,11 @@ class MotionMatchingTeacher:
     def reset(self, ids: torch.Tensor) -> None:
         self.fresh[ids] = True
         self.level[ids] = WALK_LEVEL_MPS
+
+    @property
+    def spinning(self) -> torch.Tensor:
+        """[N] bool: the env's current clip turns on the spot."""
+        return self._spin[self.clip]
 
     def resync(self, mask: torch.Tensor) -> None:
         """Envs ``mask`` [N] bool were moved by another driver this step: at the next :meth:`advance` they
@@ -379,6 +386,7 @@ class MotionMatchingTeacher:
         override = self.slope_cue(command[:, 2], override)
         ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, override)
         z_e = self.net.encode(proprio, ref)
+        self.last_latent = z_e
         _, idx = self.net.quantize(z_e)
         d = torch.cdist(z_e, self.net.codebook).square()
         tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)

@@ -91,6 +91,12 @@ class SkillPriorConfig:
     iterations; factor 1.0 made the labels nearly uniform (≈ 5.4 nats) and reached 0.16 after 75; 0.1
     reached 0.29 after 250 — but that prior still does not walk to the target (0 of 30 held-out trials,
     argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
+    spin_label_weight: float = 1.0
+    """Steps where the teacher turns on the spot (a spin clip) weigh this much in the loss, the others 1
+    (each rollout's weights rescaled to mean 1; needs soft labels). Why: the shipped flat skill, driving
+    on slow commands (``benchmarks/skill/approach_probe.py``), times out circling the target 0.55–0.87 m
+    away; there the teacher asks for a spin on 67% of the steps, the student picks its code on 2.6% and
+    walks on at 0.48 m/s. Spins are a few per cent of the steps, so the plain loss barely sees them."""
     ema_decay: float = 0.0
     """Polyak average of the student's weights, ``avg ← d·avg + (1 − d)·student`` after every iteration
     (0 = off), checkpointed beside the student as ``average_state_dict`` (``eval skill --policy average``);

@@ -22,6 +22,7 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 
+from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.skill import SkillModel
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
@@ -111,6 +112,8 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
         for _ in range(pc.num_steps_per_env):
             driven = p.driven if p.handover is None else p.driven | (p.handover > 0)
             label, soft = p.teacher.act_soft(obs, env.env, max(pc.label_temperature, 1e-6))
+            if pc.spin_label_weight != 1.0:
+                soft = spin_weighted(soft, p.teacher.spinning, pc.spin_label_weight)
             s_code = p.student(obs, stochastic_output=False).reshape(-1).long()
             hit = (s_code == label).float()
             st["agree"] += float(hit.mean())
@@ -144,6 +147,14 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
     rnn = p.student.rnn.rnn
     p.replay.add(seq_obs, seq_label, seq_done, h0, (rnn.num_layers, rnn.hidden_size))
     return obs, {k: v / pc.num_steps_per_env if k.startswith("agree") else v for k, v in st.items()}
+
+
+def spin_weighted(soft: torch.Tensor, spinning: torch.Tensor, weight: float) -> torch.Tensor:
+    """Soft labels [N, K] scaled by ``weight`` where ``spinning`` [N] (the others by 1), the weights
+    rescaled to mean 1 over the batch. The weight rides on the label: cross-entropy to w·q is w times the
+    cross-entropy to q (:attr:`SkillPriorConfig.spin_label_weight`)."""
+    w = torch.where(spinning, weight, 1.0)
+    return soft * (w / w.mean())[:, None]
 
 
 def _stagger(p: _Prior, obs, beta: float) -> object:
@@ -241,6 +252,11 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     """Build the env, teacher and student; resume networks and optimiser from the newest checkpoint
     (episodes and the replay restart). Returns (state, start iteration, wall offset, env-step offset)."""
     pc = cfg.prior
+    if pc.spin_label_weight != 1.0 and (pc.label_temperature <= 0 or pc.spin_label_weight <= 0):
+        raise QuadinspectError(
+            f"prior.spin_label_weight {pc.spin_label_weight} needs soft labels (label_temperature > 0) and a "
+            "positive weight"
+        )
     torch.manual_seed(cfg.seed)
     env = CodebookEnv(
         NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed)), load_primitive(cfg.primitive or None)

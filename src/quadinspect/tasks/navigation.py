@@ -186,6 +186,9 @@ class NavigationEnv:
         self.v_cmd = torch.zeros(n)
         self.d0 = torch.ones(n)
         self.dist_hist = torch.zeros(n, self.window + 1)  # d_t, d_{t-1}, …, d_{t-w}
+        self.closest = torch.zeros(n)
+        """Nearest the robot has come to the target this episode (m): a time-out with this below a metre or
+        two and ``done_distance_m`` above it circled the target instead of stopping short of it."""
         self.episode_length_buf = torch.zeros(n, dtype=torch.long)
         self.time_limit = torch.ones(n, dtype=torch.long)
         self.max_episode_length = int(round((cfg.time_factor * 20.0 / lo + cfg.time_extra_s) / self.dt))
@@ -253,6 +256,7 @@ class NavigationEnv:
         d = (self.target_xy[ids] - self.root_pos[ids, :2]).norm(dim=-1)
         self.d0[ids] = d.clamp(min=1e-3)
         self.dist_hist[ids] = d[:, None]
+        self.closest[ids] = d
         limit = (self.cfg.time_factor * d / self.v_cmd[ids] + self.cfg.time_extra_s) / self.dt
         self.time_limit[ids] = limit.round().long()
         self.targets[ids] = self.joint_pos[ids]
@@ -332,6 +336,7 @@ class NavigationEnv:
         d = to_target.norm(dim=-1)
         self.dist_hist = torch.roll(self.dist_hist, 1, dims=1)
         self.dist_hist[:, 0] = d
+        torch.minimum(self.closest, d, out=self.closest)
         bearing = torch.atan2(to_target[:, 1], to_target[:, 0])
         yaw = Q.yaw_of(self.root_quat)
         unit = to_target / d.clamp(min=1e-6)[:, None]
@@ -365,6 +370,7 @@ class NavigationEnv:
             extras["done_fell"] = (fell | diverged)[ids].clone()
             extras["done_distance_m"] = d[ids].clone()  # left to the target (where a failure stopped)
             extras["done_duration_s"] = elapsed[ids].clone()
+            extras["done_closest_m"] = self.closest[ids].clone()
             self._reset_envs(ids)
         self._obs = self._observe()
         return self._obs, reward, done, extras
