@@ -351,3 +351,22 @@ def test_the_slope_gait_applies_only_on_steep_ground(gait):
     keep = torch.tensor([3, -1])  # an obstacle cue's clip stays
     got = t.slope_cue(torch.tensor([2.0, 2.0]), keep)
     assert int(got[0]) == 3 and (int(got[1]) == -1 if gait == "walk" else t.bank.category[int(got[1])] == "crawl")
+
+
+def test_the_approach_cue_walks_the_last_metres_to_the_target():
+    t = _teacher(2, approach_walk_m=1.5, accel_mps2=2.0)
+    b = t.bank
+    t.level[:] = 2.5
+    cmd = torch.tensor([[1.0, 0.2, 2.5], [5.0, 0.0, 2.5]])  # env 0 is 1.02 m from its target
+    t.approach_cue(cmd)
+    assert t.level.tolist() == pytest.approx([0.5, 2.5])
+    clips = t.desired_clip(cmd, t.level)
+    speeds = b.speed[clips]
+    walk = b.speed[t._forward].min()
+    assert float(speeds[0]) < 0.6 and float(speeds[0]) >= float(walk) - 1e-6 and float(speeds[1]) > 1.2
+    off = _teacher(1, accel_mps2=2.0)
+    off.level[:] = 2.5
+    off.approach_cue(cmd[:1])
+    assert float(off.level[0]) == pytest.approx(2.5)
+    with pytest.raises(ValueError, match="approach_walk_m"):
+        _teacher(1, approach_walk_m=1.0, accel_mps2=0.0)

@@ -168,6 +168,12 @@ class MotionMatchingConfig:
     use_turn_clips: bool = False
     """Use the turn_left/right clips between the turn and spin bearings instead of steering the
     forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
+    approach_walk_m: float = 0.0
+    """With the speed ramp (``accel_mps2`` > 0): cap the speed level at a walk while the target is nearer
+    than this (m), so the last metres are walked and a heading error near the target is turned out of
+    instead of run past; 0 = off. Why: 20 of the 23 "falls" of the shipped holes skill (200 held-out
+    trials, seed 2) are exits of the corridor's far end, 2.0–2.7 m from the target (the corridor runs
+    2 m past it): the student passed the target outside ε = 0.5 m at speed."""
 
 
 class MotionMatchingTeacher:
@@ -214,6 +220,8 @@ class MotionMatchingTeacher:
         slow = self.cfg.crawl_lookahead_m + self.cfg.crawl_slow_m if self._crawl and self.cfg.crawl_slow_m > 0 else 0.0
         self.overhead_slow = OverheadCue(slow, self.cfg.crawl_clearance_m)
         self.detour = DetourCue(self.cfg.detour_lookahead_m, self.cfg.detour_clearance_m)
+        if self.cfg.approach_walk_m > 0 and self.cfg.accel_mps2 <= 0:
+            raise ValueError("teacher approach_walk_m needs the speed ramp (accel_mps2 > 0)")
         if self.cfg.detour_from not in ("world", "rays"):
             raise ValueError(f"teacher detour_from must be 'world' or 'rays', got {self.cfg.detour_from!r}")
         self.gap: RayGapCue | None = None
@@ -381,6 +389,7 @@ class MotionMatchingTeacher:
         if self.cfg.follow_slope:
             grad = ground_gradient(env.sim.env_worlds, env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy())
             self.slope = torch.from_numpy(grad).float()
+        self.approach_cue(obs["command"])
         command = self.steer_command(obs["command"], env, obs["rays"] if "rays" in obs.keys() else None)
         override = self.obstacle_cues(env, command[:, 2])
         override = self.slope_cue(command[:, 2], override)
@@ -391,6 +400,13 @@ class MotionMatchingTeacher:
         d = torch.cdist(z_e, self.net.codebook).square()
         tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
         return idx, torch.softmax(-d / tau, dim=-1)
+
+    def approach_cue(self, command: torch.Tensor) -> None:
+        """Cap the speed level at a walk where the target of ``command`` [N, 3] (heading frame, before any
+        detour) is nearer than ``approach_walk_m``."""
+        if self.cfg.approach_walk_m > 0:
+            near = command[:, :2].norm(dim=-1) < self.cfg.approach_walk_m
+            self.level = torch.where(near, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
 
     def slope_cue(self, speed: torch.Tensor, override: torch.Tensor | None) -> torch.Tensor | None:
         """Where the ground along the heading is steeper than ``slope_gait_deg`` (``follow_slope``'s
