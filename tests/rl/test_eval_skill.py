@@ -53,6 +53,7 @@ class _FakeEnv:
                 "done_distance_m": torch.where(ids == 0, 0.2, 3.0),
                 "done_duration_s": self.t[ids].float() * 0.01,
                 "done_closest_m": torch.where(ids == 0, 0.2, 1.5),
+                "done_off_course": ids == 1,
             }
             self.t[ids] = 0
         return None, None, done, ex

@@ -151,6 +151,19 @@ def test_a_time_out_reports_the_nearest_the_robot_came_to_the_target():
         env.close()
 
 
+def test_walking_out_of_the_course_ends_the_episode_as_a_fall_marked_off_course():
+    env = _env(n=2)
+    try:
+        _, _, done, _ = env.step_targets(env.joint_pos.clone())
+        assert not done.any()
+        env.bounds[0, 2] = float(env.root_pos[0, 0]) - 0.1  # env 0's far end now lies behind it
+        _, _, done, ex = env.step_targets(env.joint_pos.clone())
+        assert done.tolist() == [True, False]
+        assert ex["done_fell"].tolist() == [True] and ex["done_off_course"].tolist() == [True]
+    finally:
+        env.close()
+
+
 def test_scenario_worlds_are_used_and_unknown_ones_refused():
     env = _env("hurdles", n=2)
     try:

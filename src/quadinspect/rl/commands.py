@@ -199,7 +199,8 @@ def eval_skill_command(
         figs = skill_figures(stage)
     print(
         f"{scenario} ({policy}): success {doc['success_rate']:.3f} over {doc['trials']} trials, avg speed"
-        f" {doc['avg_speed_mps']:.2f} m/s (command {doc['speed_cmd_mps']:.2f}), falls {doc['falls']},"
-        f" timeouts {doc['timeouts']}, {doc['codes_in_use']} codes; wrote {out / 'eval.json'} + {len(figs)} figures"
+        f" {doc['avg_speed_mps']:.2f} m/s (command {doc['speed_cmd_mps']:.2f}), falls {doc['falls']}"
+        f" ({doc['off_course']} off the course), timeouts {doc['timeouts']}, {doc['codes_in_use']} codes;"
+        f" wrote {out / 'eval.json'} + {len(figs)} figures"
     )
     return 0

@@ -161,7 +161,7 @@ def _run(env, obs, model, teacher, data, model_vis, renderer, maps, cfg: PlaySki
     poses: list[np.ndarray] = []  # qpos of the drawing model, one per frame (19 floats, not an image)
     codes: list[int] = []
     speeds: list[float] = []
-    outcome = {"success": False, "fell": False, "timeout": False, "ended": False}
+    outcome = {"success": False, "fell": False, "off_course": False, "timeout": False, "ended": False}
     with torch.inference_mode():
         for step in tqdm(range(max_steps), desc="play skill", unit="step", mininterval=1.0, leave=False):
             if step % every == 0:
@@ -178,6 +178,7 @@ def _run(env, obs, model, teacher, data, model_vis, renderer, maps, cfg: PlaySki
                 outcome = {
                     "success": bool(ex["done_success"][0]),
                     "fell": bool(ex["done_fell"][0]),
+                    "off_course": bool(ex["done_off_course"][0]),
                     "timeout": bool(ex["time_outs"][0]),
                     "ended": True,
                     "avg_speed_mps": float(ex["done_v_bar"][0]),
@@ -258,7 +259,8 @@ def play_skill_command(
         cfg: Episode and rendering settings.
     """
     s = play_skill(scenario, out, checkpoint, policy, primitive, cfg)
-    what = "arrived" if s["success"] else "fell" if s["fell"] else "timed out" if s["timeout"] else "cut at --seconds"
+    fell = "walked off the course" if s["off_course"] else "fell"
+    what = "arrived" if s["success"] else fell if s["fell"] else "timed out" if s["timeout"] else "cut at --seconds"
     print(
         f"{scenario} ({policy}, seed {cfg.seed}): {what} after {s['seconds']:.1f} s, command "
         f"{s['speed_cmd_mps']:.2f} m/s; wrote {s['video'] or 'no video'}, {s['strip']}"

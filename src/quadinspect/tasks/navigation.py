@@ -371,6 +371,7 @@ class NavigationEnv:
             extras["done_distance_m"] = d[ids].clone()  # left to the target (where a failure stopped)
             extras["done_duration_s"] = elapsed[ids].clone()
             extras["done_closest_m"] = self.closest[ids].clone()
+            extras["done_off_course"] = self._off_course()[ids]  # of the falls: walked out of the course
             self._reset_envs(ids)
         self._obs = self._observe()
         return self._obs, reward, done, extras
@@ -398,10 +399,13 @@ class NavigationEnv:
 
     def _fell(self) -> torch.Tensor:
         """Tilted past ``max_tilt_rad``, or out of the scenario's walkable area (the ground may end there)."""
-        fell = Q.tilt_angle(self.root_quat) > self.cfg.max_tilt_rad
+        return (Q.tilt_angle(self.root_quat) > self.cfg.max_tilt_rad) | self._off_course()
+
+    def _off_course(self) -> torch.Tensor:
+        """[N] bool: the root is outside the scenario's walkable area (an ending counted as a fall)."""
         b = self.bounds
         xy = self.root_pos[:, :2]
-        return fell | (xy[:, 0] < b[:, 0]) | (xy[:, 1] < b[:, 1]) | (xy[:, 0] > b[:, 2]) | (xy[:, 1] > b[:, 3])
+        return (xy[:, 0] < b[:, 0]) | (xy[:, 1] < b[:, 1]) | (xy[:, 0] > b[:, 2]) | (xy[:, 1] > b[:, 3])
 
     def close(self) -> None:
         self.sim.close()
