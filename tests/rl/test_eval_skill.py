@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
+import pytest
 import torch
 
-from quadinspect.rl.eval_skill import SkillEvalConfig, _run_trials
+from quadinspect.errors import QuadinspectError
+from quadinspect.rl.eval_skill import SkillEvalConfig, _run_trials, evaluate_skill
+from quadinspect.tasks.navigation import NavigationConfig
 
 
 class _CountingModel:
@@ -113,3 +117,21 @@ def test_latent_mean_decision_applies_the_code_nearest_the_expected_code_vector(
     _run_trials(env, None, SkillEvalConfig(trials=2, parallel=2, decision="latent_mean"), _LogitModel(), None)
     # the mean of codes 5 and 9 weighted 1 : e^-1 lies at 6.08: code 6, neither the argmax nor code 9
     assert set(torch.stack(env.applied).flatten().tolist()) == {6.0}
+
+
+def test_scaled_bearing_multiplies_the_bearing_and_keeps_distance_and_speed():
+    from quadinspect.rl.eval_skill import scaled_bearing
+
+    cmd = torch.tensor([[3.0, 4.0, 1.5], [0.0, -2.0, 0.7], [-5.0, 0.1, 2.0]])
+    out = scaled_bearing(cmd, 1.5)
+    assert torch.allclose(out[:, :2].norm(dim=-1), cmd[:, :2].norm(dim=-1))
+    assert torch.equal(out[:, 2], cmd[:, 2])
+    b_in, b_out = torch.atan2(cmd[:, 1], cmd[:, 0]), torch.atan2(out[:, 1], out[:, 0])
+    assert torch.allclose(b_out[:2], 1.5 * b_in[:2], atol=1e-5)
+    assert abs(abs(float(b_out[2])) - math.pi) < 1e-5  # beyond ±π it is clamped: still straight behind
+    assert torch.allclose(scaled_bearing(cmd, 1.0), cmd, atol=1e-6)
+
+
+def test_a_bad_bearing_gain_is_refused():
+    with pytest.raises(QuadinspectError, match="bearing-gain"):
+        evaluate_skill(NavigationConfig(), SkillEvalConfig(bearing_gain=0.0), None, None, "teacher")

@@ -11,6 +11,7 @@ teacher alone (``policy="teacher"``).
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,6 +69,10 @@ class SkillEvalConfig:
     hold_steps: int = 1
     """Apply a new code only every this many policy steps of a trial and hold it in between (the policy
     still sees every step): a diagnostic of whether the vocabulary tolerates a slower decision rate."""
+    bearing_gain: float = 1.0
+    """Show the network the target at this multiple of its true bearing (clamped to ±π, the distance
+    kept): a diagnostic of whether the student under-steers (it turns at about half the teacher's yaw
+    rate as it nears the target, ``benchmarks/skill/miss_trace.py``). 1 = the true command."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
     """Rules of the motion-matching teacher (``--policy teacher``)."""
 
@@ -80,6 +85,8 @@ def evaluate_skill(
         raise QuadinspectError("--trials, --parallel, --hold-steps and --mode-top must be >= 1")
     if not cfg.mode_sigma > 0:
         raise QuadinspectError(f"--mode-sigma must be > 0, got {cfg.mode_sigma}")
+    if not (math.isfinite(cfg.bearing_gain) and cfg.bearing_gain > 0):
+        raise QuadinspectError(f"--bearing-gain must be a positive number, got {cfg.bearing_gain}")
     n = min(cfg.trials, cfg.parallel)
     task = dataclasses.replace(
         task, num_envs=n, seed=cfg.seed, world_refresh_prob=1.0, scenario_seed_offset=EVAL_SEED_OFFSET
@@ -120,6 +127,14 @@ def load_skill_policy(obs, checkpoint: Path | None, policy: str, primitive, scen
     return model.eval()
 
 
+def scaled_bearing(command: torch.Tensor, gain: float) -> torch.Tensor:
+    """``command`` [N, 3] (target x, y in the heading frame, v*) with the target's bearing multiplied by
+    ``gain`` (clamped to ±π) at the same distance."""
+    d = command[:, :2].norm(dim=-1)
+    b = (torch.atan2(command[:, 1], command[:, 0]) * gain).clamp(-math.pi, math.pi)
+    return torch.stack([d * torch.cos(b), d * torch.sin(b), command[:, 2]], -1)
+
+
 def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> tuple[list[dict], torch.Tensor, list]:
     """Step all envs until ``cfg.trials`` episodes ended; each env starts a new trial when its episode ends.
     Returns (per-trial records, code-use histogram, speed trace of ``cfg.trace_trial``)."""
@@ -136,6 +151,8 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
     torch.set_num_threads(1)
     with torch.inference_mode():
         while len(trials) < cfg.trials:
+            if model is not None and cfg.bearing_gain != 1.0:
+                obs["command"] = scaled_bearing(obs["command"], cfg.bearing_gain)
             if model is None:
                 act = teacher.act(obs, env.env)[:, None].float()
             elif cfg.decision == "latent_mean" and not cfg.sample:
@@ -216,6 +233,7 @@ def _document(
         "sampled": cfg.sample,
         "temperature": cfg.temperature if cfg.sample else None,
         "hold_steps": cfg.hold_steps,
+        "bearing_gain": cfg.bearing_gain,
         "speed_range_mps": list(task.speed_range),
         "decision": None if cfg.sample or policy == "teacher" else cfg.decision,
         "mode_sigma": cfg.mode_sigma if cfg.decision == "action_mode" and not cfg.sample else None,
