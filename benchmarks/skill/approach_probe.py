@@ -19,11 +19,10 @@ import argparse
 from collections import defaultdict
 
 import torch
-from probe_cli import probe_policies, run_probe
+from probe_cli import drive_student, heading_speed, run_probe
 
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.codebook_env import CodebookEnv
-from quadinspect.tasks import quat as Q
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
 ENDINGS = ("arrived", "timed_out", "fell")
@@ -41,37 +40,29 @@ def probe(args: argparse.Namespace) -> dict:
     pending: list[list[tuple[int, float, float, float]]] = [[] for _ in range(n)]
     sums: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0, 0.0, 0.0, 0.0, 0.0])
     episodes: dict[str, list[float]] = {k: [] for k in ENDINGS}
-    try:
-        e, obs = env.env, env.get_observations()
-        model, teacher = probe_policies(env, obs, args.checkpoint, args.scenario)
+    e = env.env
+
+    def record(label, code, teacher) -> None:
+        d, _, fwd = heading_speed(e)
+        yaw_rate, clip = e.ang_vel_body[:, 2], teacher.clip
+        for i in (d < args.near_m).nonzero().flatten().tolist():
+            pending[i].append((int(clip[i]), float(code[i] == label[i]), float(fwd[i]), float(yaw_rate[i])))
+
+    def finish(ex, teacher) -> None:
         kinds = teacher.bank.category
-        with torch.inference_mode():
-            for _ in range(args.steps):
-                label, _ = teacher.act_soft(obs, e, 0.1)
-                code = model.logits(obs).argmax(-1)
-                d = (e.target_xy - e.root_pos[:, :2]).norm(dim=-1)
-                yaw = Q.yaw_of(e.root_quat)
-                fwd = torch.cos(yaw) * e.lin_vel_world[:, 0] + torch.sin(yaw) * e.lin_vel_world[:, 1]
-                yaw_rate = e.ang_vel_body[:, 2]
-                clip = teacher.clip
-                for i in (d < args.near_m).nonzero().flatten().tolist():
-                    pending[i].append((int(clip[i]), float(code[i] == label[i]), float(fwd[i]), float(yaw_rate[i])))
-                obs, _, done, ex = env.step(code[:, None].float())
-                model.reset(done)
-                teacher.resync(torch.ones(n, dtype=torch.bool))  # the student moved the robot, not the teacher
-                if "done_ids" not in ex:
-                    continue
-                teacher.reset(ex["done_ids"])
-                for j, i in enumerate(ex["done_ids"].tolist()):
-                    end = "arrived" if ex["done_success"][j] else "fell" if ex["done_fell"][j] else "timed_out"
-                    episodes[end].append(float(ex["done_closest_m"][j]))
-                    for c, agree, f, w in pending[i]:
-                        s = sums[(end, kinds[c].split("_")[0])]
-                        s[0] += 1
-                        s[1] += agree
-                        s[2] += f
-                        s[3] += abs(w)
-                    pending[i] = []
+        for j, i in enumerate(ex["done_ids"].tolist()):
+            end = "arrived" if ex["done_success"][j] else "fell" if ex["done_fell"][j] else "timed_out"
+            episodes[end].append(float(ex["done_closest_m"][j]))
+            for c, agree, f, w in pending[i]:
+                s = sums[(end, kinds[c].split("_")[0])]
+                s[0] += 1
+                s[1] += agree
+                s[2] += f
+                s[3] += abs(w)
+            pending[i] = []
+
+    try:
+        drive_student(env, args, record, finish)
     finally:
         env.close()
     rows = [

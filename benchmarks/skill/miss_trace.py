@@ -15,11 +15,10 @@ import argparse
 import math
 
 import torch
-from probe_cli import probe_policies, run_probe
+from probe_cli import drive_student, heading_speed, run_probe
 
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.codebook_env import CodebookEnv
-from quadinspect.tasks import quat as Q
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
 
@@ -32,53 +31,45 @@ def probe(args: argparse.Namespace) -> dict:
     keep = int(round(args.last_s / 0.01))
     hist: list[list[tuple]] = [[] for _ in range(n)]
     misses = []
-    try:
-        e, obs = env.env, env.get_observations()
-        model, teacher = probe_policies(env, obs, args.checkpoint, args.scenario)
+    e = env.env
+
+    def record(label, code, teacher) -> None:
+        d, yaw, fwd = heading_speed(e)
+        to = e.target_xy - e.root_pos[:, :2]
+        bearing = torch.atan2(to[:, 1], to[:, 0]) - yaw
+        bearing = torch.atan2(torch.sin(bearing), torch.cos(bearing))
         kinds = teacher.bank.category
-        with torch.inference_mode():
-            for _ in range(args.steps):
-                teacher.act_soft(obs, e, 0.1)
-                code = model.logits(obs).argmax(-1)
-                to = e.target_xy - e.root_pos[:, :2]
-                d = to.norm(dim=-1)
-                yaw = Q.yaw_of(e.root_quat)
-                bearing = torch.atan2(to[:, 1], to[:, 0]) - yaw
-                bearing = torch.atan2(torch.sin(bearing), torch.cos(bearing))
-                fwd = torch.cos(yaw) * e.lin_vel_world[:, 0] + torch.sin(yaw) * e.lin_vel_world[:, 1]
-                for i in range(n):
-                    h = hist[i]
-                    h.append(
-                        (
-                            float(d[i]),
-                            float(bearing[i]),
-                            float(fwd[i]),
-                            float(e.ang_vel_body[i, 2]),
-                            kinds[int(teacher.clip[i])],
-                        )
-                    )
-                    if len(h) > keep:
-                        h.pop(0)
-                obs, _, done, ex = env.step(code[:, None].float())
-                model.reset(done)
-                teacher.resync(torch.ones(n, dtype=torch.bool))
-                if "done_ids" not in ex:
-                    continue
-                teacher.reset(ex["done_ids"])
-                for j, i in enumerate(ex["done_ids"].tolist()):
-                    if bool(ex["done_off_course"][j]) and float(ex["done_closest_m"][j]) < args.near_m:
-                        rows = hist[i][::10]
-                        misses.append(
-                            {
-                                "closest_m": round(float(ex["done_closest_m"][j]), 2),
-                                "v_cmd": round(float(ex["done_v_cmd"][j]), 2),
-                                "trace": [
-                                    f"d {r[0]:.2f} brg {math.degrees(r[1]):+.0f} v {r[2]:.2f} w {r[3]:+.2f} {r[4]}"
-                                    for r in rows
-                                ],
-                            }
-                        )
-                    hist[i] = []
+        for i in range(n):
+            h = hist[i]
+            h.append(
+                (
+                    float(d[i]),
+                    float(bearing[i]),
+                    float(fwd[i]),
+                    float(e.ang_vel_body[i, 2]),
+                    kinds[int(teacher.clip[i])],
+                )
+            )
+            if len(h) > keep:
+                h.pop(0)
+
+    def finish(ex, teacher) -> None:
+        for j, i in enumerate(ex["done_ids"].tolist()):
+            if bool(ex["done_off_course"][j]) and float(ex["done_closest_m"][j]) < args.near_m:
+                misses.append(
+                    {
+                        "closest_m": round(float(ex["done_closest_m"][j]), 2),
+                        "v_cmd": round(float(ex["done_v_cmd"][j]), 2),
+                        "trace": [
+                            f"d {r[0]:.2f} brg {math.degrees(r[1]):+.0f} v {r[2]:.2f} w {r[3]:+.2f} {r[4]}"
+                            for r in hist[i][::10]
+                        ],
+                    }
+                )
+            hist[i] = []
+
+    try:
+        drive_student(env, args, record, finish)
     finally:
         env.close()
     return {"scenario": args.scenario, "checkpoint": args.checkpoint or "shipped", "misses": misses}

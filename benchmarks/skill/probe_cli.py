@@ -8,9 +8,12 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
+import torch
+
 from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
 from quadinspect.rl.eval_skill import load_skill_policy
 from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher
+from quadinspect.tasks import quat as Q
 
 
 def run_probe(
@@ -49,3 +52,30 @@ def teacher_step(env: CodebookEnv, label, follower, teacher: MotionMatchingTeach
     if "done_ids" in ex:
         teacher.reset(ex["done_ids"])
     return obs
+
+
+def heading_speed(e) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(distance to the target [N], yaw [N], forward speed in the heading frame [N]) of a navigation env."""
+    d = (e.target_xy - e.root_pos[:, :2]).norm(dim=-1)
+    yaw = Q.yaw_of(e.root_quat)
+    return d, yaw, torch.cos(yaw) * e.lin_vel_world[:, 0] + torch.sin(yaw) * e.lin_vel_world[:, 1]
+
+
+def drive_student(env: CodebookEnv, args, record: Callable, finish: Callable) -> None:
+    """``args.steps`` steps with the student (``--checkpoint``'s most likely code) driving every env and
+    the teacher labelling its states: ``record(label, code, teacher)`` before each step,
+    ``finish(ex, teacher)`` after a step where episodes ended (``ex["done_ids"]``, the teacher not yet
+    reset: its clips are those of the episodes' last step)."""
+    e, obs = env.env, env.get_observations()
+    model, teacher = probe_policies(env, obs, args.checkpoint, args.scenario)
+    with torch.inference_mode():
+        for _ in range(args.steps):
+            label, _ = teacher.act_soft(obs, e, 0.1)
+            code = model.logits(obs).argmax(-1)
+            record(label, code, teacher)
+            obs, _, done, ex = env.step(code[:, None].float())
+            model.reset(done)
+            teacher.resync(torch.ones(env.num_envs, dtype=torch.bool))  # the student moved the robot
+            if "done_ids" in ex:
+                finish(ex, teacher)
+                teacher.reset(ex["done_ids"])
