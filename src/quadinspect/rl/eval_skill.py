@@ -151,7 +151,7 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
     torch.set_num_threads(1)
     with torch.inference_mode():
         while len(trials) < cfg.trials:
-            if model is not None and cfg.bearing_gain != 1.0:
+            if model is not None and cfg.bearing_gain != 1.0:  # the env builds a fresh obs every step
                 obs["command"] = scaled_bearing(obs["command"], cfg.bearing_gain)
             if model is None:
                 act = teacher.act(obs, env.env)[:, None].float()

@@ -345,7 +345,8 @@ class NavigationEnv:
         v_bar = (self.d0 - d) / elapsed
         arrived = d < cfg.success_radius_m
         r_dir, r_dis, r_vel = self._reward_terms(d, yaw, bearing, v_along, v_bar, arrived)
-        fell = self._fell()
+        off_course = self._off_course()
+        fell = self._tilted() | off_course
         terminated = fell | diverged | arrived
         w = cfg.rewards
         reward = w.direction * r_dir + w.distance * r_dis + w.speed * r_vel
@@ -371,7 +372,7 @@ class NavigationEnv:
             extras["done_distance_m"] = d[ids].clone()  # left to the target (where a failure stopped)
             extras["done_duration_s"] = elapsed[ids].clone()
             extras["done_closest_m"] = self.closest[ids].clone()
-            extras["done_off_course"] = self._off_course()[ids]  # of the falls: walked out of the course
+            extras["done_off_course"] = off_course[ids]  # of the falls: walked out of the course
             self._reset_envs(ids)
         self._obs = self._observe()
         return self._obs, reward, done, extras
@@ -397,9 +398,10 @@ class NavigationEnv:
         r_dis = reward_distance_progress(d_back - d, self.v_cmd, k.float() * self.dt)
         return r_dir, r_dis, reward_speed(v_along, self.v_cmd) + cfg.arrival_bonus_steps * r_arrive
 
-    def _fell(self) -> torch.Tensor:
-        """Tilted past ``max_tilt_rad``, or out of the scenario's walkable area (the ground may end there)."""
-        return (Q.tilt_angle(self.root_quat) > self.cfg.max_tilt_rad) | self._off_course()
+    def _tilted(self) -> torch.Tensor:
+        """[N] bool: tilted past ``max_tilt_rad``. A fall is this, or leaving the scenario's walkable area
+        (:meth:`_off_course`; the ground may end there)."""
+        return Q.tilt_angle(self.root_quat) > self.cfg.max_tilt_rad
 
     def _off_course(self) -> torch.Tensor:
         """[N] bool: the root is outside the scenario's walkable area (an ending counted as a fall)."""
