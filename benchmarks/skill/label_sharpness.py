@@ -21,6 +21,7 @@ from probe_cli import probe_policies, run_probe, teacher_step
 
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.codebook_env import CodebookEnv
+from quadinspect.rl.motion_matching import soft_labels
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
 
@@ -41,15 +42,14 @@ def probe(args: argparse.Namespace) -> dict:
                 label, _ = teacher.act_soft(obs, e, 0.1)  # advances the teacher by one step
                 if t % args.every == 0:
                     z_e = teacher.last_latent
-                    d = torch.cdist(z_e, prim.codebook).square()
                     proprio = obs["proprio"][:, : prim.proprio_dim]
-                    n, k = d.shape
+                    n, k = len(z_e), len(codes)
                     # every code decoded on every env's proprioception: [N, K, A]
                     acts = prim.decode(codes.repeat(n), proprio.repeat_interleave(k, 0)).view(n, k, -1)
                     own = acts[torch.arange(n), label]
                     dist = (acts - own[:, None]).norm(dim=-1)
                     for f in args.factors:
-                        q = torch.softmax(-d / (f * d.min(-1).values.mean().clamp(min=1e-6)), -1)
+                        q = soft_labels(z_e, prim.codebook, f)
                         s = stats[f]
                         s["entropy"] += float(-(q * q.clamp(min=1e-12).log()).sum(-1).mean())
                         s["own_code_mass"] += float(q[torch.arange(n), label].mean())

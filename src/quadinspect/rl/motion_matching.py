@@ -41,6 +41,14 @@ WALK_LEVEL_MPS = 0.5
 """Speed level of the ramp's start (m/s): the forward gait nearest it is a walk."""
 
 
+def soft_labels(z_e: torch.Tensor, codebook: torch.Tensor, temperature: float) -> torch.Tensor:
+    """[N, K] q_k ∝ exp(−‖z_e − e_k‖² / τ) over the codebook [K, D], τ = ``temperature`` × the batch's mean
+    squared distance to the nearest code (:meth:`MotionMatchingTeacher.act_soft`)."""
+    d = torch.cdist(z_e, codebook).square()
+    tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
+    return torch.softmax(-d / tau, dim=-1)
+
+
 @dataclass(kw_only=True)
 class MotionMatchingConfig:
     """Rules of the scripted teacher."""
@@ -397,9 +405,7 @@ class MotionMatchingTeacher:
         z_e = self.net.encode(proprio, ref)
         self.last_latent = z_e
         _, idx = self.net.quantize(z_e)
-        d = torch.cdist(z_e, self.net.codebook).square()
-        tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
-        return idx, torch.softmax(-d / tau, dim=-1)
+        return idx, soft_labels(z_e, self.net.codebook, temperature)
 
     def approach_cue(self, command: torch.Tensor) -> None:
         """Cap the speed level at a walk where the target of ``command`` [N, 3] (heading frame, before any
