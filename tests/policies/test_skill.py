@@ -12,7 +12,10 @@ from quadinspect.policies.skill import (
     SkillModel,
     action_mode_code,
     latent_mean_code,
+    target_features,
 )
+
+GROUPS = {"actor": ["proprio", "command", "height_map", "depth", "rays"]}
 
 
 def _obs(n: int = 3) -> TensorDict:
@@ -137,3 +140,39 @@ def test_action_mode_code_picks_the_code_in_the_densest_group_of_decoded_actions
     assert action_mode_code(logits, decode, proprio, top=5, sigma=0.5).tolist()[0] in (1, 2, 3)
     # a kernel far narrower than the group's spread falls back to the most likely code
     assert action_mode_code(logits, decode, proprio, top=5, sigma=1e-3).tolist() == [0, 0]
+
+
+def test_target_features_are_the_bearing_unit_vector_and_a_proximity():
+    cmd = torch.tensor([[3.0, 4.0, 1.0], [0.0, -0.5, 2.0], [-2.0, 0.0, 0.5]])
+    f = target_features(cmd)
+    assert torch.allclose(f[:, :2], torch.tensor([[0.6, 0.8], [0.0, -1.0], [-1.0, 0.0]]))
+    assert torch.allclose(f[:, 2], torch.exp(-torch.tensor([5.0, 0.5, 2.0])))
+    assert torch.isfinite(target_features(torch.zeros(1, 3))).all()  # at the target itself
+
+
+def _categorical(obs, **kw) -> SkillModel:
+    dist = {"class_name": CategoricalDistribution, "num_codes": 256}
+    return SkillModel(obs, GROUPS, "actor", 1, distribution_cfg=dist, **kw)
+
+
+def test_target_feature_columns_start_at_zero_and_load_both_ways():
+    torch.manual_seed(0)
+    obs = _obs()
+    old = _categorical(obs)
+    for p in old.parameters():  # a trained-looking network: non-trivial logits
+        p.data.normal_(0, 0.1)
+    new = _categorical(obs, target_features=True)
+    new.load_state_dict(old.state_dict())  # warm start: the columns stay zero, the logits are the old ones
+    assert torch.equal(new.target_fc.weight, torch.zeros(256, 3))
+    old.eval(), new.eval()
+    assert torch.allclose(old.logits(obs), new.logits(obs), atol=1e-6)
+    new.reset(), old.reset()
+    new.target_fc.weight.data.normal_(0, 1.0)  # once they learn, the bearing moves the logits
+    flipped = obs.clone()
+    flipped["command"][:, 1] *= -1
+    assert not torch.allclose(new.logits(obs), new.logits(flipped), atol=1e-3)
+    plain = _categorical(obs)  # a checkpoint with the columns turns them on where it is loaded
+    plain.load_state_dict(new.state_dict())
+    assert plain.target_fc is not None and torch.equal(plain.target_fc.weight, new.target_fc.weight)
+    plain.eval(), new.reset(), plain.reset()
+    assert torch.allclose(plain.logits(obs), new.logits(obs), atol=1e-6)

@@ -432,3 +432,24 @@ def test_spin_weight_needs_soft_labels(tiny_primitive: Path, tmp_path: Path):
     cfg.prior.spin_label_weight, cfg.prior.label_temperature = 3.0, 0.0
     with pytest.raises(QuadinspectError, match="spin_label_weight"):
         _start(cfg, tmp_path / "prior", resume=False)
+
+
+def test_target_features_warm_start_learns_the_new_columns_and_resumes(tiny_primitive: Path, tmp_path: Path):
+    """--prior.target-features from a checkpoint without them: the columns start at zero, DAgger moves
+    them (they are in the optimiser), the checkpoint keeps them, and a resume without the flag goes on
+    with them (they come with the weights)."""
+    from quadinspect.policies.skill import TARGET_FEATURE_KEY
+
+    cfg = SkillTrainConfig(out=str(tmp_path / "a"), primitive=str(tiny_primitive), save_every=1, stage="prior")
+    cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1
+    first = Path(train_skill(cfg)["prior"])
+    assert TARGET_FEATURE_KEY not in torch.load(first, weights_only=False)["student_state_dict"]
+    cfg.out, cfg.prior.init_checkpoint, cfg.prior.target_features = str(tmp_path / "b"), str(first), True
+    second = Path(train_skill(cfg)["prior"])
+    w = torch.load(second, weights_only=False)["student_state_dict"][TARGET_FEATURE_KEY]
+    assert w.shape == (256, 3) and w.abs().sum() > 0
+    cfg.prior.target_features, cfg.prior.iterations = False, 2
+    train_skill(cfg, resume=True)
+    d = torch.load(second, weights_only=False)
+    assert d["iter"] == 2 and not torch.equal(d["student_state_dict"][TARGET_FEATURE_KEY], w)

@@ -9,6 +9,11 @@ Exteroception arrives flattened (rsl-rl's storage handles 1-D observation groups
 * l_t = the three embeddings concatenated; [s^p, s^c, l_t] → FC 256 → LSTM 32 → FC → 256 logits: a
   categorical distribution over the frozen primitive's codebook. A sampled index is decoded by the
   frozen primitive (:mod:`quadinspect.policies.primitive`) into joint targets.
+* optional (``target_features``, off in the paper's network): three features of s^c — the unit vector
+  toward the target and a proximity exp(−d / 1 m) (:func:`target_features`) — enter the same FC 256
+  through their own bias-free columns. The normalised (x, y) of s^c carry the bearing only weakly
+  near the target (normalised by a spread of metres), where the students miss it
+  (``docs/skill_log.md``). The columns start at zero, so a checkpoint without them loads unchanged.
 
 The value head (critic) is a second network of the same architecture with one output: it has its own
 perception and LSTM, so value learning never perturbs the policy's features.
@@ -33,6 +38,19 @@ from tensordict import TensorDict
 
 EXTEROCEPTION: tuple[str, ...] = ("height_map", "depth", "rays")
 """Observation groups that go through the perception encoder; every other group is a flat vector."""
+TARGET_FEATURE_KEY = "target_fc.weight"
+"""State-dict key of the target-feature columns: a checkpoint holding it was trained with them."""
+PROXIMITY_SCALE_M = 1.0
+"""Length scale of the proximity feature exp(−d / scale): ≈ 1 within a metre of the target, ≈ 0 beyond 4 m."""
+
+
+def target_features(command: torch.Tensor) -> torch.Tensor:
+    """``[..., 3]`` from s^c ``[..., ≥2]`` (target x, y in the heading frame, m): cos and sin of the
+    target's bearing and exp(−d / ``PROXIMITY_SCALE_M``), all bounded, so they need no normaliser."""
+    xy = command[..., :2]
+    d = torch.linalg.vector_norm(xy, dim=-1, keepdim=True)
+    unit = xy / d.clamp(min=1e-3)
+    return torch.cat((unit, torch.exp(-d / PROXIMITY_SCALE_M)), dim=-1)
 
 
 class CategoricalDistribution(Distribution):
@@ -170,6 +188,7 @@ class SkillModel(nn.Module):
         rnn_hidden_dim: int = 32,
         obs_normalization: bool = True,
         distribution_cfg: dict | None = None,
+        target_features: bool = False,
     ) -> None:
         super().__init__()
         groups = obs_groups[obs_set]
@@ -181,6 +200,9 @@ class SkillModel(nn.Module):
         self.obs_normalizer = EmpiricalNormalization(self.vec_dim) if obs_normalization else nn.Identity()
         self.perception = PerceptionEncoder(height_shape, depth_shape, num_rays)
         self.fc = nn.Sequential(nn.Linear(self.vec_dim + self.perception.out_dim, fc_dim), nn.ELU())
+        self.target_fc: nn.Linear | None = None
+        if target_features:
+            self.enable_target_features()
         self.rnn = RNN(fc_dim, rnn_hidden_dim, 1, "lstm")
         if distribution_cfg is not None:
             dist_class, dist_cfg = resolve_class(distribution_cfg)
@@ -194,11 +216,31 @@ class SkillModel(nn.Module):
             nn.init.normal_(self.head.weight, std=0.01)
             nn.init.zeros_(self.head.bias)
 
+    def enable_target_features(self) -> None:
+        """Add the target-feature columns (zero: the network's output is unchanged until they learn)."""
+        if self.target_fc is None:
+            lin = self.fc[0]
+            self.target_fc = nn.Linear(3, lin.out_features, bias=False)
+            nn.init.zeros_(self.target_fc.weight)
+
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
+        """As :meth:`nn.Module.load_state_dict`, and: a state with target-feature columns turns them on
+        here; a state without them, loaded into a network that has them, leaves them at zero (a warm
+        start from a checkpoint trained without them behaves exactly as that checkpoint)."""
+        if TARGET_FEATURE_KEY in state_dict:
+            self.enable_target_features()
+        elif self.target_fc is not None:
+            state_dict = {**state_dict, TARGET_FEATURE_KEY: torch.zeros_like(self.target_fc.weight)}
+        return super().load_state_dict(state_dict, strict=strict, assign=assign)
+
     # --- rsl-rl model interface -------------------------------------------------------------------------
     def _features(self, obs: TensorDict) -> torch.Tensor:
         vec = self.obs_normalizer(torch.cat([obs[g] for g in self.vector_groups], dim=-1))
         per = self.perception(obs["height_map"], obs["depth"], obs["rays"])
-        return self.fc(torch.cat((vec, per), dim=-1))
+        pre = self.fc[0](torch.cat((vec, per), dim=-1))
+        if self.target_fc is not None:
+            pre = pre + self.target_fc(target_features(obs["command"]))
+        return self.fc[1](pre)
 
     def forward(
         self,

@@ -72,13 +72,20 @@ class CodebookEnv(_WrapsEnv):
         self.env.close()
 
 
-def make_skill_model(obs: TensorDict, critic: bool = False) -> SkillModel:
-    """The skill network (actor: logits over the 256 codes) or its critic (one value)."""
+def make_skill_model(obs: TensorDict, critic: bool = False, target_features: bool = False) -> SkillModel:
+    """The skill network (actor: logits over the 256 codes) or its critic (one value); ``target_features``
+    adds the actor's target-feature columns (:func:`~quadinspect.policies.skill.target_features`; loading a
+    checkpoint that has them adds them too)."""
     groups = {"actor": ACTOR_GROUPS, "critic": CRITIC_GROUPS}
     if critic:
         return SkillModel(obs, groups, "critic", 1)
     return SkillModel(
-        obs, groups, "actor", 1, distribution_cfg={"class_name": CategoricalDistribution, "num_codes": 256}
+        obs,
+        groups,
+        "actor",
+        1,
+        distribution_cfg={"class_name": CategoricalDistribution, "num_codes": 256},
+        target_features=target_features,
     )
 
 

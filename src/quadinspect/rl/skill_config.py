@@ -105,6 +105,13 @@ class SkillPriorConfig:
     noise (±6 points). Measured (d = 0.98, 50 held-out trials, student / average): holes v6 100: 2 / 8%,
     200: 32 / 16%; holes v10 150: 50 / 40%, 300: 8 / 36% — it softens the dips but is not better on the
     whole, so it is off by default."""
+    target_features: bool = False
+    """Give the student's FC layer the target's bearing (unit vector) and proximity exp(−d / 1 m) as three
+    more inputs (:func:`~quadinspect.policies.skill.target_features`), zero-initialised, so a warm start
+    from a checkpoint without them starts as that checkpoint. Why: the students' largest holes failure is
+    a near miss — they pass the target 0.5–1 m off, or stand by it facing away and walk off, where the
+    teacher turns toward it (``benchmarks/skill/miss_trace.py``) — and the normalised (x, y) of s^c show
+    the bearing only weakly there. Off by default: the paper's network has no such inputs."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
     init_checkpoint: str = ""
     """Start the student from this skill network (a ``prior.pt``, or a PPO ``skill.pt`` / ``model_N.pt``:

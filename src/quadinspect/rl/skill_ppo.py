@@ -17,7 +17,7 @@ import torch.nn.functional as F
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
-from quadinspect.policies.skill import CategoricalDistribution, SkillModel
+from quadinspect.policies.skill import TARGET_FEATURE_KEY, CategoricalDistribution, SkillModel
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.codebook_env import (
     ACTOR_GROUPS,
@@ -101,8 +101,9 @@ class PriorPull:
         return out
 
 
-def make_skill_ppo(env, ppo: SkillPPOConfig):
-    """rsl-rl PPO with the skill network as actor (categorical over codes) and critic."""
+def make_skill_ppo(env, ppo: SkillPPOConfig, target_features: bool = False):
+    """rsl-rl PPO with the skill network as actor (categorical over codes; ``target_features``: with the
+    target-feature columns, as the actor it starts from) and critic."""
     import contextlib
     import io
 
@@ -122,6 +123,7 @@ def make_skill_ppo(env, ppo: SkillPPOConfig):
         "actor": {
             "class_name": SkillModel,
             "distribution_cfg": {"class_name": CategoricalDistribution, "num_codes": 256},
+            "target_features": target_features,
         },
         "critic": {"class_name": SkillModel},
         "obs_groups": {"actor": ACTOR_GROUPS, "critic": CRITIC_GROUPS},
@@ -195,7 +197,7 @@ def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
                     "--ppo.kl-coef needs the prior (run --stage prior first) or --ppo.init-checkpoint"
                 )
             env = PriorLogits(env, _frozen_reference(base.get_observations(), initial))
-        alg = make_skill_ppo(env, pc)
+        alg = make_skill_ppo(env, pc, target_features=initial is not None and TARGET_FEATURE_KEY in initial)
     except BaseException:
         base.close()
         raise

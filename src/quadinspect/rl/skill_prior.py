@@ -24,11 +24,12 @@ import torch.nn.functional as F
 
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
-from quadinspect.policies.skill import SkillModel
+from quadinspect.policies.skill import TARGET_FEATURE_KEY, SkillModel
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.codebook_env import (
     AVERAGE_KEY,
     PRIMITIVE_KEY,
+    SKILL_WEIGHT_KEYS,
     CodebookEnv,
     load_skill_weights,
     make_skill_model,
@@ -261,9 +262,15 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     env = CodebookEnv(
         NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed)), load_primitive(cfg.primitive or None)
     )
+    ckpt = newest_checkpoint(out / "checkpoints") if resume else None
     try:
+        d = load_checkpoint(ckpt, ("student_state_dict", "iter")) if ckpt is not None else None
+        start = d["student_state_dict"] if d is not None else _init_weights(pc.init_checkpoint)
         teacher = teacher_for(env.env, cfg.primitive or None, pc.teacher)
-        student = make_skill_model(env.get_observations())
+        # the target-feature columns are built with the network (not added by the load) wherever the
+        # weights it starts from have them, so the optimiser's parameter order is the same on every resume
+        features = pc.target_features or (start is not None and TARGET_FEATURE_KEY in start)
+        student = make_skill_model(env.get_observations(), target_features=features)
     except BaseException:
         env.close()
         raise
@@ -271,8 +278,7 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     p = _Prior(
         env, teacher, student, opt, torch.Generator().manual_seed(cfg.seed + 7), SequenceReplay(pc.replay_rollouts), pc
     )
-    ckpt = newest_checkpoint(out / "checkpoints") if resume else None
-    if ckpt is None:
+    if d is None:
         fresh_stage(out)
         if pc.init_checkpoint:
             # no primitive check: DAgger relabels every step, so a network trained on another primitive
@@ -281,7 +287,6 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
         p.average = copy.deepcopy(student) if pc.ema_decay > 0 else None
         _watch_stalls(p)
         return p, 0, 0.0, 0
-    d = load_checkpoint(ckpt, ("student_state_dict", "iter"))
     student.load_state_dict(d["student_state_dict"])
     if pc.ema_decay > 0:  # the average continues (or starts from the student where none was kept)
         p.average = copy.deepcopy(student)
@@ -291,6 +296,14 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
         g["lr"] = pc.learning_rate
     _watch_stalls(p)
     return p, d["iter"], d["wall_s"], d["env_steps"]
+
+
+def _init_weights(path: str) -> dict | None:
+    """The skill-network weights of ``init_checkpoint`` (None when there is none)."""
+    if not path:
+        return None
+    d = load_checkpoint(Path(path))
+    return next((d[k] for k in SKILL_WEIGHT_KEYS if isinstance(d.get(k), dict)), None)
 
 
 def _watch_stalls(p: _Prior) -> None:
