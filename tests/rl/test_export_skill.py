@@ -71,3 +71,24 @@ def test_refuses_what_is_not_a_skill_checkpoint(tmp_path: Path):
     (tmp_path / "file").write_text("")
     with pytest.raises(QuadinspectError, match="not a directory"):
         export_skill(PRIOR, tmp_path / "file")
+
+
+def test_a_network_with_target_features_exports_them_inside_the_graph(tmp_path: Path):
+    """The target-feature columns (bearing, proximity) are part of the exported step: the parity check
+    passes with them far from zero, and the metadata says the features are computed inside."""
+    from quadinspect.policies.skill import TARGET_FEATURE_KEY
+
+    d = torch.load(PRIOR, weights_only=False)
+    state = dict(d["student_state_dict"])
+    state[TARGET_FEATURE_KEY] = torch.randn(256, 3, generator=torch.Generator().manual_seed(0))
+    d["student_state_dict"] = state
+    ckpt = tmp_path / "tf.pt"
+    torch.save(d, ckpt)
+    out = tmp_path / "onnx"
+    export_skill(ckpt, out)
+    export_skill(PRIOR, tmp_path / "onnx_plain")
+    doc = json.loads((out / METADATA_FILE).read_text())
+    assert doc["check"]["code_agreement"] == 1.0 and doc["check"]["actions_max_abs_diff"] < 1e-4
+    assert "exp(-d / 1.0 m)" in doc["observation"]["target_features"]
+    assert load_skill_network(ckpt)[0].target_fc is not None and load_skill_network(PRIOR)[0].target_fc is None
+    assert json.loads((tmp_path / "onnx_plain" / METADATA_FILE).read_text())["observation"]["target_features"] is None

@@ -37,7 +37,7 @@ from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import atomic_path, save_npy, staged_dir, write_json
 from quadinspect.policies.checkpoint import load_checkpoint
 from quadinspect.policies.primitive import PRIMITIVE_KIND, load_vqvae, primitive_fingerprint, shipped_primitive_path
-from quadinspect.policies.skill import SkillModel
+from quadinspect.policies.skill import PROXIMITY_SCALE_M, SkillModel
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.rl.codebook_env import ACTOR_GROUPS, check_primitive, make_skill_model
 from quadinspect.rl.export import display_path, export_metadata
@@ -126,6 +126,11 @@ def skill_metadata(model: SkillModel, net: VQVAEPolicy, prim_meta: dict, d: dict
                 "first); command = target (x, y) in the heading frame (m) and the speed command (m/s); "
                 "height_map is surface − root (m), depth and rays are distances (m)",
                 "normalizer": {"applied_inside_onnx": True},
+                "target_features": (
+                    f"inside the ONNX graph: (x, y) / d and exp(-d / {PROXIMITY_SCALE_M} m) of the command's target"
+                    if model.target_fc is not None
+                    else None
+                ),
             },
             "recurrent_state": {
                 "inputs": ["h", "c"],
