@@ -447,8 +447,11 @@ def test_target_features_warm_start_learns_the_new_columns_and_resumes(tiny_prim
     assert TARGET_FEATURE_KEY not in torch.load(first, weights_only=False)["student_state_dict"]
     cfg.out, cfg.prior.init_checkpoint, cfg.prior.target_features = str(tmp_path / "b"), str(first), True
     second = Path(train_skill(cfg)["prior"])
-    w = torch.load(second, weights_only=False)["student_state_dict"][TARGET_FEATURE_KEY]
+    d = torch.load(second.parent / "checkpoints" / "model_1.pt", weights_only=False)
+    w = d["student_state_dict"][TARGET_FEATURE_KEY]
     assert w.shape == (256, 3) and w.abs().sum() > 0
+    # the new columns learn in their own group, at their own rate
+    assert [g["lr"] for g in d["optimizer_state_dict"]["param_groups"]] == [cfg.prior.learning_rate, 1e-3]
     cfg.prior.target_features, cfg.prior.iterations = False, 2
     train_skill(cfg, resume=True)
     d = torch.load(second, weights_only=False)

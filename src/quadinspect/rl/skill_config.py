@@ -112,6 +112,11 @@ class SkillPriorConfig:
     a near miss — they pass the target 0.5–1 m off, or stand by it facing away and walk off, where the
     teacher turns toward it (``benchmarks/skill/miss_trace.py``) — and the normalised (x, y) of s^c show
     the bearing only weakly there. Off by default: the paper's network has no such inputs."""
+    target_features_lr: float = 1e-3
+    """Learning rate of the target-feature columns (0 = ``learning_rate``). A warm start fine-tunes at
+    1e-4, where Adam moves each new weight by ≈ 1e-4 a step: after 75 iterations (1200 steps) of holes v26
+    the three columns had norms 0.03–0.28 against 1.9–6.3 for the command's own columns, too small to
+    change a decision."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
     init_checkpoint: str = ""
     """Start the student from this skill network (a ``prior.pt``, or a PPO ``skill.pt`` / ``model_N.pt``:

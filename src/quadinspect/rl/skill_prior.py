@@ -274,7 +274,7 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     except BaseException:
         env.close()
         raise
-    opt = torch.optim.Adam(student.parameters(), lr=pc.learning_rate)
+    opt = torch.optim.Adam(_param_groups(student, pc))
     p = _Prior(
         env, teacher, student, opt, torch.Generator().manual_seed(cfg.seed + 7), SequenceReplay(pc.replay_rollouts), pc
     )
@@ -292,10 +292,21 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
         p.average = copy.deepcopy(student)
         p.average.load_state_dict(d.get(AVERAGE_KEY, d["student_state_dict"]))
     opt.load_state_dict(d["optimizer_state_dict"])
-    for g in opt.param_groups:  # a resumed run may change the learning rate from the command line
-        g["lr"] = pc.learning_rate
+    for g, want in zip(opt.param_groups, _param_groups(student, pc), strict=True):
+        g["lr"] = want["lr"]  # a resumed run may change the learning rates from the command line
     _watch_stalls(p)
     return p, d["iter"], d["wall_s"], d["env_steps"]
+
+
+def _param_groups(student: SkillModel, pc: SkillPriorConfig) -> list[dict]:
+    """Adam's parameter groups: the network at ``learning_rate``, and its target-feature columns (where it
+    has them) in a group of their own at ``target_features_lr``."""
+    extra = list(student.target_fc.parameters()) if student.target_fc is not None else []
+    rest = [q for q in student.parameters() if all(q is not e for e in extra)]
+    groups = [{"params": rest, "lr": pc.learning_rate}]
+    if extra:
+        groups.append({"params": extra, "lr": pc.target_features_lr or pc.learning_rate})
+    return groups
 
 
 def _init_weights(path: str) -> dict | None:
