@@ -1,4 +1,4 @@
-out: runs/skill/holes_v19
+out: runs/skill/holes_v27_tf_lr
 primitive: ''
 save_every: 25
 keep: 30
@@ -90,7 +90,10 @@ prior:
   stall_recover_s: 2.0
   stagger_s: 20.0
   label_temperature: 0.1
+  spin_label_weight: 1.0
   ema_decay: 0.0
+  target_features: true
+  target_features_lr: 0.001
   teacher:
     spin_bearing_rad: 0.9
     turn_bearing_rad: 0.25
@@ -125,7 +128,8 @@ prior:
     slope_gait: none
     slope_gait_deg: 5.0
     use_turn_clips: false
-  init_checkpoint: checkpoints/skill/holes_v11/prior/checkpoints/model_350.pt
+    approach_walk_m: 0.0
+  init_checkpoint: checkpoints/skill/holes_v19/prior/checkpoints/model_150.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
