@@ -107,23 +107,36 @@ def check_primitive(d: dict, fingerprint: str, path: Path | str) -> None:
         )
 
 
-def load_skill_weights(
-    model: SkillModel, path: Path, keys: tuple[str, ...] = SKILL_WEIGHT_KEYS, primitive: FrozenPrimitive | None = None
-) -> None:
-    """Load the skill-network weights of checkpoint ``path`` into ``model``: the first of ``keys`` it holds
-    (a PPO checkpoint's actor, a prior's student); a clear error when it holds none, they do not fit, or
-    they were trained on another ``primitive`` than the given one."""
+def read_skill_weights(
+    path: Path, keys: tuple[str, ...] = SKILL_WEIGHT_KEYS, primitive: FrozenPrimitive | None = None
+) -> dict:
+    """The skill-network weights of checkpoint ``path``: the first of ``keys`` it holds (a PPO checkpoint's
+    actor, a prior's student); a clear error when it holds none or was trained on another ``primitive``
+    than the given one."""
     d = load_checkpoint(path)
     if primitive is not None:
         check_primitive(d, primitive.fingerprint(), path)
     state = next((d[k] for k in keys if isinstance(d.get(k), dict)), None)
     if state is None:
         raise QuadinspectError(f"{path}: not a skill checkpoint (none of {list(keys)})")
+    return state
+
+
+def apply_skill_weights(model: SkillModel, state: dict, path: Path) -> None:
+    """Load ``state`` (read from ``path``) into ``model``; a clear error when the weights do not fit."""
     try:
         model.load_state_dict(state)
     except (RuntimeError, KeyError, TypeError, AttributeError) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise QuadinspectError(f"{path}: its weights do not fit the skill network of this task ({first[:200]})") from e
+
+
+def load_skill_weights(
+    model: SkillModel, path: Path, keys: tuple[str, ...] = SKILL_WEIGHT_KEYS, primitive: FrozenPrimitive | None = None
+) -> None:
+    """Load the skill-network weights of checkpoint ``path`` into ``model`` (:func:`read_skill_weights`,
+    then :func:`apply_skill_weights`)."""
+    apply_skill_weights(model, read_skill_weights(path, keys, primitive), path)
 
 
 def teacher_for(

@@ -29,10 +29,10 @@ from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_c
 from quadinspect.rl.codebook_env import (
     AVERAGE_KEY,
     PRIMITIVE_KEY,
-    SKILL_WEIGHT_KEYS,
     CodebookEnv,
-    load_skill_weights,
+    apply_skill_weights,
     make_skill_model,
+    read_skill_weights,
     teacher_for,
 )
 from quadinspect.rl.motion_matching import MotionMatchingTeacher
@@ -265,12 +265,19 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     ckpt = newest_checkpoint(out / "checkpoints") if resume else None
     try:
         d = load_checkpoint(ckpt, ("student_state_dict", "iter")) if ckpt is not None else None
-        start = d["student_state_dict"] if d is not None else _init_weights(pc.init_checkpoint)
+        if d is not None:
+            start = d["student_state_dict"]
+        else:  # read once, before the network is built: its columns follow the weights it starts from
+            start = read_skill_weights(Path(pc.init_checkpoint)) if pc.init_checkpoint else None
         teacher = teacher_for(env.env, cfg.primitive or None, pc.teacher)
         # the target-feature columns are built with the network (not added by the load) wherever the
         # weights it starts from have them, so the optimiser's parameter order is the same on every resume
         features = pc.target_features or (start is not None and TARGET_FEATURE_KEY in start)
         student = make_skill_model(env.get_observations(), target_features=features)
+        if d is None and start is not None:
+            # no primitive check: DAgger relabels every step, so a network trained on another primitive
+            # (a retrained vocabulary) is a fair start for its perception and memory
+            apply_skill_weights(student, start, Path(pc.init_checkpoint))
     except BaseException:
         env.close()
         raise
@@ -280,10 +287,6 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
     )
     if d is None:
         fresh_stage(out)
-        if pc.init_checkpoint:
-            # no primitive check: DAgger relabels every step, so a network trained on another primitive
-            # (a retrained vocabulary) is a fair start for its perception and memory
-            load_skill_weights(student, Path(pc.init_checkpoint))
         p.average = copy.deepcopy(student) if pc.ema_decay > 0 else None
         _watch_stalls(p)
         return p, 0, 0.0, 0
@@ -307,14 +310,6 @@ def _param_groups(student: SkillModel, pc: SkillPriorConfig) -> list[dict]:
     if extra:
         groups.append({"params": extra, "lr": pc.target_features_lr or pc.learning_rate})
     return groups
-
-
-def _init_weights(path: str) -> dict | None:
-    """The skill-network weights of ``init_checkpoint`` (None when there is none)."""
-    if not path:
-        return None
-    d = load_checkpoint(Path(path))
-    return next((d[k] for k in SKILL_WEIGHT_KEYS if isinstance(d.get(k), dict)), None)
 
 
 def _watch_stalls(p: _Prior) -> None:
