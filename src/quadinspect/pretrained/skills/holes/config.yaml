@@ -74,7 +74,7 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 250
+  iterations: 350
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
