@@ -186,6 +186,23 @@ def test_prior_can_start_from_a_skill_checkpoint(tiny_primitive: Path, tmp_path:
         train_skill(cfg)
 
 
+def test_a_bad_init_checkpoint_is_refused_before_the_run_folder_is_touched(tiny_primitive: Path, tmp_path: Path):
+    """--prior.init-checkpoint naming a file with no skill weights is a clear error raised before the new
+    stage clears the folder: the earlier run's prior and progress log are still there."""
+    cfg = SkillTrainConfig(out=str(tmp_path / "a"), primitive=str(tiny_primitive), save_every=1, stage="prior")
+    cfg.task = NavigationConfig(num_envs=4, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.iterations, cfg.prior.num_steps_per_env, cfg.prior.epochs = 1, 4, 1
+    first = Path(train_skill(cfg)["prior"])
+    log = first.parent / "progress.jsonl"
+    before = (first.read_bytes(), log.read_text())
+    bad = tmp_path / "not_a_skill.pt"
+    torch.save({"kind": "something else", "weights": torch.zeros(3)}, bad)
+    cfg.prior.init_checkpoint = str(bad)
+    with pytest.raises(QuadinspectError, match="not_a_skill.pt: not a skill checkpoint"):
+        train_skill(cfg)
+    assert (first.read_bytes(), log.read_text()) == before
+
+
 def test_a_skill_trained_on_one_primitive_is_refused_with_another(tiny_primitive: Path, tmp_path: Path):
     """Skill checkpoints record the primitive's fingerprint: continuing, evaluating or driving a mission
     with another primitive (whose code indices mean other motions) is a clear error naming the file."""
