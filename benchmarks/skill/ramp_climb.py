@@ -1,7 +1,7 @@
 """Can the vocabulary climb a ramp? The teacher on smooth hills of one incline each.
 
     .venv/bin/python benchmarks/skill/ramp_climb.py [--slopes 0 3 5 7 10 13] [--speeds 0.5 1.0 2.0]
-        [--friction 0.7] [--seconds 45] [--json FILE]
+        [--friction 0.7] [--seconds 45] [--primitive FILE] [--json FILE]
 
 One env per (slope, speed): the rough scenario's trapezoid hill (2 m lead-in, 4 m climb, 2 m plateau,
 4 m descent) with no noise on it, foot friction ``--friction`` (the skills train on 0.2–0.7), the
@@ -10,6 +10,8 @@ slope) driving. Reports, per env, whether it arrived or fell, how far up the cli
 the course from the foot of the ramp, its farthest point) and where it was when it arrived, fell or
 ran out of time. With the rough skill's failures all on inclines above ≈ 5°
 (`pretrained/skills/rough/eval.json`), this separates the gait's reach from the perception's.
+``--primitive`` swaps in another primitive checkpoint (default: the shipped one), e.g. one imitated
+on inclined ground (``quadinspect train primitive --task.incline-share …``).
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ def probe(args: argparse.Namespace) -> dict:
     n = len(cases)
     sim = dataclasses.replace(skill_sim_config(n), foot_friction_range=(args.friction, args.friction))
     task = NavigationConfig(scenario="rough", num_envs=n, seed=1, world_refresh_prob=0.0, sim=sim)
-    env = CodebookEnv(_Hills(task), load_primitive(None))
+    env = CodebookEnv(_Hills(task), load_primitive(args.primitive))
     e = env.env
     e.v_cmd[:] = torch.tensor([v for _, v in cases])
     d0 = (e.target_xy - e.root_pos[:, :2]).norm(dim=-1)
@@ -94,7 +96,13 @@ def probe(args: argparse.Namespace) -> dict:
         }
         for i, (s, v) in enumerate(cases)
     ]
-    return {"friction": args.friction, "climb_m": 4.0, "seconds": args.seconds, "episodes": rows}
+    return {
+        "friction": args.friction,
+        "climb_m": 4.0,
+        "seconds": args.seconds,
+        "primitive": args.primitive or "shipped",
+        "episodes": rows,
+    }
 
 
 def _extra(ap: argparse.ArgumentParser) -> None:
@@ -102,6 +110,7 @@ def _extra(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--speeds", type=float, nargs="+", default=[0.5, 1.0, 2.0])
     ap.add_argument("--friction", type=float, default=0.7)
     ap.add_argument("--seconds", type=float, default=45.0)
+    ap.add_argument("--primitive", default=None, help="primitive checkpoint (default: the shipped one)")
 
 
 if __name__ == "__main__":

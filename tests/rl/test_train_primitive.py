@@ -168,3 +168,27 @@ def test_student_can_start_from_an_existing_primitive(tiny_run: Path, tmp_path: 
     a, b, c = decoder(init), decoder(out), decoder(fresh)
     assert a and all(torch.equal(a[k], b[k]) for k in a)
     assert not all(torch.equal(a[k], c[k]) for k in a)
+
+
+def test_a_frozen_codebook_stays_the_init_ones_while_encoder_and_decoder_learn(tiny_run: Path, tmp_path: Path):
+    """--dagger.freeze-codebook: a fine-tune from --student-init keeps every code vector bit-identical
+    (the skills' vocabulary) while the decoder moves; without it the EMA moves the codebook."""
+    from quadinspect.rl.student import train_student
+
+    init = tiny_run / "student" / "student.pt"
+    teacher = tiny_run / "teacher" / "teacher.pt"
+    flag = StopFlag()
+    outs = {}
+    try:
+        for frozen in (True, False):
+            cfg = _cfg(tmp_path / f"frozen_{frozen}", student=2)
+            cfg.student_init, cfg.dagger.freeze_codebook = str(init), frozen
+            outs[frozen] = torch.load(train_student(cfg, teacher, resume=False, stop=flag), weights_only=False)
+    finally:
+        flag.restore()
+    start = torch.load(init, weights_only=False)["student_state_dict"]
+    frozen, free = outs[True]["student_state_dict"], outs[False]["student_state_dict"]
+    assert torch.equal(frozen["codebook"], start["codebook"])
+    assert not torch.equal(free["codebook"], start["codebook"])
+    dec = [k for k in start if k.startswith("decoder") and k.endswith("weight")]
+    assert dec and not all(torch.equal(frozen[k], start[k]) for k in dec)

@@ -52,6 +52,13 @@ class EvalConfig:
     """Draw the t-SNE figure (scikit-learn; ~10–30 s)."""
     max_seconds: float = 0.0
     """Track only the first this many seconds of each clip (0 = the whole clip): a quick check."""
+    incline_share: float = 0.0
+    """Share of the episodes tracked on inclined planes (the clips tilted onto them,
+    :mod:`quadinspect.tasks.inclines`); 0 = level ground, whatever the primitive was trained on."""
+    incline_deg_range: tuple[float, float] = (10.0, 10.0)
+    """Incline of the evaluation's planes, U(lo, hi) degrees, each toward its own downhill azimuth."""
+    incline_planes: int = 8
+    """Number of inclined planes, drawn from ``seed``."""
 
 
 @dataclass
@@ -99,6 +106,11 @@ def evaluate(
     e = cfg.episodes_per_clip
     n = len(clips) * e
     base.num_envs, base.start_uniform, base.seed = n, False, cfg.seed
+    base.incline_share, base.incline_deg_range, base.incline_planes = (
+        cfg.incline_share,
+        cfg.incline_deg_range,
+        cfg.incline_planes,
+    )
     base.max_episode_s = max(c.duration for _, c in clips) + 1.0
     env = ImitationEnv(base, clips)
     try:

@@ -44,6 +44,10 @@ class DAggerConfig:
     learning_rate: float = 1e-3
     beta_iterations: int = 150
     """Iterations over which β (the share of envs driven by the teacher) falls from 1 to 0."""
+    freeze_codebook: bool = False
+    """Keep the codebook as it starts (no EMA update, no dead-code reseeding): with ``--student-init``,
+    a primitive fine-tuned (e.g. onto inclined ground) keeps the code vectors the skill priors trained
+    on choose from, so only how the decoder realises each code changes."""
 
 
 @dataclass(kw_only=True)

@@ -100,7 +100,7 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
             beta = max(0.0, 1.0 - it / max(dc.beta_iterations, 1))
             obs, codes = _collect(student, teacher, env, obs, buffer, gen, beta, stats, dc.num_steps_per_env)
             losses, z_e = _distill(student, opt, buffer, gen, dc)
-            reseeded = student.reseed_dead_codes(z_e.detach(), gen)
+            reseeded = 0 if dc.freeze_codebook else student.reseed_dead_codes(z_e.detach(), gen)
             it += 1
             bar.update(1)
             used, perplexity = code_usage(torch.cat(codes), cfg.vqvae.num_codes)
@@ -230,7 +230,7 @@ def _distill(
     student: VQVAEPolicy, opt: torch.optim.Optimizer, buffer: DaggerBuffer, gen: torch.Generator, dc: DAggerConfig
 ) -> tuple[dict[str, float], torch.Tensor]:
     """``dc.updates_per_iteration`` regression steps on buffer batches (action MSE + commitment loss,
-    EMA codebook). Returns the mean losses and the last batch's encodings (for dead-code reseeding)."""
+    EMA codebook unless frozen). Returns the mean losses and the last batch's encodings (for dead-code reseeding)."""
     torch.set_num_threads(UPDATE_THREADS)
     P, R = student.proprio_dim, student.reference_dim
     losses = {"action": 0.0, "commit": 0.0}
@@ -246,7 +246,8 @@ def _distill(
         (la + lc).backward()
         torch.nn.utils.clip_grad_norm_(student.parameters(), 1.0)
         opt.step()
-        student.ema_update(z_e.detach(), idx)
+        if not dc.freeze_codebook:
+            student.ema_update(z_e.detach(), idx)
         losses["action"] += la.item() / dc.updates_per_iteration
         losses["commit"] += lc.item() / dc.updates_per_iteration
     return losses, z_e

@@ -1,8 +1,10 @@
 """Primitive level: Go2 imitates reference clips (paper Sec. II.A.2, Table I).
 
 Batched over :class:`~quadinspect.sim.batch.BatchedSim` on a plane, foot friction U(0.4, 1.0) per
-episode. Every episode starts at a random frame of a clip (reference state initialisation); clips are
-drawn in proportion to how badly each is tracked (:class:`ClipSampler`), so hard clips are not starved.
+episode; optionally a share of the envs on inclined planes, each tracking the clips tilted onto its
+plane (``incline_share``, :mod:`~quadinspect.tasks.inclines`). Every episode starts at a random frame
+of a clip (reference state initialisation); clips are drawn in proportion to how badly each is
+tracked (:class:`ClipSampler`), so hard clips are not starved.
 
 Observation groups (TensorDict, float32; layout in :func:`observation_layout`, saved in checkpoints):
 
@@ -33,6 +35,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numpy as np
 import torch
 from tensordict import TensorDict
 
@@ -51,6 +54,12 @@ from quadinspect.tasks.imitation_rewards import (
     reward_joint_vel,
     reward_root_pose,
     reward_root_vel,
+)
+from quadinspect.tasks.inclines import (
+    incline_reference_table,
+    incline_rotations,
+    inclined_plane,
+    spread_inclined,
 )
 from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout, read_robot_state
 from quadinspect.tasks.reference_table import ReferenceTable, build_reference_table, load_clips
@@ -108,6 +117,15 @@ class ImitationConfig:
     """EMA rate of each clip's tracking score, per finished episode."""
     start_uniform: bool = True
     """Episodes start at a uniformly random frame (RSI); False = always at frame 0 (evaluation)."""
+    incline_share: float = 0.0
+    """Share of the envs on inclined planes, tracking the clips tilted onto them
+    (:mod:`quadinspect.tasks.inclines`); 0 = level ground only, as the paper."""
+    incline_deg_range: tuple[float, float] = (2.0, 15.0)
+    """Incline of each plane, U(lo, hi) degrees, toward a downhill azimuth U(0, 2π) (the rough scenario
+    draws its incline from U(0°, 15°))."""
+    incline_planes: int = 16
+    """Number of inclined planes (each a compiled world with its own tilted copy of the clips); the
+    inclined envs are spread over them round-robin, and the planes are drawn from ``seed``."""
     seed: int = 0
     sim: SimConfig = field(default_factory=primitive_sim_config)
 
@@ -138,11 +156,33 @@ class ImitationEnv:
         if not cfg.ref_offsets_s or any(o <= 0 for o in cfg.ref_offsets_s):
             raise QuadinspectError(f"ref_offsets_s must be positive times, got {cfg.ref_offsets_s}")
         sim_cfg = SimConfig(**{**cfg.sim.__dict__, "num_envs": cfg.num_envs, "seed": cfg.seed})
-        self.sim = BatchedSim(World(), sim_cfg, robot=go2_robot())
+        clips = clips if clips is not None else load_clips(cfg)
+        self.copy_of_env = spread_inclined(cfg.num_envs, cfg.incline_share, cfg.incline_planes)
+        """[N] which copy of the clips each env tracks: 0 level, k ≥ 1 tilted onto inclined plane k."""
+        rotations = torch.zeros(0, 4)
+        worlds: World | list[World] = World()
+        if bool((self.copy_of_env > 0).any()):
+            rotations = incline_rotations(
+                cfg.incline_planes, cfg.incline_deg_range, torch.Generator().manual_seed(cfg.seed + 7919)
+            )
+            # a plane covers every clip's reach plus the 0.5 m root-error margin and a body length
+            reach = max(float(np.abs(np.asarray(c.root_pos)[:, :2]).max()) for _, c in clips) + 2.0
+            planes = [World()] + [inclined_plane(r, reach) for r in rotations]
+            worlds = [planes[k] for k in self.copy_of_env.tolist()]
+        self.incline_rotations = rotations
+        """[planes, 4] the rotation of each inclined plane (copy k is tilted by row k − 1)."""
+        self.sim = BatchedSim(worlds, sim_cfg, robot=go2_robot())
         self.dt = sim_cfg.physics.timestep_s * sim_cfg.substeps
         self.offsets = torch.tensor([max(1, round(o / self.dt)) for o in cfg.ref_offsets_s], dtype=torch.long)
-        clips = clips if clips is not None else load_clips(cfg)
-        self.ref: ReferenceTable = build_reference_table(clips, self.dt, int(self.offsets.max()) + 1, self.sim)
+        level = build_reference_table(clips, self.dt, int(self.offsets.max()) + 1, self.sim)
+        self.rows_per_copy = len(level.root_pos)
+        self.ref: ReferenceTable = (
+            incline_reference_table(level, rotations, self.sim.jmap.root_qpos, self.sim.jmap.root_qvel)
+            if len(rotations)
+            else level
+        )
+        self.row_offset = self.copy_of_env * self.rows_per_copy
+        """[N] first row of each env's copy of the clips in ``ref``."""
         self.num_envs = n = cfg.num_envs
         self.num_actions = 12
         self.device = "cpu"
@@ -173,11 +213,11 @@ class ImitationEnv:
         for k, v in read_robot_state(self.sim).items():
             setattr(self, k, v)
         self.foot_pos = torch.from_numpy(self.sim.foot_pos).float()
+        self.ground_z = torch.from_numpy(self.sim.ground_z).float()
 
     def _proprio_frame(self) -> torch.Tensor:
-        # plane ground: the root height above the ground is the root z
         return proprio_frame(
-            self.root_pos[:, 2],
+            self.root_pos[:, 2] - self.ground_z,
             self.root_quat,
             self.joint_pos,
             self.lin_vel_world,
@@ -204,7 +244,11 @@ class ImitationEnv:
         return torch.cat(parts, dim=-1)
 
     def _row(self, frame: torch.Tensor) -> torch.Tensor:
-        return self.ref.start[self.clip] + torch.minimum(frame, self.ref.length[self.clip] - 1 + self.offsets.max())
+        return (
+            self.row_offset
+            + self.ref.start[self.clip]
+            + torch.minimum(frame, self.ref.length[self.clip] - 1 + self.offsets.max())
+        )
 
     def _privileged(self) -> torch.Tensor:
         row = self._row(self.frame)
@@ -246,7 +290,7 @@ class ImitationEnv:
             frame = torch.zeros(n, dtype=torch.long)
         self.clip[ids], self.frame[ids] = clip, frame
         self.available[ids] = torch.minimum(length - 1 - frame, torch.tensor(self.max_episode_length)).float()
-        rows = (self.ref.start[clip] + frame).numpy()
+        rows = (self.row_offset[ids] + self.ref.start[clip] + frame).numpy()
         qpos = self.ref.qpos0[rows].copy()
         friction = None if self.forced_friction is None else self.forced_friction[ids].double().numpy()
         t0 = time.perf_counter()
