@@ -192,3 +192,16 @@ def test_a_frozen_codebook_stays_the_init_ones_while_encoder_and_decoder_learn(t
     assert not torch.equal(free["codebook"], start["codebook"])
     dec = [k for k in start if k.startswith("decoder") and k.endswith("weight")]
     assert dec and not all(torch.equal(frozen[k], start[k]) for k in dec)
+    # the frozen one declares its codes those of its init: skills trained on the init decode through it
+    from quadinspect.policies.primitive import CODE_LINEAGE_KEY, code_fingerprints, load_vqvae
+    from quadinspect.rl.codebook_env import PRIMITIVE_KEY, check_primitive
+
+    init_fp = code_fingerprints(*load_vqvae(init))
+    assert outs[True][CODE_LINEAGE_KEY] == list(init_fp) and outs[False][CODE_LINEAGE_KEY] == []
+    tuned = code_fingerprints(*load_vqvae(tmp_path / "frozen_True" / "student" / "student.pt"))
+    free_fp = code_fingerprints(*load_vqvae(tmp_path / "frozen_False" / "student" / "student.pt"))
+    assert tuned[0] != init_fp[0] and tuned[1:] == init_fp
+    skill = {PRIMITIVE_KEY: init_fp[0]}
+    check_primitive(skill, tuned, "skill.pt")  # accepted through the lineage
+    with pytest.raises(QuadinspectError, match="fingerprint"):
+        check_primitive(skill, free_fp, "skill.pt")  # its codebook moved: refused

@@ -100,7 +100,7 @@ class SkillController:
         self.robot = go2_robot()
         if tuple(self.primitive.joint_names) != tuple(self.robot.joint_names):
             raise QuadinspectError(f"{prim_path or 'shipped primitive'}: joint names differ from the Go2 model's")
-        check_primitive(d, self.primitive.fingerprint(), f"--model {checkpoint}")
+        check_primitive(d, self.primitive.code_fingerprints(), f"--model {checkpoint}")
         if self.primitive.proprio_dim != self._dims["proprio"]:
             raise QuadinspectError(
                 f"--model {checkpoint}: s^p has {self._dims['proprio']} values, the primitive reads "

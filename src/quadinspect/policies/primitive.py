@@ -62,6 +62,18 @@ def primitive_fingerprint(net: VQVAEPolicy) -> str:
     return h.hexdigest()[:16]
 
 
+CODE_LINEAGE_KEY = "code_lineage"
+"""A primitive fine-tuned with a frozen codebook (``--dagger.freeze-codebook`` from ``--student-init``)
+records here the fingerprints of the primitives it descends from: its code vectors are theirs, bit for
+bit, so a skill trained on one of them picks codes that still mean its motions (how well the fine-tuned
+decoder realises them is measured, not assumed: ``quadinspect eval skill … --primitive``)."""
+
+
+def code_fingerprints(net: VQVAEPolicy, meta: dict) -> tuple[str, ...]:
+    """The fingerprints whose skills may decode through this primitive: its own, then its lineage's."""
+    return (primitive_fingerprint(net), *[str(f) for f in meta.get(CODE_LINEAGE_KEY, ())])
+
+
 class FrozenPrimitive:
     """Codebook + decoder of a trained primitive, frozen."""
 
@@ -77,6 +89,11 @@ class FrozenPrimitive:
         """Short hash of the codebook and decoder weights: what a code index means. A skill trained on one
         primitive picks indices that mean other motions under another, so skill checkpoints record it."""
         return primitive_fingerprint(self._net)
+
+    def code_fingerprints(self) -> tuple[str, ...]:
+        """:func:`code_fingerprints`: this primitive's fingerprint and those of the primitives whose
+        codebook it kept (:data:`CODE_LINEAGE_KEY`)."""
+        return code_fingerprints(self._net, self.meta)
 
     @property
     def num_codes(self) -> int:

@@ -96,13 +96,16 @@ AVERAGE_KEY = "average_state_dict"
 """A DAgger checkpoint's Polyak average of its student (``--prior.ema-decay``), beside ``student_state_dict``."""
 
 
-def check_primitive(d: dict, fingerprint: str, path: Path | str) -> None:
-    """Refuse a skill checkpoint ``d`` trained on another primitive than the one of ``fingerprint``: its
-    code indices would mean other motions (checkpoints older than the fingerprint pass unchecked)."""
+def check_primitive(d: dict, fingerprints: str | tuple[str, ...], path: Path | str) -> None:
+    """Refuse a skill checkpoint ``d`` trained on another primitive than the one in use, whose
+    :meth:`~quadinspect.policies.primitive.FrozenPrimitive.code_fingerprints` are ``fingerprints`` (its
+    own first, then those whose codebook it kept): the code indices would mean other motions
+    (checkpoints older than the fingerprint pass unchecked)."""
+    accepted = (fingerprints,) if isinstance(fingerprints, str) else tuple(fingerprints)
     want = d.get(PRIMITIVE_KEY)
-    if want is not None and want != fingerprint:
+    if want is not None and want not in accepted:
         raise QuadinspectError(
-            f"{path}: trained on the primitive with fingerprint {want}, the one in use is {fingerprint} (its "
+            f"{path}: trained on the primitive with fingerprint {want}, the one in use is {accepted[0]} (its "
             "code indices mean other motions); pass --primitive with the primitive it was trained on"
         )
 
@@ -115,7 +118,7 @@ def read_skill_weights(
     than the given one."""
     d = load_checkpoint(path)
     if primitive is not None:
-        check_primitive(d, primitive.fingerprint(), path)
+        check_primitive(d, primitive.code_fingerprints(), path)
     state = next((d[k] for k in keys if isinstance(d.get(k), dict)), None)
     if state is None:
         raise QuadinspectError(f"{path}: not a skill checkpoint (none of {list(keys)})")

@@ -36,7 +36,12 @@ import tyro
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import atomic_path, save_npy, staged_dir, write_json
 from quadinspect.policies.checkpoint import load_checkpoint
-from quadinspect.policies.primitive import PRIMITIVE_KIND, load_vqvae, primitive_fingerprint, shipped_primitive_path
+from quadinspect.policies.primitive import (
+    PRIMITIVE_KIND,
+    code_fingerprints,
+    load_vqvae,
+    shipped_primitive_path,
+)
 from quadinspect.policies.skill import PROXIMITY_SCALE_M, SkillModel
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.rl.codebook_env import ACTOR_GROUPS, check_primitive, make_skill_model
@@ -227,7 +232,7 @@ def export_skill(
     for key in ("task", "joint_names", "stand_pose", "obs_layout"):
         if key not in prim_meta:
             raise QuadinspectError(f"{prim_path}: primitive checkpoint lacks {key!r}")
-    check_primitive(d, primitive_fingerprint(net), checkpoint)
+    check_primitive(d, code_fingerprints(net, prim_meta), checkpoint)
     if net.proprio_dim != model.obs_dim - 3:  # s^p + command are the network's vector inputs
         raise QuadinspectError(f"{checkpoint}: its s^p differs from the primitive's ({net.proprio_dim} values)")
     dims = {g: int(d["obs_layout"][g][-1][2]) for g in ACTOR_GROUPS}

@@ -148,7 +148,7 @@ def kl_coef_at(iteration: int, cfg: SkillPPOConfig) -> float:
     return cfg.kl_coef + f * (cfg.kl_coef_min - cfg.kl_coef)
 
 
-def _initial_actor(prior: Path | None, pc: SkillPPOConfig, fingerprint: str) -> dict | None:
+def _initial_actor(prior: Path | None, pc: SkillPPOConfig, fingerprint: tuple[str, ...]) -> dict | None:
     """The actor weights a fresh run starts from — ``init_checkpoint``, else the prior — with a prior's
     logits divided by ``init_temperature`` (a PPO checkpoint's are used as they are); None without either."""
     path = Path(pc.init_checkpoint) if pc.init_checkpoint else prior
@@ -187,7 +187,7 @@ def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
         NavigationEnv(dataclasses.replace(cfg.task, seed=cfg.seed + 11)), load_primitive(cfg.primitive or None)
     )
     try:
-        initial = _initial_actor(prior, pc, base.primitive.fingerprint())
+        initial = _initial_actor(prior, pc, base.primitive.code_fingerprints())
         env = base
         if pc.prior_coef > 0:
             env = TeacherLabels(env, teacher_for(base.env, cfg.primitive or None, cfg.prior.teacher))

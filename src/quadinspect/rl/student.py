@@ -17,6 +17,7 @@ import torch
 import torch.nn.functional as F
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.policies.primitive import CODE_LINEAGE_KEY, code_fingerprints, load_vqvae
 from quadinspect.policies.vqvae import VQVAEPolicy, code_usage
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.primitive_config import DAggerConfig, PrimitiveTrainConfig
@@ -309,7 +310,17 @@ def primitive_payload(
         "wall_s": wall_s,
         "env_steps": env_steps,
         "iter": cfg.student_iterations,
+        CODE_LINEAGE_KEY: _code_lineage(cfg),
     }
+
+
+def _code_lineage(cfg: PrimitiveTrainConfig) -> list[str]:
+    """The primitives whose code vectors this one kept: the ``--student-init`` one and its own lineage,
+    when the codebook stayed frozen; none otherwise."""
+    if not (cfg.dagger.freeze_codebook and cfg.student_init):
+        return []
+    net, meta = load_vqvae(cfg.student_init)
+    return list(code_fingerprints(net, meta))
 
 
 def _buffer_fix(buf: torch.Tensor, size: int, width: int) -> torch.Tensor:
