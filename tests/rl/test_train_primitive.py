@@ -170,22 +170,61 @@ def test_student_can_start_from_an_existing_primitive(tiny_run: Path, tmp_path: 
     assert not all(torch.equal(a[k], c[k]) for k in a)
 
 
+def _anchor_file(init: Path, path: Path, n: int = 512) -> Path:
+    """A hand-made anchor for ``init``: random codes at random proprioception, decoded by ``init``."""
+    import numpy as np
+
+    from quadinspect.policies.primitive import load_primitive
+
+    prim = load_primitive(init)
+    gen = torch.Generator().manual_seed(5)
+    codes = torch.randint(prim.num_codes, (n,), generator=gen)
+    proprio = torch.randn(n, prim.proprio_dim, generator=gen) * 0.3
+    np.savez(
+        path,
+        codes=codes.numpy(),
+        proprio=proprio.numpy(),
+        actions=prim.decode(codes, proprio).numpy(),
+        fingerprint=np.array(prim.fingerprint()),
+    )
+    return path
+
+
+def _anchor_error(checkpoint: Path, anchor: Path) -> float:
+    import numpy as np
+
+    from quadinspect.policies.primitive import load_primitive
+
+    prim, z = load_primitive(checkpoint), np.load(anchor)
+    pred = prim.decode(torch.as_tensor(z["codes"]), torch.as_tensor(z["proprio"]))
+    return float((pred - torch.as_tensor(z["actions"])).square().mean())
+
+
 def test_a_frozen_codebook_stays_the_init_ones_while_encoder_and_decoder_learn(tiny_run: Path, tmp_path: Path):
     """--dagger.freeze-codebook: a fine-tune from --student-init keeps every code vector bit-identical
-    (the skills' vocabulary) while the decoder moves; without it the EMA moves the codebook."""
+    (the skills' vocabulary) while the decoder moves; without it the EMA moves the codebook. With
+    --dagger.anchor the decoder stays closer to its init's actions on the anchor states, and only that
+    run declares the init's codes its own (the code lineage)."""
     from quadinspect.rl.student import train_student
 
     init = tiny_run / "student" / "student.pt"
     teacher = tiny_run / "teacher" / "teacher.pt"
+    anchor = _anchor_file(init, tmp_path / "anchor.npz")
     flag = StopFlag()
-    outs = {}
+    outs, paths = {}, {}
     try:
-        for frozen in (True, False):
-            cfg = _cfg(tmp_path / f"frozen_{frozen}", student=2)
+        for name, frozen, anchored in (("frozen", True, False), ("free", False, False), ("anchored", True, True)):
+            cfg = _cfg(tmp_path / name, student=2)
             cfg.student_init, cfg.dagger.freeze_codebook = str(init), frozen
-            outs[frozen] = torch.load(train_student(cfg, teacher, resume=False, stop=flag), weights_only=False)
+            cfg.dagger.learning_rate = 3e-3  # a visible move of the decoder in 2 iterations
+            if anchored:
+                cfg.dagger.anchor, cfg.dagger.anchor_weight = str(anchor), 10.0
+            paths[name] = train_student(cfg, teacher, resume=False, stop=flag)
+            outs[name] = torch.load(paths[name], weights_only=False)
     finally:
         flag.restore()
+    assert _anchor_error(paths["anchored"], anchor) < 0.5 * _anchor_error(paths["frozen"], anchor)
+    outs[True], outs[False] = outs["frozen"], outs["free"]
     start = torch.load(init, weights_only=False)["student_state_dict"]
     frozen, free = outs[True]["student_state_dict"], outs[False]["student_state_dict"]
     assert torch.equal(frozen["codebook"], start["codebook"])
@@ -197,11 +236,35 @@ def test_a_frozen_codebook_stays_the_init_ones_while_encoder_and_decoder_learn(t
     from quadinspect.rl.codebook_env import PRIMITIVE_KEY, check_primitive
 
     init_fp = code_fingerprints(*load_vqvae(init))
-    assert outs[True][CODE_LINEAGE_KEY] == list(init_fp) and outs[False][CODE_LINEAGE_KEY] == []
-    tuned = code_fingerprints(*load_vqvae(tmp_path / "frozen_True" / "student" / "student.pt"))
-    free_fp = code_fingerprints(*load_vqvae(tmp_path / "frozen_False" / "student" / "student.pt"))
+    assert outs["anchored"][CODE_LINEAGE_KEY] == list(init_fp)
+    assert outs[True][CODE_LINEAGE_KEY] == [] and outs[False][CODE_LINEAGE_KEY] == []
+    tuned = code_fingerprints(*load_vqvae(paths["anchored"]))
+    free_fp = code_fingerprints(*load_vqvae(paths["frozen"]))
     assert tuned[0] != init_fp[0] and tuned[1:] == init_fp
     skill = {PRIMITIVE_KEY: init_fp[0]}
     check_primitive(skill, tuned, "skill.pt")  # accepted through the lineage
     with pytest.raises(QuadinspectError, match="fingerprint"):
-        check_primitive(skill, free_fp, "skill.pt")  # its codebook moved: refused
+        check_primitive(skill, free_fp, "skill.pt")  # frozen codebook, decoder not anchored: refused
+
+
+def test_a_bad_anchor_is_refused_before_the_student_run_starts(tiny_run: Path, tmp_path: Path):
+    from quadinspect.rl.student import train_student
+
+    init = tiny_run / "student" / "student.pt"
+    teacher = tiny_run / "teacher" / "teacher.pt"
+    good = _anchor_file(init, tmp_path / "anchor.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    flag = StopFlag()
+    try:
+        for anchor, frozen, match in (
+            (good, False, "freeze-codebook"),
+            (tmp_path / "missing.npz", True, "no such file"),
+            (tmp_path / "junk.npz", True, "not an anchor file"),
+        ):
+            cfg = _cfg(tmp_path / "run", student=1)
+            cfg.student_init, cfg.dagger.freeze_codebook, cfg.dagger.anchor = str(init), frozen, str(anchor)
+            with pytest.raises(QuadinspectError, match=match):
+                train_student(cfg, teacher, resume=False, stop=flag)
+            assert not (tmp_path / "run" / "student").exists()
+    finally:
+        flag.restore()

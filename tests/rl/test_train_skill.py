@@ -473,3 +473,17 @@ def test_target_features_warm_start_learns_the_new_columns_and_resumes(tiny_prim
     train_skill(cfg, resume=True)
     d = torch.load(second, weights_only=False)
     assert d["iter"] == 2 and not torch.equal(d["student_state_dict"][TARGET_FEATURE_KEY], w)
+
+
+def test_any_primitive_decodes_a_skill_through_a_primitive_it_was_not_trained_on(tiny_primitive: Path):
+    """``eval skill --any-primitive``: the measurement of a skill through another vocabulary runs where
+    the plain evaluation refuses it."""
+    from quadinspect.rl.eval_skill import SkillEvalConfig, evaluate_skill
+
+    task = NavigationConfig(scenario="flat", sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg = SkillEvalConfig(trials=1, parallel=1, seed=3)
+    with pytest.raises(QuadinspectError, match="trained on the primitive with fingerprint"):
+        evaluate_skill(task, cfg, None, str(tiny_primitive), "skill")
+    cfg.any_primitive = True
+    doc, _ = evaluate_skill(task, cfg, None, str(tiny_primitive), "skill")
+    assert doc["trials"] == 1 and len(doc["per_trial"]) == 1

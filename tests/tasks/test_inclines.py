@@ -110,9 +110,7 @@ def test_episodes_on_inclined_planes_start_standing_on_their_plane():
     try:
         assert (env.copy_of_env > 0).sum() == 6
         feet = env.foot_pos.numpy()
-        clearance = np.stack(
-            [env.sim.env_worlds[i].ground_height(feet[i, :, 0], feet[i, :, 1]) for i in range(8)]
-        )
+        clearance = np.stack([env.sim.env_worlds[i].ground_height(feet[i, :, 0], feet[i, :, 1]) for i in range(8)])
         clearance = feet[..., 2] - clearance
         assert clearance.min() > FOOT_RADIUS_M - 0.01 and np.median(clearance.min(1)) < FOOT_RADIUS_M + 0.02
         inclined = env.copy_of_env > 0

@@ -63,10 +63,11 @@ def primitive_fingerprint(net: VQVAEPolicy) -> str:
 
 
 CODE_LINEAGE_KEY = "code_lineage"
-"""A primitive fine-tuned with a frozen codebook (``--dagger.freeze-codebook`` from ``--student-init``)
+"""A primitive fine-tuned with a frozen codebook and its decoder anchored to its init's on the states
+the shipped skills visit (``--dagger.freeze-codebook --dagger.anchor FILE`` from ``--student-init``)
 records here the fingerprints of the primitives it descends from: its code vectors are theirs, bit for
-bit, so a skill trained on one of them picks codes that still mean its motions (how well the fine-tuned
-decoder realises them is measured, not assumed: ``quadinspect eval skill … --primitive``)."""
+bit, and its decoder was held to realise them as they did, so a skill trained on one of them may decode
+through it (how well it then does is measured, not assumed: ``quadinspect eval skill … --primitive``)."""
 
 
 def code_fingerprints(net: VQVAEPolicy, meta: dict) -> tuple[str, ...]:

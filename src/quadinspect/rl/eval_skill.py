@@ -75,6 +75,9 @@ class SkillEvalConfig:
     rate as it nears the target, ``benchmarks/skill/miss_trace.py``). 1 = the true command."""
     teacher: MotionMatchingConfig = field(default_factory=MotionMatchingConfig)
     """Rules of the motion-matching teacher (``--policy teacher``)."""
+    any_primitive: bool = False
+    """Decode the skill through ``--primitive`` even if it was trained on another one: a measurement of
+    how a retrained vocabulary changes a skill (the result is not that skill's)."""
 
 
 def evaluate_skill(
@@ -99,7 +102,8 @@ def evaluate_skill(
         if policy == "teacher":
             model, teacher = None, teacher_for(env.env, primitive, cfg.teacher)
         else:
-            model, teacher = load_skill_policy(obs, checkpoint, policy, env.primitive, task.scenario), None
+            check = None if cfg.any_primitive else env.primitive
+            model, teacher = load_skill_policy(obs, checkpoint, policy, check, task.scenario), None
             if cfg.sample and cfg.temperature != 1.0:
                 sharpen_(model, cfg.temperature)
         t0 = time.time()

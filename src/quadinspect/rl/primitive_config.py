@@ -48,6 +48,12 @@ class DAggerConfig:
     """Keep the codebook as it starts (no EMA update, no dead-code reseeding): with ``--student-init``,
     a primitive fine-tuned (e.g. onto inclined ground) keeps the code vectors the skill priors trained
     on choose from, so only how the decoder realises each code changes."""
+    anchor: str = ""
+    """An anchor file (:mod:`quadinspect.rl.decoder_anchor`: states the shipped skills visit, the actions
+    the ``--student-init`` primitive decodes there): each update also regresses the decoder onto them, so
+    the codes keep their meaning where the skills go. Needs ``freeze_codebook``."""
+    anchor_weight: float = 1.0
+    """Weight of the anchor regression against the imitation one (same batch size)."""
 
 
 @dataclass(kw_only=True)

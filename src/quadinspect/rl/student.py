@@ -20,6 +20,7 @@ from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import CODE_LINEAGE_KEY, code_fingerprints, load_vqvae
 from quadinspect.policies.vqvae import VQVAEPolicy, code_usage
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
+from quadinspect.rl.decoder_anchor import load_anchor
 from quadinspect.rl.primitive_config import DAggerConfig, PrimitiveTrainConfig
 from quadinspect.rl.runlog import (
     ROLLOUT_THREADS,
@@ -90,6 +91,7 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
         dc = cfg.dagger
         buffer = DaggerBuffer(dc.buffer_size, student.proprio_dim + student.reference_dim + 12)
         gen = torch.Generator().manual_seed(cfg.seed + 2)
+        anchor = _anchor(cfg, student)  # a bad file fails before the run folder is touched
         start, t_offset, steps_offset = _start_student(student, opt, env, buffer, gen, out, resume, cfg.student_init)
         writer = tensorboard_writer(out / "tb")
         obs = env.get_observations()
@@ -100,7 +102,7 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
         while it < cfg.student_iterations:
             beta = max(0.0, 1.0 - it / max(dc.beta_iterations, 1))
             obs, codes = _collect(student, teacher, env, obs, buffer, gen, beta, stats, dc.num_steps_per_env)
-            losses, z_e = _distill(student, opt, buffer, gen, dc)
+            losses, z_e = _distill(student, opt, buffer, gen, dc, anchor)
             reseeded = 0 if dc.freeze_codebook else student.reseed_dead_codes(z_e.detach(), gen)
             it += 1
             bar.update(1)
@@ -227,14 +229,39 @@ def _collect(
     return obs, codes
 
 
+def _anchor(cfg: PrimitiveTrainConfig, student: VQVAEPolicy) -> dict | None:
+    """The ``--dagger.anchor`` data, checked: it needs a frozen codebook, and it must have been decoded
+    by the ``--student-init`` primitive (the meaning it keeps)."""
+    dc = cfg.dagger
+    if not dc.anchor:
+        return None
+    if not dc.freeze_codebook or not cfg.student_init:
+        raise QuadinspectError(
+            "--dagger.anchor keeps the codes of --student-init: it needs --student-init and --dagger.freeze-codebook"
+        )
+    anchor = load_anchor(dc.anchor, student.proprio_dim, cfg.vqvae.num_codes)
+    init_fp = code_fingerprints(*load_vqvae(cfg.student_init))[0]
+    if anchor["fingerprint"] != init_fp:
+        raise QuadinspectError(
+            f"--dagger.anchor {dc.anchor}: decoded by the primitive {anchor['fingerprint']}, but --student-init "
+            f"{cfg.student_init} is {init_fp}"
+        )
+    return anchor
+
+
 def _distill(
-    student: VQVAEPolicy, opt: torch.optim.Optimizer, buffer: DaggerBuffer, gen: torch.Generator, dc: DAggerConfig
+    student: VQVAEPolicy,
+    opt: torch.optim.Optimizer,
+    buffer: DaggerBuffer,
+    gen: torch.Generator,
+    dc: DAggerConfig,
+    anchor: dict | None = None,
 ) -> tuple[dict[str, float], torch.Tensor]:
     """``dc.updates_per_iteration`` regression steps on buffer batches (action MSE + commitment loss,
     EMA codebook unless frozen). Returns the mean losses and the last batch's encodings (for dead-code reseeding)."""
     torch.set_num_threads(UPDATE_THREADS)
     P, R = student.proprio_dim, student.reference_dim
-    losses = {"action": 0.0, "commit": 0.0}
+    losses = {"action": 0.0, "commit": 0.0} | ({"anchor": 0.0} if anchor is not None else {})
     for _ in range(dc.updates_per_iteration):
         b = buffer.sample(dc.batch_size, gen)
         proprio, reference, label = b[:, :P], b[:, P : P + R], b[:, P + R :]
@@ -243,8 +270,15 @@ def _distill(
         pred = student.decode(z_q, proprio)
         la = F.mse_loss(pred, label)
         lc = student.commitment_loss(z_e, idx)
+        loss = la + lc
+        if anchor is not None:
+            pick = torch.randint(len(anchor["codes"]), (dc.batch_size,), generator=gen)
+            z_a = student.codebook[anchor["codes"][pick]]
+            lz = F.mse_loss(student.decode(z_a, anchor["proprio"][pick]), anchor["actions"][pick])
+            loss = loss + dc.anchor_weight * lz
+            losses["anchor"] += lz.item() / dc.updates_per_iteration
         opt.zero_grad()
-        (la + lc).backward()
+        loss.backward()
         torch.nn.utils.clip_grad_norm_(student.parameters(), 1.0)
         opt.step()
         if not dc.freeze_codebook:
@@ -315,9 +349,10 @@ def primitive_payload(
 
 
 def _code_lineage(cfg: PrimitiveTrainConfig) -> list[str]:
-    """The primitives whose code vectors this one kept: the ``--student-init`` one and its own lineage,
-    when the codebook stayed frozen; none otherwise."""
-    if not (cfg.dagger.freeze_codebook and cfg.student_init):
+    """The primitives whose codes this one kept: the ``--student-init`` one and its own lineage, when the
+    codebook stayed frozen and the decoder was anchored to theirs (``--dagger.anchor``); none otherwise
+    (a frozen codebook alone did not keep the skills working: ``docs/skill_log.md``)."""
+    if not (cfg.dagger.freeze_codebook and cfg.dagger.anchor and cfg.student_init):
         return []
     net, meta = load_vqvae(cfg.student_init)
     return list(code_fingerprints(net, meta))
