@@ -53,6 +53,19 @@ class ShipConfig:
     """Training command to record in the README (default: rebuilt from the checkpoint's config)."""
 
 
+def _lineage_note(trained_on: str | None) -> str:
+    """How the shipped primitive relates to the one the skill was trained on (README wording)."""
+    from quadinspect.policies.primitive import load_primitive
+
+    prims = load_primitive().code_fingerprints()
+    if trained_on == prims[0]:
+        return " (the same)"
+    return (
+        f" (`{prims[0]}`, fine-tuned from it with its codebook frozen and its decoder anchored to it: "
+        "`pretrained/primitive/README.md`)"
+    )
+
+
 def lineage(checkpoint: Path) -> list[dict]:
     """The checkpoint's chain of warm starts (``prior.init_checkpoint`` / ``ppo.init_checkpoint``), newest
     first: each link's run directory, iterations and wall seconds (None where its progress log is gone).
@@ -131,8 +144,8 @@ def _readme(name: str, src: dict, doc: dict, links: list[dict], onnx: dict, cfg:
 {target}
 
 - `skill.pt`: skill network (Sec. III.B) weights from `{_rel(cfg.checkpoint)}` ({src["stage"]},
-  iteration {src["iterations"]}), decoded through the shipped primitive (fingerprint
-  `{src["fingerprint"]}`). Load it with
+  iteration {src["iterations"]}), trained on the primitive with fingerprint `{src["fingerprint"]}` and
+  decoded through the shipped one{_lineage_note(src["fingerprint"])}. Load it with
   `quadinspect.policies.shipped_skills.shipped_skill_path("{name}")`; `quadinspect eval skill {name}`
   uses it when no `--checkpoint` is given.
 - `config.yaml`: the run's resolved config. Trained with:

@@ -31,7 +31,8 @@ def test_the_mission_skill_is_shipped() -> None:
 def test_shipped_folder_is_one_consistent_artefact(name: str) -> None:
     folder = shipped_skills_dir() / name
     d = torch.load(folder / "skill.pt", weights_only=False)
-    assert d[PRIMITIVE_KEY] == load_primitive().fingerprint(), "reship the skill after changing the primitive"
+    # trained on the shipped primitive, or on one whose codes it kept (its code lineage)
+    assert d[PRIMITIVE_KEY] in load_primitive().code_fingerprints(), "reship the skill after changing the primitive"
     assert d["config"]["task"]["scenario"] == name
     doc = json.loads((folder / "eval.json").read_text())
     assert EVAL_KEYS <= set(doc) and doc["scenario"] == name

@@ -186,3 +186,21 @@ def test_heightfield_height_of_one_point_equals_the_array_path() -> None:
     one = np.array([hf.height_at(float(x), float(y)) for x, y in zip(xs, ys, strict=True)])
     np.testing.assert_array_equal(one, ref)
     assert hf.height_at(np.float64(-1.15), np.float64(0.75)) == pytest.approx(hf.heights[:2, :2].mean(), abs=1e-12)
+
+
+def test_a_ray_that_lands_inside_the_terrain_ends_there_without_dividing_by_zero() -> None:
+    """A horizontal ray whose coarse skip lands it inside a flat-topped wall has the same clearance at
+    both samples of the crossing (the interpolation's divisor is 0): it ends where it stands. Before
+    the guard this raised ZeroDivisionError from the rays of a rough-scenario evaluation."""
+    from quadinspect.sim import raycast
+
+    h = np.zeros((40, 40))
+    h[:, 10:] = 1.0  # a 1 m wall from x = 1 m on (0.1 m cells)
+    lying = np.full_like(raycast.coarse_max(h), -10.0)  # a bound that lets the ray jump into the wall
+    out = np.zeros(1)
+    origin = np.array([0.05, 2.0, 0.5])
+    raycast.march(h, lying, 0.0, 0.0, 0.1, origin, np.array([[1.0, 0.0, 0.0]]), 3.0, 0.1, out)
+    assert np.isfinite(out[0]) and 0.0 < out[0] < 3.0
+    # with the true bound the same ray stops at the wall's face, 0.85–0.95 m ahead
+    raycast.march(h, raycast.coarse_max(h), 0.0, 0.0, 0.1, origin, np.array([[1.0, 0.0, 0.0]]), 3.0, 0.1, out)
+    assert 0.85 <= out[0] <= 0.95

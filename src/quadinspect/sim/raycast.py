@@ -120,7 +120,10 @@ def march(
             tt = min(t_prev + step, max_range)
             s = oz + dz * tt - _bilinear(h, x0, y0, inv, ox + dx * tt, oy + dy * tt)
             if s <= 0.0:
-                result = t_prev + (tt - t_prev) * s_prev / (s_prev - s)
+                # a ray already at or below the surface at t_prev (a jump that landed there, or a
+                # grazing ray in float rounding) ends where it is: never a division by zero
+                denom = s_prev - s
+                result = t_prev + (tt - t_prev) * s_prev / denom if s_prev > 0.0 and denom > 0.0 else t_prev
                 break
             s_prev = s
             t_prev = tt

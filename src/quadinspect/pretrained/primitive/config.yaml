@@ -1,10 +1,10 @@
-out: runs/primitive/v4
-teacher_iterations: 300
-student_iterations: 400
+out: runs/primitive/incline_v3
+teacher_iterations: 700
+student_iterations: 300
 save_every: 50
 keep: 2
-teacher_init: checkpoints/primitive/full/teacher/teacher.pt
-student_init: checkpoints/primitive/v3_shipped/primitive.pt
+teacher_init: checkpoints/primitive/v4/teacher/teacher.pt
+student_init: checkpoints/primitive/v4_shipped/primitive.pt
 seed: 0
 task:
   num_envs: 256
@@ -30,6 +30,11 @@ task:
   sampler_floor: 0.1
   sampler_ema: 0.02
   start_uniform: true
+  incline_share: 0.5
+  incline_deg_range:
+  - 2.0
+  - 15.0
+  incline_planes: 16
   seed: 0
   sim:
     num_envs: 64
@@ -82,6 +87,9 @@ dagger:
   updates_per_iteration: 16
   learning_rate: 0.001
   beta_iterations: 150
+  freeze_codebook: true
+  anchor: runs/anchor_v2.npz
+  anchor_weight: 4.0
 vqvae:
   encoder_hidden:
   - 256
