@@ -44,7 +44,12 @@ def incline_rotations(count: int, deg_range: tuple[float, float], gen: torch.Gen
     half = 0.5 * angle
     # axis ẑ × (cos az, sin az, 0) = (−sin az, cos az, 0)
     return torch.stack(
-        (torch.cos(half), -torch.sin(azimuth) * torch.sin(half), torch.cos(azimuth) * torch.sin(half), 0.0 * half),
+        (
+            torch.cos(half),
+            -torch.sin(azimuth) * torch.sin(half),
+            torch.cos(azimuth) * torch.sin(half),
+            torch.zeros_like(half),
+        ),
         dim=-1,
     )
 
