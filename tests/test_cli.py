@@ -56,3 +56,19 @@ def test_bad_flags_are_a_one_line_error(argv, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and "\n" not in err and "--help" in err
     assert "╭" not in err  # tyro's box folded into one line
+
+
+def test_progress_files_of_one_folder_keep_a_curve_each(tmp_path):
+    """``eval primitive --progress A B``: two files side by side (a shipped folder's
+    progress_teacher.jsonl and progress_student.jsonl) are two curves, not one overwriting the other;
+    a run's …/teacher/progress.jsonl is named by its stage folder."""
+    from pathlib import Path
+
+    from quadinspect.rl.commands import _progress_files
+
+    given = (tmp_path / "progress_teacher.jsonl", tmp_path / "progress_student.jsonl")
+    assert _progress_files(Path("x.pt"), given) == {"progress_teacher": given[0], "progress_student": given[1]}
+    run = (tmp_path / "teacher" / "progress.jsonl", tmp_path / "student" / "progress.jsonl")
+    assert _progress_files(Path("x.pt"), run) == {"teacher": run[0], "student": run[1]}
+    same = (tmp_path / "a" / "teacher" / "progress.jsonl", tmp_path / "b" / "teacher" / "progress.jsonl")
+    assert len(_progress_files(Path("x.pt"), same)) == 2

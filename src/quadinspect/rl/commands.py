@@ -114,7 +114,10 @@ def _task_fields(d: dict) -> dict:
 
 def _progress_files(ckpt: Path, given: tuple[Path, ...]) -> dict[str, Path]:
     if given:
-        return {p.parent.name or f"run{i}": p for i, p in enumerate(given)}
+        # named by their folder (…/teacher/progress.jsonl), else by their own name: two files of one
+        # folder (progress_teacher.jsonl, progress_student.jsonl) must not overwrite each other's curve
+        names = [p.parent.name if p.stem == "progress" and p.parent.name else p.stem for p in given]
+        return {n if names.count(n) == 1 else f"{n}{i}": p for i, (n, p) in enumerate(zip(names, given, strict=True))}
     for root in (ckpt.parent.parent, ckpt.parent):  # runs/primitive/X/student/student.pt or pretrained/
         files = {s: root / s / "progress.jsonl" for s in ("teacher", "student")}
         files = {s: p for s, p in files.items() if p.is_file()}
