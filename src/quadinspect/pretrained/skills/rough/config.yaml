@@ -1,4 +1,4 @@
-out: runs/skill/rough_v5
+out: runs/skill/rough_v8_incline
 primitive: ''
 save_every: 25
 keep: 30
@@ -74,15 +74,26 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 350
+  iterations: 300
   num_steps_per_env: 24
-  learning_rate: 0.001
+  learning_rate: 0.0003
   epochs: 4
   num_mini_batches: 4
   replay_rollouts: 16
-  beta_iterations: 50
+  beta_iterations: 0
   beta_min: 0.5
+  driver_switch: rollout
+  stint_s: 3.0
+  teacher_resync: false
+  stall_handover_s: 0.0
+  stall_progress_m: 0.2
+  stall_recover_s: 2.0
+  stagger_s: 20.0
   label_temperature: 0.1
+  spin_label_weight: 1.0
+  ema_decay: 0.0
+  target_features: false
+  target_features_lr: 0.001
   teacher:
     spin_bearing_rad: 0.9
     turn_bearing_rad: 0.25
@@ -96,6 +107,8 @@ prior:
     max_lead_m: 0.35
     max_heading_error_rad: 0.6
     rematch_every_step: false
+    resync_every_step: false
+    anchor_lead_s: 0.0
     min_primitive_success: 0.9
     exclude_clips:
     - laikago_run
@@ -112,8 +125,11 @@ prior:
     detour_clearance_m: 0.4
     crawl_clearance_m: 0.4
     follow_slope: true
+    slope_gait: none
+    slope_gait_deg: 5.0
     use_turn_clips: false
-  init_checkpoint: /work/main/checkpoints/skill/flat_v4/prior/prior.pt
+    approach_walk_m: 0.0
+  init_checkpoint: checkpoints/skill/rough_v5/prior/prior.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
