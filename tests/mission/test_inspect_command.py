@@ -65,6 +65,19 @@ def test_report_compares_runs_with_the_paper_rows(run_dir: Path, tmp_path: Path,
     assert json.loads((out / "table.json").read_text())["paper"] == []
 
 
+def test_report_tells_apart_runs_of_one_controller_by_their_folder(run_dir: Path, tmp_path: Path) -> None:
+    rec = json.loads((run_dir / "mission.json").read_text())
+    for folder, controller in (("flat-skill", "go2-skill"), ("rough-skill", "go2-skill"), ("expert", "go2-expert")):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "mission.json").write_text(json.dumps(dict(rec, controller=controller)))
+    out = tmp_path / "report"
+    runs = [str(tmp_path / f) for f in ("flat-skill", "rough-skill", "expert")]
+    assert main(["report", "--runs", *runs, "--out", str(out), "--no-paper"]) == 0
+    names = [r["name"] for r in json.loads((out / "table.json").read_text())["runs"]]
+    assert names == ["go2-skill (flat-skill)", "go2-skill (rough-skill)", "go2-expert"]
+    assert "| go2-skill (rough-skill) |" in (out / "table.md").read_text()
+
+
 def test_inspect_and_report_bad_input_name_the_argument(run_dir: Path, tmp_path: Path, capsys) -> None:
     assert main(["inspect", "--out", str(tmp_path / "x"), "--controller", "gallop-bot"]) == 2
     assert "gallop-bot" in capsys.readouterr().err

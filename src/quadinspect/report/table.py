@@ -100,6 +100,16 @@ def _cell(row: dict, key: str, fmt: str) -> str:
     return fmt.format(int(v)) if fmt == "{:d}" else fmt.format(float(v))
 
 
+def _distinct_names(rows: list[dict]) -> list[dict]:
+    """Rows whose controller name another row shares get their run folder's name beside it (two
+    go2-skill missions with different skills would otherwise read as one controller twice)."""
+    names = [r["name"] for r in rows]
+    for r in rows:
+        if names.count(r["name"]) > 1:
+            r["name"] = f"{r['name']} ({Path(r['source']).parent.name})"
+    return rows
+
+
 def table_markdown(rows: list[dict]) -> str:
     """The rows as a Markdown table (missing values as –)."""
     head = "| Robot | " + " | ".join(c[1] for c in COLUMNS) + " |"
@@ -121,7 +131,7 @@ def report_command(runs: list[Path], out: Path = Path("runs/report"), paper: boo
     """
     if not runs:
         raise QuadinspectError("--runs needs at least one mission directory")
-    rows = [_row(Path(r)) for r in runs]
+    rows = _distinct_names([_row(Path(r)) for r in runs])
     ref = [dict(r, source="paper Table IV") for r in PAPER_TABLE_IV] if paper else []
     out = Path(out)
     md = "# Inspection missions (Table IV)\n\n" + table_markdown(rows + ref)
