@@ -216,7 +216,7 @@ def test_a_skill_trained_on_one_primitive_is_refused_with_another(tiny_primitive
     d = torch.load(prior, weights_only=False)
     tiny = load_primitive(tiny_primitive).fingerprint()
     assert d[PRIMITIVE_KEY] == tiny and tiny != load_primitive().fingerprint()
-    check_primitive(d, tiny, prior)  # the same primitive passes
+    check_primitive(d, (tiny,), prior)  # the same primitive passes
     # PPO from that prior on the shipped primitive
     cfg.out, cfg.primitive, cfg.stage = str(tmp_path / "b"), "", "ppo"
     cfg.ppo.init_checkpoint, cfg.ppo.iterations = str(prior), 1

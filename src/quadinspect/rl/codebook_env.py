@@ -96,16 +96,15 @@ AVERAGE_KEY = "average_state_dict"
 """A DAgger checkpoint's Polyak average of its student (``--prior.ema-decay``), beside ``student_state_dict``."""
 
 
-def check_primitive(d: dict, fingerprints: str | tuple[str, ...], path: Path | str) -> None:
+def check_primitive(d: dict, fingerprints: tuple[str, ...], path: Path | str) -> None:
     """Refuse a skill checkpoint ``d`` trained on another primitive than the one in use, whose
     :meth:`~quadinspect.policies.primitive.FrozenPrimitive.code_fingerprints` are ``fingerprints`` (its
     own first, then those whose codebook it kept): the code indices would mean other motions
     (checkpoints older than the fingerprint pass unchecked)."""
-    accepted = (fingerprints,) if isinstance(fingerprints, str) else tuple(fingerprints)
     want = d.get(PRIMITIVE_KEY)
-    if want is not None and want not in accepted:
+    if want is not None and want not in fingerprints:
         raise QuadinspectError(
-            f"{path}: trained on the primitive with fingerprint {want}, the one in use is {accepted[0]} (its "
+            f"{path}: trained on the primitive with fingerprint {want}, the one in use is {fingerprints[0]} (its "
             "code indices mean other motions); pass --primitive with the primitive it was trained on"
         )
 

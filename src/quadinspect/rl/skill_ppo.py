@@ -148,14 +148,14 @@ def kl_coef_at(iteration: int, cfg: SkillPPOConfig) -> float:
     return cfg.kl_coef + f * (cfg.kl_coef_min - cfg.kl_coef)
 
 
-def _initial_actor(prior: Path | None, pc: SkillPPOConfig, fingerprint: tuple[str, ...]) -> dict | None:
+def _initial_actor(prior: Path | None, pc: SkillPPOConfig, fingerprints: tuple[str, ...]) -> dict | None:
     """The actor weights a fresh run starts from — ``init_checkpoint``, else the prior — with a prior's
     logits divided by ``init_temperature`` (a PPO checkpoint's are used as they are); None without either."""
     path = Path(pc.init_checkpoint) if pc.init_checkpoint else prior
     if path is None:
         return None
     d = load_checkpoint(path)
-    check_primitive(d, fingerprint, path)
+    check_primitive(d, fingerprints, path)
     if "actor_state_dict" in d:
         return d["actor_state_dict"]
     if "head.weight" not in d.get("student_state_dict", {}):
