@@ -12,9 +12,14 @@
 #      (STUDENT_INIT_D, default the committed stage-C primitive) with its codebook frozen and its
 #      decoder anchored to that primitive's actions on the states the shipped flat, holes and cubes
 #      skills visit (scripts/collect_decoder_anchor.py), so those skills keep working through it;
-#   E. evaluation (every clip from its first frame, 6 frictions each) and copy into the package.
+#   E. the skill teachers' encoder back: D's fine-tune retrained the encoder and the teachers lost
+#      their fast gaits, so D's decoder gets C's encoder (scripts/splice_encoder.py), and 300 more
+#      DAgger iterations (D's teacher) train both with the decoder anchored to the shipped skills'
+#      actions through it (all four skills) and the encoder anchored to C's latents on what the
+#      skill teachers encode (scripts/collect_encoder_anchor.py: flat, fast flat, holes, cubes);
+#   F. evaluation (every clip from its first frame, 6 frictions each) and copy into the package.
 #
-# Budget measured here: A ≈ 20 min, B ≈ 35 min, C ≈ 8 + 9 min, D ≈ 24 + 2 + 8 min (2 cores).
+# Budget measured here: A ≈ 20 min, B ≈ 35 min, C ≈ 8 + 9 min, D ≈ 24 + 2 + 8 min, E ≈ 4 + 12 min (2 cores).
 # The shipped stage C started from the committed B teacher at 2000 iterations
 # (TEACHER_INIT=checkpoints/primitive/full/teacher/teacher.pt STUDENT_INIT=checkpoints/primitive/v3_shipped/primitive.pt);
 # the shipped stage D from the committed C teacher (checkpoints/primitive/v4/teacher/teacher.pt) and
@@ -26,6 +31,7 @@ A=${RUN_A:-runs/primitive/main}
 B=${RUN_B:-runs/primitive/full}
 C=${RUN_C:-runs/primitive/v4}
 D=${RUN_D:-runs/primitive/incline}
+E=${RUN_E:-runs/primitive/encoder}
 STUDENT_INIT_D=${STUDENT_INIT_D:-checkpoints/primitive/v4_shipped/primitive.pt}
 DEST=src/quadinspect/pretrained/primitive
 FIVE_GAITS=()
@@ -47,16 +53,41 @@ TEACHER_ITERATIONS=${TEACHER_ITERATIONS:-800}
 "$QI" train primitive --out "$D" --resume --teacher-iterations 700 --student-iterations 300 \
   --task.incline-share 0.5 --task.incline-deg-range 2 15 --task.incline-planes 16 \
   --teacher-init "${TEACHER_INIT_D:-$C/teacher/teacher.pt}" --student-init "$STUDENT_INIT_D" \
-  --dagger.freeze-codebook --dagger.anchor "$D/anchor.npz"
-"$QI" eval primitive --checkpoint "$D/student/student.pt" --out "$D/eval"
+  --dagger.freeze-codebook --dagger.anchor "$D/anchor.npz" --dagger.anchor-weight 4
+
+mkdir -p "$E/teacher"
+[ -f "$E/spliced.pt" ] || .venv/bin/python scripts/splice_encoder.py --encoder-from "$STUDENT_INIT_D" \
+  --rest-from "$D/student/student.pt" --out "$E/spliced.pt"
+[ -f "$E/anchor.npz" ] || .venv/bin/python scripts/collect_decoder_anchor.py --out "$E/anchor.npz" \
+  --envs 32 --steps 3000 --scenarios flat holes cubes rough --primitive "$E/spliced.pt"
+if [ ! -f "$E/encoder_anchor.npz" ]; then
+  X=(.venv/bin/python scripts/collect_encoder_anchor.py --out "$E/encoder_anchor.part.npz" --append
+     --steps 1500 --envs 32 --primitive "$STUDENT_INIT_D")
+  rm -f "$E/encoder_anchor.part.npz"
+  "${X[@]}" --scenario flat --seed 0 --teacher.accel-mps2 2.0
+  "${X[@]}" --scenario flat --seed 1 --speed-range 2 3 --teacher.accel-mps2 2.0
+  "${X[@]}" --scenario holes --seed 2 --teacher.accel-mps2 2.0 --teacher.crawl-slow-m 0
+  "${X[@]}" --scenario cubes --seed 3 --teacher.detour-from rays --teacher.gap-max-speed-mps 0 \
+    --teacher.exclude-clips laikago_run a1_run a1_flying_trot spirit40_flying_trot
+  mv "$E/encoder_anchor.part.npz" "$E/encoder_anchor.npz"
+fi
+# E imitates with D's teacher: its finished teacher stage is taken over as it is.
+[ -f "$E/teacher/teacher.pt" ] || cp "$D/teacher/teacher.pt" "$E/teacher/teacher.pt"
+"$QI" train primitive --out "$E" --resume --teacher-iterations 700 --student-iterations 300 \
+  --task.incline-share 0.5 --task.incline-deg-range 2 15 --task.incline-planes 16 \
+  --teacher-init "${TEACHER_INIT_D:-$C/teacher/teacher.pt}" --student-init "$E/spliced.pt" \
+  --dagger.freeze-codebook --dagger.anchor "$E/anchor.npz" --dagger.anchor-weight 4 \
+  --dagger.encoder-anchor "$E/encoder_anchor.npz" --dagger.encoder-anchor-weight 4
+"$QI" eval primitive --checkpoint "$E/student/student.pt" --out "$E/eval"
 
 mkdir -p "$DEST"
-cp "$D/student/student.pt" "$DEST/primitive.pt"
-cp "$D/eval/eval.json" "$D/eval/"*.png "$DEST/"
-cp "$D/config.yaml" "$DEST/config.yaml"
+cp "$E/student/student.pt" "$DEST/primitive.pt"
+cp "$E/eval/eval.json" "$E/eval/"*.png "$DEST/"
+cp "$E/config.yaml" "$DEST/config.yaml"
 cp "$B/teacher/progress.jsonl" "$DEST/progress_teacher.jsonl"
 cp "$C/teacher/progress.jsonl" "$DEST/progress_teacher_stage_c.jsonl"
 cp "$C/student/progress.jsonl" "$DEST/progress_student_stage_c.jsonl"
 cp "$D/teacher/progress.jsonl" "$DEST/progress_teacher_stage_d.jsonl"
-cp "$D/student/progress.jsonl" "$DEST/progress_student.jsonl"
+cp "$D/student/progress.jsonl" "$DEST/progress_student_stage_d.jsonl"
+cp "$E/student/progress.jsonl" "$DEST/progress_student.jsonl"
 du -sh "$DEST"

@@ -268,3 +268,108 @@ def test_a_bad_anchor_is_refused_before_the_student_run_starts(tiny_run: Path, t
             assert not (tmp_path / "run" / "student").exists()
     finally:
         flag.restore()
+
+
+def test_a_frozen_encoder_stays_the_init_one_while_the_decoder_learns(tiny_run: Path, tmp_path: Path):
+    """--dagger.freeze-encoder: a fine-tune from --student-init keeps every encoder weight bit-identical
+    (the codes the skill teachers pick) while the decoder moves; it is refused without an init."""
+    from quadinspect.rl.student import train_student
+
+    init = tiny_run / "student" / "student.pt"
+    teacher = tiny_run / "teacher" / "teacher.pt"
+    flag = StopFlag()
+    try:
+        cfg = _cfg(tmp_path / "run", student=2)
+        cfg.student_init, cfg.dagger.freeze_codebook, cfg.dagger.freeze_encoder = str(init), True, True
+        cfg.dagger.learning_rate = 3e-3
+        out = torch.load(train_student(cfg, teacher, resume=False, stop=flag), weights_only=False)
+        bare = _cfg(tmp_path / "bare", student=1)
+        bare.dagger.freeze_encoder = True
+        with pytest.raises(QuadinspectError, match="freeze-encoder"):
+            train_student(bare, teacher, resume=False, stop=flag)
+    finally:
+        flag.restore()
+    start, tuned = torch.load(init, weights_only=False)["student_state_dict"], out["student_state_dict"]
+    enc = [k for k in start if k.startswith("encoder")]
+    dec = [k for k in start if k.startswith("decoder") and k.endswith("weight")]
+    assert enc and all(torch.equal(tuned[k], start[k]) for k in enc)
+    assert dec and not all(torch.equal(tuned[k], start[k]) for k in dec)
+
+
+def _encoder_anchor_file(init: Path, path: Path, n: int = 512, fingerprint: str | None = None) -> Path:
+    """A hand-made encoder anchor for ``init``: random inputs, the latents ``init``'s encoder gives them."""
+    import numpy as np
+
+    net, _ = load_vqvae(init)
+    gen = torch.Generator().manual_seed(6)
+    proprio = torch.randn(n, net.proprio_dim, generator=gen) * 0.3
+    reference = torch.randn(n, net.reference_dim, generator=gen) * 0.3
+    with torch.no_grad():
+        latents = net.encode(proprio, reference)
+    fp = fingerprint or load_primitive(init).fingerprint()
+    np.savez(
+        path, proprio=proprio.numpy(), reference=reference.numpy(), latents=latents.numpy(), fingerprint=np.array(fp)
+    )
+    return path
+
+
+def _encoder_anchor_error(checkpoint: Path, anchor: Path) -> float:
+    import numpy as np
+
+    net, _ = load_vqvae(checkpoint)
+    z = np.load(anchor)
+    with torch.no_grad():
+        lat = net.encode(torch.as_tensor(z["proprio"]), torch.as_tensor(z["reference"]))
+    return float((lat - torch.as_tensor(z["latents"])).square().mean())
+
+
+def test_an_encoder_anchor_holds_the_init_latents_where_the_teachers_go(tiny_run: Path, tmp_path: Path):
+    """--dagger.encoder-anchor: the fine-tuned encoder stays far nearer its init's latents on the anchor
+    inputs than the same fine-tune without it, while it still learns (its weights move)."""
+    from quadinspect.rl.student import train_student
+
+    init = tiny_run / "student" / "student.pt"
+    teacher = tiny_run / "teacher" / "teacher.pt"
+    anchor = _encoder_anchor_file(init, tmp_path / "enc.npz")
+    flag, paths = StopFlag(), {}
+    try:
+        for name, anchored in (("free", False), ("anchored", True)):
+            cfg = _cfg(tmp_path / name, student=2)
+            cfg.student_init, cfg.dagger.freeze_codebook = str(init), True
+            cfg.dagger.learning_rate = 3e-3
+            if anchored:
+                cfg.dagger.encoder_anchor, cfg.dagger.encoder_anchor_weight = str(anchor), 10.0
+            paths[name] = train_student(cfg, teacher, resume=False, stop=flag)
+    finally:
+        flag.restore()
+    assert _encoder_anchor_error(paths["anchored"], anchor) < 0.5 * _encoder_anchor_error(paths["free"], anchor)
+    start = torch.load(init, weights_only=False)["student_state_dict"]
+    tuned = torch.load(paths["anchored"], weights_only=False)["student_state_dict"]
+    assert not all(torch.equal(tuned[k], start[k]) for k in start if k.startswith("encoder"))
+    rows = [json.loads(x) for x in (tmp_path / "anchored" / "student" / "progress.jsonl").read_text().splitlines()]
+    assert all("loss_encoder_anchor" in r for r in rows)
+
+
+def test_a_bad_encoder_anchor_is_refused_before_the_student_run_starts(tiny_run: Path, tmp_path: Path):
+    from quadinspect.rl.student import train_student
+
+    init = tiny_run / "student" / "student.pt"
+    teacher = tiny_run / "teacher" / "teacher.pt"
+    good = _encoder_anchor_file(init, tmp_path / "enc.npz")
+    alien = _encoder_anchor_file(init, tmp_path / "alien.npz", fingerprint="0123456789abcdef")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    flag = StopFlag()
+    try:
+        for anchor, frozen, match in (
+            (good, False, "freeze-codebook"),
+            (tmp_path / "missing.npz", True, "no such file"),
+            (tmp_path / "junk.npz", True, "not an encoder-anchor file"),
+            (alien, True, "does not keep"),
+        ):
+            cfg = _cfg(tmp_path / "run", student=1)
+            cfg.student_init, cfg.dagger.freeze_codebook, cfg.dagger.encoder_anchor = str(init), frozen, str(anchor)
+            with pytest.raises(QuadinspectError, match=match):
+                train_student(cfg, teacher, resume=False, stop=flag)
+            assert not (tmp_path / "run" / "student").exists()
+    finally:
+        flag.restore()

@@ -213,6 +213,8 @@ class MotionMatchingTeacher:
         """Ground gradient along the heading (rise per metre) the reference is tilted by (``follow_slope``)."""
         self.last_latent: torch.Tensor | None = None
         """[N, D] the encoder's output of the last :meth:`act_soft`, before quantising."""
+        self.last_reference: torch.Tensor | None = None
+        """[N, R] the reference observation the last :meth:`act_soft` encoded."""
         self._forward = torch.tensor([i for i, c in enumerate(bank.category) if c == "forward"])
         self._fixed = {c: torch.tensor([i for i, k in enumerate(bank.category) if k == c]) for c in CATEGORIES}
         self._crawl = [i for i, k in enumerate(bank.category) if k == "crawl"]
@@ -403,7 +405,7 @@ class MotionMatchingTeacher:
         override = self.slope_cue(command[:, 2], override)
         ref = self.advance(command, proprio[:, 0], env.joint_pos, env.joint_vel, env.root_pos, env.root_quat, override)
         z_e = self.net.encode(proprio, ref)
-        self.last_latent = z_e
+        self.last_latent, self.last_reference = z_e, ref
         _, idx = self.net.quantize(z_e)
         return idx, soft_labels(z_e, self.net.codebook, temperature)
 

@@ -48,12 +48,24 @@ class DAggerConfig:
     """Keep the codebook as it starts (no EMA update, no dead-code reseeding): with ``--student-init``,
     a primitive fine-tuned (e.g. onto inclined ground) keeps the code vectors the skill priors trained
     on choose from, so only how the decoder realises each code changes."""
+    freeze_encoder: bool = False
+    """Keep the encoder as it starts (with ``--student-init``): the skill teachers choose their codes
+    through it, and an incline fine-tune that retrained it cost them their fast gaits (flat teacher at
+    v* 2–3 m/s: 11 of 20 arrivals against 20 of 20; ``docs/skill_log.md``), while only the decoder
+    needs to learn the new ground."""
     anchor: str = ""
     """An anchor file (:mod:`quadinspect.rl.decoder_anchor`: states the shipped skills visit, the actions
     the ``--student-init`` primitive decodes there): each update also regresses the decoder onto them, so
     the codes keep their meaning where the skills go. Needs ``freeze_codebook``."""
     anchor_weight: float = 1.0
     """Weight of the anchor regression against the imitation one (same batch size)."""
+    encoder_anchor: str = ""
+    """An encoder-anchor file (:mod:`quadinspect.rl.encoder_anchor`: the (s^p, reference) inputs the skill
+    teachers encode, with the latents of a primitive whose codes ``--student-init`` keeps): each update
+    also regresses the encoder onto them, so the teachers keep their code choices. Needs
+    ``freeze_codebook``."""
+    encoder_anchor_weight: float = 1.0
+    """Weight of the encoder-anchor regression (latent MSE, same batch size)."""
 
 
 @dataclass(kw_only=True)

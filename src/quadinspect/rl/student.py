@@ -21,6 +21,7 @@ from quadinspect.policies.primitive import CODE_LINEAGE_KEY, code_fingerprints, 
 from quadinspect.policies.vqvae import VQVAEPolicy, code_usage
 from quadinspect.rl.checkpoint import load_checkpoint, newest_checkpoint, save_checkpoint
 from quadinspect.rl.decoder_anchor import load_anchor
+from quadinspect.rl.encoder_anchor import load_encoder_anchor
 from quadinspect.rl.primitive_config import DAggerConfig, PrimitiveTrainConfig
 from quadinspect.rl.runlog import (
     ROLLOUT_THREADS,
@@ -92,6 +93,7 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
         buffer = DaggerBuffer(dc.buffer_size, student.proprio_dim + student.reference_dim + 12)
         gen = torch.Generator().manual_seed(cfg.seed + 2)
         anchor = _anchor(cfg, student)  # a bad file fails before the run folder is touched
+        enc_anchor = _encoder_anchor(cfg, student)
         start, t_offset, steps_offset = _start_student(student, opt, env, buffer, gen, out, resume, cfg.student_init)
         writer = tensorboard_writer(out / "tb")
         obs = env.get_observations()
@@ -102,7 +104,7 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
         while it < cfg.student_iterations:
             beta = max(0.0, 1.0 - it / max(dc.beta_iterations, 1))
             obs, codes = _collect(student, teacher, env, obs, buffer, gen, beta, stats, dc.num_steps_per_env)
-            losses, z_e = _distill(student, opt, buffer, gen, dc, anchor)
+            losses, z_e = _distill(student, opt, buffer, gen, dc, anchor, enc_anchor)
             reseeded = 0 if dc.freeze_codebook else student.reseed_dead_codes(z_e.detach(), gen)
             it += 1
             bar.update(1)
@@ -151,9 +153,11 @@ def _setup(
     norm = teacher.obs_normalizer
     student.obs_mean.copy_(norm.mean)
     student.obs_std.copy_(norm.std + norm.eps)
-    opt = torch.optim.Adam(
-        list(student.encoder.parameters()) + list(student.decoder.parameters()), lr=cfg.dagger.learning_rate
-    )
+    if cfg.dagger.freeze_encoder and not cfg.student_init:
+        raise QuadinspectError("--dagger.freeze-encoder keeps the encoder of --student-init: it needs --student-init")
+    trained = [student.decoder] if cfg.dagger.freeze_encoder else [student.encoder, student.decoder]
+    student.encoder.requires_grad_(not cfg.dagger.freeze_encoder)
+    opt = torch.optim.Adam([p for m in trained for p in m.parameters()], lr=cfg.dagger.learning_rate)
     return teacher, student, opt
 
 
@@ -249,6 +253,31 @@ def _anchor(cfg: PrimitiveTrainConfig, student: VQVAEPolicy) -> dict | None:
     return anchor
 
 
+def _encoder_anchor(cfg: PrimitiveTrainConfig, student: VQVAEPolicy) -> dict | None:
+    """The ``--dagger.encoder-anchor`` data, checked: it needs a frozen codebook (the latents are read
+    against it) and must come from a primitive whose codes ``--student-init`` keeps."""
+    dc = cfg.dagger
+    if not dc.encoder_anchor:
+        return None
+    if not dc.freeze_codebook or not cfg.student_init:
+        raise QuadinspectError(
+            "--dagger.encoder-anchor keeps the codes of --student-init: it needs --student-init and "
+            "--dagger.freeze-codebook"
+        )
+    if dc.freeze_encoder:
+        raise QuadinspectError(
+            "--dagger.encoder-anchor and --dagger.freeze-encoder: a frozen encoder has nothing to anchor"
+        )
+    anchor = load_encoder_anchor(dc.encoder_anchor, student.proprio_dim, student.reference_dim, cfg.vqvae.code_dim)
+    kept = code_fingerprints(*load_vqvae(cfg.student_init))
+    if anchor["fingerprint"] not in kept:
+        raise QuadinspectError(
+            f"--dagger.encoder-anchor {dc.encoder_anchor}: encoded by the primitive {anchor['fingerprint']}, whose "
+            f"codes --student-init {cfg.student_init} does not keep (it keeps {list(kept)})"
+        )
+    return anchor
+
+
 def _distill(
     student: VQVAEPolicy,
     opt: torch.optim.Optimizer,
@@ -256,12 +285,14 @@ def _distill(
     gen: torch.Generator,
     dc: DAggerConfig,
     anchor: dict | None = None,
+    enc_anchor: dict | None = None,
 ) -> tuple[dict[str, float], torch.Tensor]:
     """``dc.updates_per_iteration`` regression steps on buffer batches (action MSE + commitment loss,
     EMA codebook unless frozen). Returns the mean losses and the last batch's encodings (for dead-code reseeding)."""
     torch.set_num_threads(UPDATE_THREADS)
     P, R = student.proprio_dim, student.reference_dim
     losses = {"action": 0.0, "commit": 0.0} | ({"anchor": 0.0} if anchor is not None else {})
+    losses |= {"encoder_anchor": 0.0} if enc_anchor is not None else {}
     for _ in range(dc.updates_per_iteration):
         b = buffer.sample(dc.batch_size, gen)
         proprio, reference, label = b[:, :P], b[:, P : P + R], b[:, P + R :]
@@ -277,6 +308,12 @@ def _distill(
             lz = F.mse_loss(student.decode(z_a, anchor["proprio"][pick]), anchor["actions"][pick])
             loss = loss + dc.anchor_weight * lz
             losses["anchor"] += lz.item() / dc.updates_per_iteration
+        if enc_anchor is not None:
+            pick = torch.randint(len(enc_anchor["latents"]), (dc.batch_size,), generator=gen)
+            z_t = student.encode(enc_anchor["proprio"][pick], enc_anchor["reference"][pick])
+            le = F.mse_loss(z_t, enc_anchor["latents"][pick])
+            loss = loss + dc.encoder_anchor_weight * le
+            losses["encoder_anchor"] += le.item() / dc.updates_per_iteration
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(student.parameters(), 1.0)
