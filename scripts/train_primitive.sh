@@ -24,6 +24,9 @@
 # (TEACHER_INIT=checkpoints/primitive/full/teacher/teacher.pt STUDENT_INIT=checkpoints/primitive/v3_shipped/primitive.pt);
 # the shipped stage D from the committed C teacher (checkpoints/primitive/v4/teacher/teacher.pt) and
 # C primitive (checkpoints/primitive/v4_shipped/primitive.pt), its teacher stopped at 300 and resumed to 700.
+# The shipped stage E spliced the committed D primitive (checkpoints/primitive/incline_v3/primitive.pt,
+# RUN_D=... with that file as $D/student/student.pt) and took its decoder anchor through the four shipped
+# skills of the time (checkpoints/primitive/incline_v5/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 QI=.venv/bin/quadinspect

@@ -1,10 +1,10 @@
-out: runs/primitive/incline_v3
+out: runs/primitive/incline_v5
 teacher_iterations: 700
 student_iterations: 300
 save_every: 50
 keep: 2
 teacher_init: checkpoints/primitive/v4/teacher/teacher.pt
-student_init: checkpoints/primitive/v4_shipped/primitive.pt
+student_init: runs/prim_d2/hybrid.pt
 seed: 0
 task:
   num_envs: 256
@@ -88,8 +88,11 @@ dagger:
   learning_rate: 0.001
   beta_iterations: 150
   freeze_codebook: true
-  anchor: runs/anchor_v2.npz
+  freeze_encoder: false
+  anchor: runs/prim_d2/anchor.npz
   anchor_weight: 4.0
+  encoder_anchor: runs/prim_d2/enc_anchor.npz
+  encoder_anchor_weight: 4.0
 vqvae:
   encoder_hidden:
   - 256
