@@ -1,4 +1,4 @@
-out: runs/skill/cubes_v9
+out: runs/skill/cubes_v15_e
 primitive: ''
 save_every: 25
 keep: 30
@@ -74,7 +74,7 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 200
+  iterations: 150
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
@@ -90,7 +90,10 @@ prior:
   stall_recover_s: 2.0
   stagger_s: 20.0
   label_temperature: 0.1
+  spin_label_weight: 1.0
   ema_decay: 0.0
+  target_features: false
+  target_features_lr: 0.001
   teacher:
     spin_bearing_rad: 0.9
     turn_bearing_rad: 0.25
@@ -104,6 +107,8 @@ prior:
     max_lead_m: 0.35
     max_heading_error_rad: 0.6
     rematch_every_step: false
+    resync_every_step: false
+    anchor_lead_s: 0.0
     min_primitive_success: 0.9
     exclude_clips:
     - laikago_run
@@ -122,8 +127,11 @@ prior:
     detour_clearance_m: 0.4
     crawl_clearance_m: 0.4
     follow_slope: true
+    slope_gait: none
+    slope_gait_deg: 5.0
     use_turn_clips: false
-  init_checkpoint: /work/main/checkpoints/skill/cubes_rays/prior/prior.pt
+    approach_walk_m: 0.0
+  init_checkpoint: checkpoints/skill/cubes_rays/prior/prior.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
