@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadinspect.fileio import ensure_dir
+from quadinspect.fileio import ensure_dir, save_npz
 from quadinspect.rl.decoder_anchor import collect_anchor
 
 
@@ -31,9 +31,7 @@ def main() -> None:
     t0 = time.time()
     d = collect_anchor(tuple(a.scenarios), a.steps, a.envs, a.seed, a.primitive)
     ensure_dir(a.out.parent, "--out")
-    tmp = a.out.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **d)
-    tmp.replace(a.out)  # atomic: a half-written anchor never takes the name
+    save_npz(a.out, compressed=True, **d)  # atomic: a half-written anchor never takes the name
     print(f"wrote {a.out}: {len(d['codes'])} samples, {len(np.unique(d['codes']))} codes, {time.time() - t0:.0f} s")
 
 

@@ -16,10 +16,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import tyro
 
-from quadinspect.fileio import ensure_dir
+from quadinspect.fileio import ensure_dir, save_npz
 from quadinspect.rl.encoder_anchor import collect_encoder_anchor, merge_encoder_anchors, read_encoder_anchor
 from quadinspect.rl.motion_matching import MotionMatchingConfig
 
@@ -48,9 +47,7 @@ def main(a: Args) -> None:
     if a.append and a.out.is_file():
         d = merge_encoder_anchors([read_encoder_anchor(a.out), d])
     ensure_dir(a.out.parent, "--out")
-    tmp = a.out.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **d)
-    tmp.replace(a.out)  # atomic: a half-written anchor never takes the name
+    save_npz(a.out, compressed=True, **d)  # atomic: a half-written anchor never takes the name
     print(f"wrote {a.out}: {len(d['latents'])} samples, {time.time() - t0:.0f} s")
 
 
