@@ -196,3 +196,27 @@ def test_teacher_soft_labels_peak_on_its_code_and_sharpen_with_lower_temperature
         assert (sharp[own] >= soft[own]).all() and sharp[own].sum() > soft[own].sum()
     finally:
         env.close()
+
+
+def test_a_teacher_through_a_primitive_without_its_evaluation_warns(tmp_path):
+    """teacher_for: the clip set comes from the eval.json beside the primitive; a file without one
+    warns (the teacher then also drives clips the primitive may not track), one with it does not."""
+    import shutil
+    import warnings
+
+    from quadinspect.policies.primitive import shipped_primitive_path
+    from quadinspect.rl.codebook_env import teacher_for
+
+    bare = tmp_path / "bare" / "primitive.pt"
+    bare.parent.mkdir()
+    shutil.copy(shipped_primitive_path(), bare)
+    env = CodebookEnv(_env(n=2), _primitive())
+    try:
+        with pytest.warns(UserWarning, match="eval.json not found"):
+            everything = teacher_for(env.env, str(bare))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            shipped = teacher_for(env.env, None)
+        assert len(everything.bank.names) > len(shipped.bank.names)
+    finally:
+        env.close()

@@ -9,6 +9,7 @@ the clips the primitive tracks.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import torch
@@ -150,6 +151,14 @@ def teacher_for(
     net, meta = load_vqvae(primitive_path)
     offsets = [max(1, round(o / env.dt)) for o in meta["task"]["ref_offsets_s"]]
     path = Path(primitive_path) if primitive_path else shipped_primitive_path()
+    if not (path.parent / "eval.json").is_file():
+        # Without it the teacher also drives the clips this primitive fails to track (the fast runs of
+        # the shipped ones): a fast-command teacher score fell from 100% to 95% that way.
+        warnings.warn(
+            f"{path.parent / 'eval.json'} not found: the teacher uses every library clip, also those this "
+            "primitive may not track (`quadinspect eval primitive --checkpoint FILE --out DIR` writes one)",
+            stacklevel=2,
+        )
     clips = load_clips(ImitationConfig())
     skip = untracked_clips(path.parent / "eval.json", cfg.min_primitive_success, [n for n, _ in clips])
     bank = build_clip_bank(clips, env.sim.robot, env.dt, exclude=skip | set(cfg.exclude_clips))
