@@ -247,27 +247,34 @@ def test_a_frozen_codebook_stays_the_init_ones_while_encoder_and_decoder_learn(t
         check_primitive(skill, free_fp, "skill.pt")  # frozen codebook, decoder not anchored: refused
 
 
-def test_a_bad_anchor_is_refused_before_the_student_run_starts(tiny_run: Path, tmp_path: Path):
+def _assert_refused_before_start(tiny_run: Path, tmp_path: Path, field: str, cases) -> None:
+    """Each (anchor file, frozen codebook, error text) of ``cases`` set as ``cfg.dagger.<field>`` is
+    refused with that text before the student's run folder exists."""
     from quadinspect.rl.student import train_student
 
-    init = tiny_run / "student" / "student.pt"
-    teacher = tiny_run / "teacher" / "teacher.pt"
-    good = _anchor_file(init, tmp_path / "anchor.npz")
-    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    init, teacher = tiny_run / "student" / "student.pt", tiny_run / "teacher" / "teacher.pt"
     flag = StopFlag()
     try:
-        for anchor, frozen, match in (
-            (good, False, "freeze-codebook"),
-            (tmp_path / "missing.npz", True, "no such file"),
-            (tmp_path / "junk.npz", True, "not an anchor file"),
-        ):
+        for anchor, frozen, match in cases:
             cfg = _cfg(tmp_path / "run", student=1)
-            cfg.student_init, cfg.dagger.freeze_codebook, cfg.dagger.anchor = str(init), frozen, str(anchor)
+            cfg.student_init, cfg.dagger.freeze_codebook = str(init), frozen
+            setattr(cfg.dagger, field, str(anchor))
             with pytest.raises(QuadinspectError, match=match):
                 train_student(cfg, teacher, resume=False, stop=flag)
             assert not (tmp_path / "run" / "student").exists()
     finally:
         flag.restore()
+
+
+def test_a_bad_anchor_is_refused_before_the_student_run_starts(tiny_run: Path, tmp_path: Path):
+    good = _anchor_file(tiny_run / "student" / "student.pt", tmp_path / "anchor.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    cases = (
+        (good, False, "freeze-codebook"),
+        (tmp_path / "missing.npz", True, "no such file"),
+        (tmp_path / "junk.npz", True, "not an anchor file"),
+    )
+    _assert_refused_before_start(tiny_run, tmp_path, "anchor", cases)
 
 
 def test_a_frozen_encoder_stays_the_init_one_while_the_decoder_learns(tiny_run: Path, tmp_path: Path):
@@ -351,25 +358,14 @@ def test_an_encoder_anchor_holds_the_init_latents_where_the_teachers_go(tiny_run
 
 
 def test_a_bad_encoder_anchor_is_refused_before_the_student_run_starts(tiny_run: Path, tmp_path: Path):
-    from quadinspect.rl.student import train_student
-
     init = tiny_run / "student" / "student.pt"
-    teacher = tiny_run / "teacher" / "teacher.pt"
     good = _encoder_anchor_file(init, tmp_path / "enc.npz")
     alien = _encoder_anchor_file(init, tmp_path / "alien.npz", fingerprint="0123456789abcdef")
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
-    flag = StopFlag()
-    try:
-        for anchor, frozen, match in (
-            (good, False, "freeze-codebook"),
-            (tmp_path / "missing.npz", True, "no such file"),
-            (tmp_path / "junk.npz", True, "not an encoder-anchor file"),
-            (alien, True, "does not keep"),
-        ):
-            cfg = _cfg(tmp_path / "run", student=1)
-            cfg.student_init, cfg.dagger.freeze_codebook, cfg.dagger.encoder_anchor = str(init), frozen, str(anchor)
-            with pytest.raises(QuadinspectError, match=match):
-                train_student(cfg, teacher, resume=False, stop=flag)
-            assert not (tmp_path / "run" / "student").exists()
-    finally:
-        flag.restore()
+    cases = (
+        (good, False, "freeze-codebook"),
+        (tmp_path / "missing.npz", True, "no such file"),
+        (tmp_path / "junk.npz", True, "not an encoder-anchor file"),
+        (alien, True, "does not keep"),
+    )
+    _assert_refused_before_start(tiny_run, tmp_path, "encoder_anchor", cases)
