@@ -66,17 +66,24 @@ def collect_anchor(
     }
 
 
+def read_anchor_arrays(path: str | Path, keys: tuple[str, ...], flag: str, kind: str) -> dict[str, np.ndarray]:
+    """The arrays ``keys`` of the ``.npz`` at ``path`` (given as ``flag``), or a clear error naming the
+    file: missing, unreadable, or not a ``kind`` file (a key absent)."""
+    p = Path(path)
+    if not p.is_file():
+        raise QuadinspectError(f"{flag} {p}: no such file")
+    try:
+        with np.load(p) as z:
+            return {k: z[k] for k in keys}
+    except (OSError, ValueError, KeyError) as e:
+        raise QuadinspectError(f"{flag} {p}: not {kind} file ({keys}): {e}") from None
+
+
 def load_anchor(path: str | Path, proprio_dim: int, num_codes: int) -> dict[str, torch.Tensor | str]:
     """The anchor file ``path`` as tensors, checked against the student's sizes (a clear error naming
     the file otherwise)."""
     p = Path(path)
-    if not p.is_file():
-        raise QuadinspectError(f"--dagger.anchor {p}: no such file")
-    try:
-        with np.load(p) as z:
-            d = {k: z[k] for k in ANCHOR_KEYS}
-    except (OSError, ValueError, KeyError) as e:
-        raise QuadinspectError(f"--dagger.anchor {p}: not an anchor file ({ANCHOR_KEYS}): {e}") from None
+    d = read_anchor_arrays(p, ANCHOR_KEYS, "--dagger.anchor", "an anchor")
     codes, prop, act = d["codes"], d["proprio"], d["actions"]
     n = len(codes)
     if n == 0 or prop.shape != (n, proprio_dim) or act.shape != (n, 12):

@@ -24,8 +24,10 @@ import numpy as np
 import torch
 
 from quadinspect.errors import QuadinspectError
+from quadinspect.policies.checkpoint import load_checkpoint
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
+from quadinspect.rl.decoder_anchor import read_anchor_arrays
 from quadinspect.rl.motion_matching import MotionMatchingConfig
 from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
 
@@ -88,16 +90,7 @@ def merge_encoder_anchors(parts: list[dict[str, np.ndarray]]) -> dict[str, np.nd
 
 def read_encoder_anchor(path: str | Path) -> dict[str, np.ndarray]:
     """The raw arrays of the encoder-anchor file ``path`` (a clear error naming it otherwise)."""
-    p = Path(path)
-    if not p.is_file():
-        raise QuadinspectError(f"--dagger.encoder-anchor {p}: no such file")
-    try:
-        with np.load(p) as z:
-            return {k: z[k] for k in ENCODER_ANCHOR_KEYS}
-    except (OSError, ValueError, KeyError) as e:
-        raise QuadinspectError(
-            f"--dagger.encoder-anchor {p}: not an encoder-anchor file ({ENCODER_ANCHOR_KEYS}): {e}"
-        ) from None
+    return read_anchor_arrays(path, ENCODER_ANCHOR_KEYS, "--dagger.encoder-anchor", "an encoder-anchor")
 
 
 def load_encoder_anchor(
@@ -127,8 +120,6 @@ def splice_encoder(encoder_from: str | Path, rest_from: str | Path) -> dict:
     decoder, normaliser and metadata (fingerprint and code lineage) stay ``rest_from``'s, so every skill
     decodes through it exactly as through ``rest_from``, while the teachers pick their codes as through
     ``encoder_from``. Both must share the codebook and the normaliser (a clear error otherwise)."""
-    from quadinspect.policies.checkpoint import load_checkpoint
-
     src = load_checkpoint(encoder_from, ("student_state_dict",))["student_state_dict"]
     out = dict(load_checkpoint(rest_from, ("student_state_dict",)))
     state = dict(out["student_state_dict"])

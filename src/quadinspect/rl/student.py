@@ -239,10 +239,7 @@ def _anchor(cfg: PrimitiveTrainConfig, student: VQVAEPolicy) -> dict | None:
     dc = cfg.dagger
     if not dc.anchor:
         return None
-    if not dc.freeze_codebook or not cfg.student_init:
-        raise QuadinspectError(
-            "--dagger.anchor keeps the codes of --student-init: it needs --student-init and --dagger.freeze-codebook"
-        )
+    _needs_frozen_init(cfg, "--dagger.anchor")
     anchor = load_anchor(dc.anchor, student.proprio_dim, cfg.vqvae.num_codes)
     init_fp = code_fingerprints(*load_vqvae(cfg.student_init))[0]
     if anchor["fingerprint"] != init_fp:
@@ -253,17 +250,21 @@ def _anchor(cfg: PrimitiveTrainConfig, student: VQVAEPolicy) -> dict | None:
     return anchor
 
 
+def _needs_frozen_init(cfg: PrimitiveTrainConfig, flag: str) -> None:
+    """An anchor keeps the codes of ``--student-init``: refuse ``flag`` without it or with the codebook free."""
+    if not cfg.dagger.freeze_codebook or not cfg.student_init:
+        raise QuadinspectError(
+            f"{flag} keeps the codes of --student-init: it needs --student-init and --dagger.freeze-codebook"
+        )
+
+
 def _encoder_anchor(cfg: PrimitiveTrainConfig, student: VQVAEPolicy) -> dict | None:
     """The ``--dagger.encoder-anchor`` data, checked: it needs a frozen codebook (the latents are read
     against it) and must come from a primitive whose codes ``--student-init`` keeps."""
     dc = cfg.dagger
     if not dc.encoder_anchor:
         return None
-    if not dc.freeze_codebook or not cfg.student_init:
-        raise QuadinspectError(
-            "--dagger.encoder-anchor keeps the codes of --student-init: it needs --student-init and "
-            "--dagger.freeze-codebook"
-        )
+    _needs_frozen_init(cfg, "--dagger.encoder-anchor")
     if dc.freeze_encoder:
         raise QuadinspectError(
             "--dagger.encoder-anchor and --dagger.freeze-encoder: a frozen encoder has nothing to anchor"
