@@ -14,7 +14,7 @@ from pathlib import Path
 import torch
 import tyro
 
-from quadinspect.fileio import ensure_dir
+from quadinspect.fileio import atomic_write, ensure_dir
 from quadinspect.rl.encoder_anchor import splice_encoder
 
 
@@ -28,9 +28,7 @@ class Args:
 def main(a: Args) -> None:
     ckpt = splice_encoder(a.encoder_from, a.rest_from)
     ensure_dir(a.out.parent, "--out")
-    tmp = a.out.with_suffix(".tmp")
-    torch.save(ckpt, tmp)
-    tmp.replace(a.out)
+    atomic_write(a.out, lambda f: torch.save(ckpt, f))
     print(f"wrote {a.out}: the encoder of {a.encoder_from}, the rest of {a.rest_from}")
 
 
