@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 import torch
 
@@ -39,7 +40,9 @@ class _FakeEnv:
             episode_length_buf=self.t,
             dt=0.01,
             v_cmd=torch.ones(2),
+            sim=SimpleNamespace(foot_friction=np.array([0.3, 0.6])),
         )
+        self.resets = 0
 
     def step(self, act: torch.Tensor):
         self.applied.append(act.reshape(-1).clone())
@@ -60,6 +63,9 @@ class _FakeEnv:
                 "done_off_course": ids == 1,
             }
             self.t[ids] = 0
+            for i in ids.tolist():  # a reset draws the next trial's friction: 0.3, 0.6, then 0.01·(reset number)
+                self.resets += 1
+                self.env.sim.foot_friction[i] = 0.01 * self.resets
         return None, None, done, ex
 
 
@@ -80,6 +86,9 @@ def test_codes_are_held_for_k_steps_from_each_trial_start():
         for s in (0, 1)
     }
     assert by_env == {0: {(0.2, 0.07, 0.2)}, 1: {(3.0, 0.11, 1.5)}}
+    # each trial keeps the friction its env drew at the trial's start, not the next trial's
+    # (trials 2, 3, 4 start at the resets of steps 7 (env 0), 11 (env 1), 14 (env 0): resets 1, 2, 3)
+    assert [round(t["foot_friction"], 6) for t in trials] == [0.3, 0.6, 0.01, 0.02, 0.03]
     codes = torch.stack(env.applied)  # [steps, 2]
     for e, length in ((0, 7), (1, 11)):
         age = 0

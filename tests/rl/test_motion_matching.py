@@ -353,6 +353,14 @@ def test_the_slope_gait_applies_only_on_steep_ground(gait):
     assert int(got[0]) == 3 and (int(got[1]) == -1 if gait == "walk" else t.bank.category[int(got[1])] == "crawl")
 
 
+def test_the_slope_cap_holds_the_speed_level_on_steep_ground_only():
+    t = _teacher(3, slope_gait="cap", slope_gait_deg=5.0, slope_cap_mps=1.2)
+    t.slope[:] = torch.tensor([0.05, 0.12, -0.2])  # 2.9°, 6.8° up, 11.3° down
+    t.level[:] = torch.tensor([2.0, 2.0, 0.8])
+    assert t.slope_cue(torch.tensor([2.0, 2.0, 2.0]), None) is None  # no clip of its own
+    assert t.level.tolist() == pytest.approx([2.0, 1.2, 0.8])  # a slower level is kept
+
+
 def test_the_approach_cue_walks_the_last_metres_to_the_target():
     t = _teacher(2, approach_walk_m=1.5, accel_mps2=2.0)
     b = t.bank

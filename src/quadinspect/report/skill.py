@@ -61,6 +61,8 @@ def skill_figures(directory: Path) -> list[Path]:
         )
     )
     columns = {"speed command v* (m/s)": [t["speed_cmd_mps"] for t in trials]} if trials else {}
+    if trials and all("foot_friction" in t for t in trials):  # older records lack it
+        columns["foot friction (-)"] = [t["foot_friction"] for t in trials]
     columns |= {k: [t["params"][k] for t in trials] for k in keys}
     if columns:
         fig, axes = plt.subplots(1, len(columns), figsize=(3.2 * len(columns), 3), squeeze=False)

@@ -147,6 +147,7 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
     slot_trial = list(range(n))  # trial index each env is running
     next_trial = n
     params = [dict(p) for p in env.env.scenario_params]
+    friction = np.array(env.env.sim.foot_friction, dtype=float)  # each trial's, drawn at its reset
     code_hist = torch.zeros(256, dtype=torch.long)
     age = torch.zeros(n, dtype=torch.long)  # policy steps into each env's trial (for hold_steps)
     held = torch.zeros(n, 1)
@@ -187,16 +188,18 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
                 teacher.reset(ex["done_ids"])
             for j, i in enumerate(ex["done_ids"].tolist()):
                 if slot_trial[i] < cfg.trials:
-                    trials.append(_trial_record(slot_trial[i], ex, i, j, params[i]))
+                    trials.append(_trial_record(slot_trial[i], ex, i, j, params[i], float(friction[i])))
                 slot_trial[i] = next_trial
                 next_trial += 1
                 params[i] = dict(env.env.scenario_params[i])
+                friction[i] = float(env.env.sim.foot_friction[i])
     trials.sort(key=lambda r: r["trial"])
     return trials[: cfg.trials], code_hist, trace
 
 
-def _trial_record(trial: int, ex: dict, env_id: int, j: int, params: dict) -> dict:
-    """One ended trial: ``j`` indexes the ``done_*`` extras, ``env_id`` the per-env ones."""
+def _trial_record(trial: int, ex: dict, env_id: int, j: int, params: dict, foot_friction: float) -> dict:
+    """One ended trial: ``j`` indexes the ``done_*`` extras, ``env_id`` the per-env ones; ``foot_friction``
+    is the trial's own (the simulator draws it at each reset, apart from the scenario's parameters)."""
     return {
         "trial": trial,
         "success": bool(ex["done_success"][j]),
@@ -208,6 +211,7 @@ def _trial_record(trial: int, ex: dict, env_id: int, j: int, params: dict) -> di
         "distance_left_m": float(ex["done_distance_m"][j]),
         "closest_m": float(ex["done_closest_m"][j]),
         "duration_s": float(ex["done_duration_s"][j]),
+        "foot_friction": foot_friction,
         "params": params,
     }
 

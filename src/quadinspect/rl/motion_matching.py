@@ -166,13 +166,15 @@ class MotionMatchingConfig:
     a level reference on a ramp asks the primitive for flat-ground legs. Rough, 50 held-out trials,
     seeds 1 / 2: level 26% / 38% (2 and 4 falls), tilted 34% / 48% (6, 2). On ramps of 9° or more 1 of
     the 46 tilted trials arrives: the gaits climb a metre and slide back down (flat-ground primitive)."""
-    slope_gait: Literal["none", "walk", "crawl", "high_step"] = "none"
+    slope_gait: Literal["none", "walk", "cap", "crawl", "high_step"] = "none"
     """On ground steeper than ``slope_gait_deg`` along the heading: ``"walk"`` caps the speed level at a
-    walk, ``"crawl"`` / ``"high_step"`` take that clip (where the library has it); ``"none"``: the
-    command's gait. Rough, 50 held-out trials (seed 1): crawl above 5° 32%, walk 20%, none 34%: the
+    walk, ``"cap"`` at ``slope_cap_mps``, ``"crawl"`` / ``"high_step"`` take that clip (where the library
+    has it); ``"none"``: the command's gait. Rough, 50 held-out trials (seed 1): crawl above 5° 32%, walk 20%, none 34%: the
     gaits stall at the foot of climbs above ≈ 7° whichever (``benchmarks/skill/ramp_climb.py``)."""
     slope_gait_deg: float = 5.0
     """Slope (degrees, along the heading, ``follow_slope``'s gradient) above which ``slope_gait`` applies."""
+    slope_cap_mps: float = 1.5
+    """Speed level (m/s) ``slope_gait="cap"`` holds the forward gait to on steep ground."""
     use_turn_clips: bool = False
     """Use the turn_left/right clips between the turn and spin bearings instead of steering the
     forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
@@ -418,13 +420,14 @@ class MotionMatchingTeacher:
 
     def slope_cue(self, speed: torch.Tensor, override: torch.Tensor | None) -> torch.Tensor | None:
         """Where the ground along the heading is steeper than ``slope_gait_deg`` (``follow_slope``'s
-        gradient), ask for ``slope_gait``: the speed level capped at a walk, the crawl nearest ``speed`` or
+        gradient), ask for ``slope_gait``: the speed level capped at a walk or at ``slope_cap_mps``, the crawl nearest ``speed`` or
         the high step (an obstacle cue's clip stays). Returns the new ``override``."""
         c = self.cfg
         if c.slope_gait == "none" or not c.follow_slope:
             return override
         steep = self.slope.abs() > math.tan(math.radians(c.slope_gait_deg))
-        self.level = torch.where(steep, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
+        cap = c.slope_cap_mps if c.slope_gait == "cap" else WALK_LEVEL_MPS
+        self.level = torch.where(steep, self.level.clamp(max=cap), self.level)
         pool = self._slope_pool
         if not len(pool):
             return override
