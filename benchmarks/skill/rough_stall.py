@@ -1,7 +1,7 @@
 """Where and how do the rough failures stop? Replays failed trials of a rough ``eval.json`` and traces them.
 
     .venv/bin/python benchmarks/skill/rough_stall.py --eval EVAL.json [--policy teacher|skill]
-        [--checkpoint FILE] [--min-slope 8] [--max-cases 12] [--friction 0.45] [--json FILE]
+        [--checkpoint FILE] [--min-slope 8] [--min-margin 0] [--max-cases 12] [--friction 0.45] [--json FILE]
 
 Each failed trial of ``--eval`` on an incline of at least ``--min-slope`` degrees is rebuilt from its
 recorded parameters (the scenario generator is deterministic in them and the seed) and run again with
@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 from collections import Counter
 from pathlib import Path
 
@@ -63,7 +64,12 @@ def probe(args: argparse.Namespace) -> dict:
     """Replay and trace the failed steep trials; see the module docstring."""
     torch.set_num_threads(1)
     trials = json.loads(Path(args.eval).read_text())["per_trial"]
-    failed = [t for t in trials if not t["success"] and t["params"]["slope_deg"] >= args.min_slope][: args.max_cases]
+
+    def margin(t: dict) -> float:  # foot friction over the incline's tangent (static slip at < 1)
+        return t.get("foot_friction", args.friction) / max(math.tan(math.radians(t["params"]["slope_deg"])), 1e-6)
+
+    steep = [t for t in trials if t["params"]["slope_deg"] >= args.min_slope and margin(t) >= args.min_margin]
+    failed = [t for t in steep if not t["success"]][: args.max_cases]
     if not failed:
         raise SystemExit(f"{args.eval}: no failed trial on an incline of {args.min_slope}° or more")
     _Replay.cases = [params_from_record(t["params"]) for t in failed]
@@ -83,8 +89,10 @@ def probe(args: argparse.Namespace) -> dict:
     teacher = teacher_for(e, None)
     model = None
     if args.policy == "skill":
-        model = load_skill_policy(obs, Path(args.checkpoint) if args.checkpoint else None, "prior", env.primitive, "rough")
-    keys = ("alive", "along", "vx", "pitch", "contact", "front_past", "trunk", "clip", "slope")
+        ckpt = Path(args.checkpoint) if args.checkpoint else None
+        kind = "prior" if ckpt and ckpt.name != "skill.pt" else "skill"  # a DAgger prior's file, or a skill.pt
+        model = load_skill_policy(obs, ckpt, kind, env.primitive, "rough")
+    keys = ("alive", "along", "vx", "pitch", "heading_err", "contact", "front_past", "trunk", "clip", "slope")
     rec: dict[str, list] = {k: [] for k in keys}
     ended = torch.zeros(n, dtype=torch.bool)
     outcome = ["running"] * n
@@ -110,6 +118,9 @@ def probe(args: argparse.Namespace) -> dict:
                 rec["vx"].append((e.lin_vel_world[:, :2] * heading).sum(-1).numpy().copy())
                 # nose-up positive: gravity's body-x component is −sin(pitch) when the nose points up
                 rec["pitch"].append(-torch.asin(Q.projected_gravity(e.root_quat)[:, 0].clamp(-1, 1)).numpy().copy())
+                course_yaw = torch.atan2(heading[:, 1], heading[:, 0])
+                err = torch.remainder(Q.yaw_of(e.root_quat) - course_yaw + math.pi, 2 * math.pi) - math.pi
+                rec["heading_err"].append(err.numpy().copy())
                 rec["contact"].append(np.asarray(s.foot_contact).copy())
                 rec["front_past"].append(feet_along[:, :2].numpy().copy())  # FL, FR: canonical foot order
                 rec["trunk"].append(np.asarray(s.trunk_contact).copy())
@@ -127,24 +138,28 @@ def probe(args: argparse.Namespace) -> dict:
         alive = np.flatnonzero(arr["alive"][:, i])
         last = alive[-tail:] if len(alive) else alive
         p = t["params"]
-        rows.append({
-            "slope_deg": round(p["slope_deg"], 1),
-            "body_friction": round(p["body_friction"], 2),
-            "amplitude_m": round(p["amplitude_m"], 3),
-            "speed_cmd_mps": round(t["speed_cmd_mps"], 2),
-            "foot_friction": round(float(friction[i]), 2),
-            "recorded": "fell" if t["fell"] else "timeout",
-            "replayed": outcome[i],
-            "farthest_up_m": round(float(arr["along"][:, i].max()), 2),
-            "ended_at_m": round(float(arr["along"][last[-1], i]), 2),
-            "tail_vx_mps": round(float(arr["vx"][last, i].mean()), 2),
-            "tail_pitch_deg": round(float(np.degrees(arr["pitch"][last, i]).mean()), 1),
-            "tail_teacher_slope_deg": round(float(np.degrees(np.arctan(arr["slope"][last, i])).mean()), 1),
-            "tail_contact_share_FL_FR_RL_RR": [round(float(x), 2) for x in arr["contact"][last, i].mean(0)],
-            "tail_front_feet_past_foot_m": [round(float(x), 2) for x in arr["front_past"][last, i].mean(0)],
-            "tail_trunk_contact_share": round(float(arr["trunk"][last, i].mean()), 2),
-            "tail_clips": dict(Counter(names[c] for c in arr["clip"][last, i]).most_common(3)),
-        })
+        rows.append(
+            {
+                "slope_deg": round(p["slope_deg"], 1),
+                "body_friction": round(p["body_friction"], 2),
+                "amplitude_m": round(p["amplitude_m"], 3),
+                "speed_cmd_mps": round(t["speed_cmd_mps"], 2),
+                "foot_friction": round(float(friction[i]), 2),
+                "recorded": "fell" if t["fell"] else "timeout",
+                "replayed": outcome[i],
+                "farthest_up_m": round(float(arr["along"][alive, i].max()), 2),
+                "ended_at_m": round(float(arr["along"][last[-1], i]), 2),
+                "tail_vx_mps": round(float(arr["vx"][last, i].mean()), 2),
+                "tail_pitch_deg": round(float(np.degrees(arr["pitch"][last, i]).mean()), 1),
+                "tail_heading_vs_course_deg": round(float(np.degrees(np.abs(arr["heading_err"][last, i])).mean()), 0),
+                "rearmost_m": round(float(np.min(arr["along"][alive, i])), 2),
+                "tail_teacher_slope_deg": round(float(np.degrees(np.arctan(arr["slope"][last, i])).mean()), 1),
+                "tail_contact_share_FL_FR_RL_RR": [round(float(x), 2) for x in arr["contact"][last, i].mean(0)],
+                "tail_front_feet_past_foot_m": [round(float(x), 2) for x in arr["front_past"][last, i].mean(0)],
+                "tail_trunk_contact_share": round(float(arr["trunk"][last, i].mean()), 2),
+                "tail_clips": dict(Counter(names[c] for c in arr["clip"][last, i]).most_common(3)),
+            }
+        )
     return {"eval": args.eval, "policy": args.policy, "episodes": rows}
 
 
@@ -153,6 +168,7 @@ def _extra(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--policy", choices=("teacher", "skill"), default="teacher")
     ap.add_argument("--min-slope", type=float, default=8.0)
     ap.add_argument("--max-cases", type=int, default=12)
+    ap.add_argument("--min-margin", type=float, default=0.0, help="least foot friction / tan(incline) of a case")
     ap.add_argument("--friction", type=float, default=0.45, help="foot friction where the record has none")
     ap.add_argument("--seconds", type=float, default=30.0)
 

@@ -361,6 +361,26 @@ def test_the_slope_cap_holds_the_speed_level_on_steep_ground_only():
     assert t.level.tolist() == pytest.approx([2.0, 1.2, 0.8])  # a slower level is kept
 
 
+def test_the_stall_cue_walks_only_an_env_that_stopped_getting_nearer():
+    t = _teacher(2, stall_walk_s=0.05, stall_walk_progress_m=0.3)  # a 5-step window at 10 ms
+    t.level[:] = 2.0
+    for k in range(8):  # env 0 stands 10 m off; env 1 closes in at 0.2 m per step
+        cmd = torch.tensor([[10.0, 0.0, 2.0], [10.0 - 0.2 * k, 0.0, 2.0]])
+        t.stall_cue(cmd)
+        if k < 5:  # younger than the window: no stall yet
+            assert t.level.tolist() == pytest.approx([2.0, 2.0])
+    assert t.level.tolist() == pytest.approx([0.5, 2.0])
+    t.reset(torch.tensor([0]))  # a new episode must fill its window again
+    t.level[:] = 2.0
+    t.stall_cue(torch.tensor([[10.0, 0.0, 2.0], [8.0, 0.0, 2.0]]))
+    assert float(t.level[0]) == pytest.approx(2.0)
+    off = _teacher(1)
+    off.level[:] = 2.0
+    for _ in range(300):
+        off.stall_cue(torch.tensor([[10.0, 0.0, 2.0]]))
+    assert float(off.level[0]) == pytest.approx(2.0)
+
+
 def test_the_approach_cue_walks_the_last_metres_to_the_target():
     t = _teacher(2, approach_walk_m=1.5, accel_mps2=2.0)
     b = t.bank

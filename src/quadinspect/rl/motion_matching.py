@@ -35,6 +35,7 @@ from quadinspect.rl.detour import DetourCue
 from quadinspect.rl.gap import RayGapCue
 from quadinspect.rl.overhead import OverheadCue, StepOverCue
 from quadinspect.rl.slope import ground_gradient
+from quadinspect.rl.stall import StallWatch
 from quadinspect.tasks import quat as Q
 
 WALK_LEVEL_MPS = 0.5
@@ -166,15 +167,26 @@ class MotionMatchingConfig:
     a level reference on a ramp asks the primitive for flat-ground legs. Rough, 50 held-out trials,
     seeds 1 / 2: level 26% / 38% (2 and 4 falls), tilted 34% / 48% (6, 2). On ramps of 9° or more 1 of
     the 46 tilted trials arrives: the gaits climb a metre and slide back down (flat-ground primitive)."""
+    slope_pitch_gain: float = 1.0
+    """With ``follow_slope``: the reference trunk's pitch as a multiple of the ground's (1: parallel to it,
+    as the primitive imitated on inclines; < 1 leans the trunk forward of the slope)."""
     slope_gait: Literal["none", "walk", "cap", "crawl", "high_step"] = "none"
     """On ground steeper than ``slope_gait_deg`` along the heading: ``"walk"`` caps the speed level at a
     walk, ``"cap"`` at ``slope_cap_mps``, ``"crawl"`` / ``"high_step"`` take that clip (where the library
-    has it); ``"none"``: the command's gait. Rough, 50 held-out trials (seed 1): crawl above 5° 32%, walk 20%, none 34%: the
-    gaits stall at the foot of climbs above ≈ 7° whichever (``benchmarks/skill/ramp_climb.py``)."""
+    has it); ``"none"``: the command's gait. Rough, 50 held-out trials (seed 1), flat-ground primitive:
+    crawl above 5° 32%, walk 20%, none 34%: the gaits stall at the foot of climbs above ≈ 7° whichever
+    (``benchmarks/skill/ramp_climb.py``)."""
     slope_gait_deg: float = 5.0
     """Slope (degrees, along the heading, ``follow_slope``'s gradient) above which ``slope_gait`` applies."""
     slope_cap_mps: float = 1.5
     """Speed level (m/s) ``slope_gait="cap"`` holds the forward gait to on steep ground."""
+    stall_walk_s: float = 0.0
+    """Cap the speed level at a walk while the robot got less than ``stall_walk_progress_m`` nearer its
+    target over the last this many seconds (the ramp then climbs again from a walk); 0 = off. Why: the
+    rough failures at a good friction margin stop at the foot of the hill, the fast gait asked for
+    again and again while the robot slides back (``benchmarks/skill/rough_stall.py``)."""
+    stall_walk_progress_m: float = 0.3
+    """Progress (m) toward the target over ``stall_walk_s`` below which the teacher walks."""
     use_turn_clips: bool = False
     """Use the turn_left/right clips between the turn and spin bearings instead of steering the
     forward gait (switching between a 0.5 m/s turn and a 1.5 m/s run made the robot fall)."""
@@ -239,6 +251,10 @@ class MotionMatchingTeacher:
         self.gap: RayGapCue | None = None
         self.step_over = StepOverCue(self.cfg.step_lookahead_m if self._high else 0.0, self.cfg.step_max_top_m)
         self._lead_frames = int(round(self.cfg.anchor_lead_s / dt))
+        window = max(1, round(self.cfg.stall_walk_s / dt))
+        self.stall = StallWatch(num_envs, window, self.cfg.stall_walk_progress_m) if self.cfg.stall_walk_s > 0 else None
+        self.age = torch.zeros(num_envs, dtype=torch.long)
+        """Teacher steps since each env's last :meth:`reset` (for the stall cue)."""
         slope_ids = {"crawl": self._crawl, "high_step": self._high}.get(self.cfg.slope_gait, [])
         self._slope_pool = torch.tensor(slope_ids, dtype=torch.long)
         """Clips ``slope_gait`` picks from (empty: only the speed cap)."""
@@ -246,6 +262,7 @@ class MotionMatchingTeacher:
     def reset(self, ids: torch.Tensor) -> None:
         self.fresh[ids] = True
         self.level[ids] = WALK_LEVEL_MPS
+        self.age[ids] = 0
 
     @property
     def spinning(self) -> torch.Tensor:
@@ -336,7 +353,7 @@ class MotionMatchingTeacher:
         hq = Q.heading_quat(root_quat)
         # nose up on an uphill gradient: a negative rotation about the heading frame's y (left) axis
         if self.cfg.follow_slope:
-            half_pitch = -0.5 * torch.atan(self.slope)
+            half_pitch = -0.5 * self.cfg.slope_pitch_gain * torch.atan(self.slope)
             zero = torch.zeros_like(half_pitch)
             pitch = torch.stack([torch.cos(half_pitch), zero, torch.sin(half_pitch), zero], -1)
         parts = []
@@ -402,6 +419,7 @@ class MotionMatchingTeacher:
             grad = ground_gradient(env.sim.env_worlds, env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy())
             self.slope = torch.from_numpy(grad).float()
         self.approach_cue(obs["command"])
+        self.stall_cue(obs["command"])
         command = self.steer_command(obs["command"], env, obs["rays"] if "rays" in obs.keys() else None)
         override = self.obstacle_cues(env, command[:, 2])
         override = self.slope_cue(command[:, 2], override)
@@ -418,10 +436,19 @@ class MotionMatchingTeacher:
             near = command[:, :2].norm(dim=-1) < self.cfg.approach_walk_m
             self.level = torch.where(near, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
 
+    def stall_cue(self, command: torch.Tensor) -> None:
+        """Cap the speed level at a walk where the target of ``command`` [N, 3] (heading frame) came less
+        than ``stall_walk_progress_m`` nearer over the last ``stall_walk_s`` (off at 0)."""
+        if self.stall is None:
+            return
+        stalled = self.stall.update(command[:, :2].norm(dim=-1), self.age)
+        self.age += 1
+        self.level = torch.where(stalled, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
+
     def slope_cue(self, speed: torch.Tensor, override: torch.Tensor | None) -> torch.Tensor | None:
         """Where the ground along the heading is steeper than ``slope_gait_deg`` (``follow_slope``'s
-        gradient), ask for ``slope_gait``: the speed level capped at a walk or at ``slope_cap_mps``, the crawl nearest ``speed`` or
-        the high step (an obstacle cue's clip stays). Returns the new ``override``."""
+        gradient), ask for ``slope_gait``: the speed level capped at a walk or at ``slope_cap_mps``, the
+        crawl nearest ``speed`` or the high step (an obstacle cue's clip stays). Returns the new ``override``."""
         c = self.cfg
         if c.slope_gait == "none" or not c.follow_slope:
             return override
