@@ -169,7 +169,8 @@ class MotionMatchingConfig:
     the 46 tilted trials arrives: the gaits climb a metre and slide back down (flat-ground primitive)."""
     slope_pitch_gain: float = 1.0
     """With ``follow_slope``: the reference trunk's pitch as a multiple of the ground's (1: parallel to it,
-    as the primitive imitated on inclines; < 1 leans the trunk forward of the slope)."""
+    as the primitive imitated on inclines; < 1 leans the trunk forward of the slope). Rough teacher, 50
+    held-out trials (seed 1): 0.5 and 1.5 both 64%, as 1."""
     slope_gait: Literal["none", "walk", "cap", "crawl", "high_step"] = "none"
     """On ground steeper than ``slope_gait_deg`` along the heading: ``"walk"`` caps the speed level at a
     walk, ``"cap"`` at ``slope_cap_mps``, ``"crawl"`` / ``"high_step"`` take that clip (where the library
@@ -179,12 +180,18 @@ class MotionMatchingConfig:
     slope_gait_deg: float = 5.0
     """Slope (degrees, along the heading, ``follow_slope``'s gradient) above which ``slope_gait`` applies."""
     slope_cap_mps: float = 1.5
-    """Speed level (m/s) ``slope_gait="cap"`` holds the forward gait to on steep ground."""
+    """Speed level (m/s) ``slope_gait="cap"`` holds the forward gait to on steep ground. Rough teacher
+    through the climbing primitive, 50 held-out trials (seed 1): 1.5 m/s 58%, 1.0 m/s 62% (0 falls, 19
+    time-outs), a walk 56%, none 64%: slower climbs fall less and run out of time."""
     stall_walk_s: float = 0.0
     """Cap the speed level at a walk while the robot got less than ``stall_walk_progress_m`` nearer its
     target over the last this many seconds (the ramp then climbs again from a walk); 0 = off. Why: the
     rough failures at a good friction margin stop at the foot of the hill, the fast gait asked for
-    again and again while the robot slides back (``benchmarks/skill/rough_stall.py``)."""
+    again and again while the robot slides back (``benchmarks/skill/rough_stall.py``). The rough teacher
+    with 1.0 s: 71.0% of 200 held-out trials (seed 2; 3 falls, 55 time-outs) against 67.0% (21, 45)
+    without (`checkpoints/skill/teacher_v5_rough/`). A student continued on it with 0.3 m per 1.0 s
+    learned to walk: the cue also labels a slow student "walk" (rough v11, 38% of 50 against its
+    start's 40%, the time-outs up)."""
     stall_walk_progress_m: float = 0.3
     """Progress (m) toward the target over ``stall_walk_s`` below which the teacher walks."""
     use_turn_clips: bool = False
