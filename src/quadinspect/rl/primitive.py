@@ -27,7 +27,7 @@ from __future__ import annotations
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import ensure_dir, write_json
 from quadinspect.rl.primitive_config import DAggerConfig, PPOConfig, PrimitiveTrainConfig
-from quadinspect.rl.runlog import StopFlag, write_config
+from quadinspect.rl.runlog import StopFlag, write_run_config
 from quadinspect.rl.stage import EpisodeStats, stage_finished
 from quadinspect.rl.student import make_student, primitive_payload, train_student
 from quadinspect.rl.teacher import load_teacher_actor, make_teacher, train_teacher
@@ -56,7 +56,7 @@ def train_primitive(cfg: PrimitiveTrainConfig, resume: bool = False) -> dict:
         raise QuadinspectError(f"save_every must be >= 1, got {cfg.save_every}")
     load_clips(cfg.task)  # fail early, naming the clip, before any process is forked
     out = ensure_dir(cfg.out, "--out")
-    write_config(out / "config.yaml", cfg)
+    write_run_config(out, cfg, resume)
     stop = StopFlag()
     try:
         teacher_done = resume and stage_finished(out / "teacher" / "teacher.pt", cfg.teacher_iterations)

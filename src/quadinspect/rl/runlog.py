@@ -39,6 +39,46 @@ def write_config(path: Path, cfg: Any) -> None:
     write_text(path, yaml.safe_dump(config_to_dict(cfg), sort_keys=False))
 
 
+def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(d, dict):
+        return {prefix: d}
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out |= _flatten(v, f"{prefix}.{k}" if prefix else str(k))
+    return out
+
+
+def config_changes(path: Path, cfg: Any) -> list[str]:
+    """``"field: saved → now"`` for every setting of ``cfg`` that differs from the run's saved config
+    (``path``, a :func:`write_config` YAML; none when it is missing). Why: ``--resume`` trains on the
+    command line's config, so flags left off a resume command silently fall back to their defaults
+    (a rough continuation lost its run's staggered starts and warm-start record that way)."""
+    import yaml
+
+    if not path.is_file():
+        return []
+    old = _flatten(yaml.safe_load(path.read_text()) or {})
+    new = _flatten(yaml.safe_load(yaml.safe_dump(config_to_dict(cfg), sort_keys=False)))
+    keys = [k for k in new | old if old.get(k) != new.get(k)]
+    return [f"{k}: {old.get(k, '(absent)')!r} → {new.get(k, '(absent)')!r}" for k in keys]
+
+
+def write_run_config(out: Path, cfg: Any, resume: bool) -> None:
+    """Write the run's ``config.yaml``; on a resume first warn with every setting that differs from the
+    config the run was saved with (:func:`config_changes`)."""
+    import warnings
+
+    path = out / "config.yaml"
+    changes = config_changes(path, cfg) if resume else []
+    if changes:
+        warnings.warn(
+            f"--resume with a config that differs from {path} (repeat the run's flags to keep them): "
+            + "; ".join(changes),
+            stacklevel=2,
+        )
+    write_config(path, cfg)
+
+
 class StopFlag:
     """SIGINT/SIGTERM → stop at the next checkpoint; a third signal interrupts at once."""
 

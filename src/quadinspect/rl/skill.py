@@ -24,7 +24,7 @@ from quadinspect.rl.codebook_env import (
     make_skill_model,
     teacher_for,
 )
-from quadinspect.rl.runlog import write_config
+from quadinspect.rl.runlog import write_run_config
 from quadinspect.rl.skill_config import SkillPPOConfig, SkillPriorConfig, SkillTrainConfig
 from quadinspect.rl.skill_ppo import PriorPull, kl_coef_at, make_skill_ppo, prior_coef_at, train_skill_ppo
 from quadinspect.rl.skill_prior import dagger_beta, train_skill_prior
@@ -57,7 +57,7 @@ def train_skill(cfg: SkillTrainConfig, resume: bool = False) -> dict:
     """Run the stages ``cfg.stage`` asks for; returns their checkpoint paths."""
     out = Path(cfg.out or f"runs/skill/{cfg.task.scenario}")
     out.mkdir(parents=True, exist_ok=True)
-    write_config(out / "config.yaml", cfg)
+    write_run_config(out, cfg, resume)
     prior = out / "prior" / "prior.pt"
     result: dict = {"out": str(out)}
     if cfg.stage in ("prior", "all"):

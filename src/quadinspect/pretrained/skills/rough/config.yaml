@@ -1,4 +1,4 @@
-out: runs/skill/rough_v8_incline
+out: runs/skill/rough_v12_stall01
 primitive: ''
 save_every: 25
 keep: 30
@@ -74,13 +74,13 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 300
+  iterations: 350
   num_steps_per_env: 24
-  learning_rate: 0.0003
+  learning_rate: 0.0001
   epochs: 4
   num_mini_batches: 4
   replay_rollouts: 16
-  beta_iterations: 0
+  beta_iterations: 100
   beta_min: 0.5
   driver_switch: rollout
   stint_s: 3.0
@@ -88,7 +88,7 @@ prior:
   stall_handover_s: 0.0
   stall_progress_m: 0.2
   stall_recover_s: 2.0
-  stagger_s: 20.0
+  stagger_s: 0.0
   label_temperature: 0.1
   spin_label_weight: 1.0
   ema_decay: 0.0
@@ -125,11 +125,15 @@ prior:
     detour_clearance_m: 0.4
     crawl_clearance_m: 0.4
     follow_slope: true
+    slope_pitch_gain: 1.0
     slope_gait: none
     slope_gait_deg: 5.0
+    slope_cap_mps: 1.5
+    stall_walk_s: 1.5
+    stall_walk_progress_m: 0.1
     use_turn_clips: false
     approach_walk_m: 0.0
-  init_checkpoint: checkpoints/skill/rough_v5/prior/prior.pt
+  init_checkpoint: ''
 ppo:
   iterations: 2000
   num_steps_per_env: 24
