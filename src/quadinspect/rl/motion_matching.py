@@ -191,7 +191,8 @@ class MotionMatchingConfig:
     with 1.0 s: 71.0% of 200 held-out trials (seed 2; 3 falls, 55 time-outs) against 67.0% (21, 45)
     without (`checkpoints/skill/teacher_v5_rough/`). A student continued on it with 0.3 m per 1.0 s
     learned to walk: the cue also labels a slow student "walk" (rough v11, 38% of 50 against its
-    start's 40%, the time-outs up)."""
+    start's 40%, the time-outs up). With 0.1 m per 1.5 s (a stall that stands still) the shipped rough
+    skill (v12): 58.5% of 200 with 11 falls, against 56.0% with 36 for the same run without the cue."""
     stall_walk_progress_m: float = 0.3
     """Progress (m) toward the target over ``stall_walk_s`` below which the teacher walks."""
     use_turn_clips: bool = False
