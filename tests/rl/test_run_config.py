@@ -27,8 +27,8 @@ class _Cfg:
 def test_config_changes_names_each_changed_nested_field_and_nothing_else(tmp_path: Path):
     write_run_config(tmp_path, _Cfg(), resume=False)
     assert config_changes(tmp_path / "config.yaml", _Cfg()) == []  # tuples survive the YAML round trip
-    got = config_changes(tmp_path / "config.yaml", _Cfg(iterations=300, inner=_Inner(lr=1e-4)))
-    assert got == ["iterations: 100 → 300", "inner.lr: 0.0003 → 0.0001"]
+    got = config_changes(tmp_path / "config.yaml", _Cfg(out="runs/y", iterations=300, inner=_Inner(lr=1e-4)))
+    assert got == ["inner.lr: 0.0003 → 0.0001"]  # more iterations and a new run folder are how runs go on
     assert config_changes(tmp_path / "missing.yaml", _Cfg()) == []
 
 
@@ -39,4 +39,4 @@ def test_resume_warns_with_the_changes_and_a_fresh_start_does_not(tmp_path: Path
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         write_run_config(tmp_path, _Cfg(iterations=5), resume=False)  # a fresh run replaces the config
-        write_run_config(tmp_path, _Cfg(iterations=5), resume=True)  # nothing changed: silent
+        write_run_config(tmp_path, _Cfg(iterations=9), resume=True)  # only extended: silent

@@ -48,9 +48,13 @@ def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
     return out
 
 
+EXTENDS = ("iterations", "out")
+"""Settings a resume is expected to change (more iterations; a run copied under a new name): not listed."""
+
+
 def config_changes(path: Path, cfg: Any) -> list[str]:
-    """``"field: saved → now"`` for every setting of ``cfg`` that differs from the run's saved config
-    (``path``, a :func:`write_config` YAML; none when it is missing). Why: ``--resume`` trains on the
+    """``"field: saved → now"`` for every setting of ``cfg`` (but :data:`EXTENDS`) that differs from the
+    run's saved config (``path``, a :func:`write_config` YAML; none when it is missing). Why: ``--resume`` trains on the
     command line's config, so flags left off a resume command silently fall back to their defaults
     (a rough continuation lost its run's staggered starts and warm-start record that way)."""
     import yaml
@@ -59,7 +63,7 @@ def config_changes(path: Path, cfg: Any) -> list[str]:
         return []
     old = _flatten(yaml.safe_load(path.read_text()) or {})
     new = _flatten(yaml.safe_load(yaml.safe_dump(config_to_dict(cfg), sort_keys=False)))
-    keys = [k for k in new | old if old.get(k) != new.get(k)]
+    keys = [k for k in new | old if old.get(k) != new.get(k) and k.split(".")[-1] not in EXTENDS]
     return [f"{k}: {old.get(k, '(absent)')!r} → {new.get(k, '(absent)')!r}" for k in keys]
 
 
