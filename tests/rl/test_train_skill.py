@@ -470,7 +470,8 @@ def test_target_features_warm_start_learns_the_new_columns_and_resumes(tiny_prim
     # the new columns learn in their own group, at their own rate
     assert [g["lr"] for g in d["optimizer_state_dict"]["param_groups"]] == [cfg.prior.learning_rate, 1e-3]
     cfg.prior.target_features, cfg.prior.iterations = False, 2
-    train_skill(cfg, resume=True)
+    with pytest.warns(UserWarning, match=r"prior\.target_features: True → False"):  # the resume says so
+        train_skill(cfg, resume=True)
     d = torch.load(second, weights_only=False)
     assert d["iter"] == 2 and not torch.equal(d["student_state_dict"][TARGET_FEATURE_KEY], w)
 
