@@ -8,12 +8,15 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
 from quadinspect.rl.eval_skill import load_skill_policy
 from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher
 from quadinspect.tasks import quat as Q
+from quadinspect.tasks.navigation import NavigationEnv
+from quadinspect.terrain.rough import RoughParams, generate
 
 
 def run_probe(
@@ -79,3 +82,18 @@ def drive_student(env: CodebookEnv, args, record: Callable, finish: Callable) ->
             if "done_ids" in ex:
                 finish(ex, teacher)
                 teacher.reset(ex["done_ids"])
+
+
+class FixedRoughWorlds(NavigationEnv):
+    """A navigation env whose k-th world is the k-th of a fixed list of rough instances (no sampling):
+    set ``cases`` to (parameters, scenario seed) pairs before building it."""
+
+    cases: list[tuple[RoughParams, int]] = []
+
+    def _new_instance(self):
+        k = getattr(self, "_k", 0)
+        self._k = k + 1
+        p, seed = self.cases[k % len(self.cases)]
+        sc = generate(p, seed=seed)
+        self._last_params = {"seed": seed, **sc.params}
+        return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))

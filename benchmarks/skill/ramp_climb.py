@@ -20,30 +20,15 @@ import argparse
 import dataclasses
 import itertools
 
-import numpy as np
 import torch
-from probe_cli import run_probe
+from probe_cli import FixedRoughWorlds, run_probe
 
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
 from quadinspect.sim.batch import skill_sim_config
-from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
+from quadinspect.tasks.navigation import NavigationConfig
 from quadinspect.terrain.base import LEAD_IN, Course
-from quadinspect.terrain.rough import RoughParams, generate
-
-
-class _Hills(NavigationEnv):
-    """A navigation env whose k-th world is the k-th of a fixed list of hills (no sampling)."""
-
-    hills: list[RoughParams] = []
-
-    def _new_instance(self):
-        k = getattr(self, "_k", 0)
-        self._k = k + 1
-        p = self.hills[k % len(self.hills)]
-        sc = generate(p, seed=k)
-        self._last_params = {"seed": k, **sc.params}
-        return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))
+from quadinspect.terrain.rough import RoughParams
 
 
 def probe(args: argparse.Namespace) -> dict:
@@ -51,13 +36,14 @@ def probe(args: argparse.Namespace) -> dict:
     torch.set_num_threads(1)
     cases = list(itertools.product(args.slopes, args.speeds))
     course = Course(distance_m=18.0, corridor_width_m=5.0)
-    _Hills.hills = [
-        RoughParams(course=course, amplitude_m=0.0, slope_deg=s, slope_length_m=4.0, plateau_m=2.0) for s, _ in cases
+    FixedRoughWorlds.cases = [
+        (RoughParams(course=course, amplitude_m=0.0, slope_deg=s, slope_length_m=4.0, plateau_m=2.0), k)
+        for k, (s, _) in enumerate(cases)
     ]
     n = len(cases)
     sim = dataclasses.replace(skill_sim_config(n), foot_friction_range=(args.friction, args.friction))
     task = NavigationConfig(scenario="rough", num_envs=n, seed=1, world_refresh_prob=0.0, sim=sim)
-    env = CodebookEnv(_Hills(task), load_primitive(args.primitive))
+    env = CodebookEnv(FixedRoughWorlds(task), load_primitive(args.primitive))
     e = env.env
     e.v_cmd[:] = torch.tensor([v for _, v in cases])
     d0 = (e.target_xy - e.root_pos[:, :2]).norm(dim=-1)

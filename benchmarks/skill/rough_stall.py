@@ -24,16 +24,16 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from probe_cli import run_probe
+from probe_cli import FixedRoughWorlds, run_probe
 
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.rl.codebook_env import CodebookEnv, teacher_for
 from quadinspect.rl.eval_skill import load_skill_policy
 from quadinspect.sim.batch import skill_sim_config
 from quadinspect.tasks import quat as Q
-from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
+from quadinspect.tasks.navigation import NavigationConfig
 from quadinspect.terrain.base import LEAD_IN, Course
-from quadinspect.terrain.rough import RoughParams, generate
+from quadinspect.terrain.rough import RoughParams
 
 _COURSE_KEYS = ("distance_m", "corridor_width_m", "body_friction")
 
@@ -44,20 +44,6 @@ def params_from_record(rec: dict) -> tuple[RoughParams, int]:
     seed = int(rec.pop("seed"))
     course = Course(**{k: rec.pop(k) for k in _COURSE_KEYS})
     return RoughParams(course=course, **rec), seed
-
-
-class _Replay(NavigationEnv):
-    """A navigation env whose k-th world is the k-th recorded rough instance."""
-
-    cases: list[tuple[RoughParams, int]] = []
-
-    def _new_instance(self):
-        k = getattr(self, "_k", 0)
-        self._k = k + 1
-        p, seed = self.cases[k % len(self.cases)]
-        sc = generate(p, seed=seed)
-        self._last_params = {"seed": seed, **sc.params}
-        return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))
 
 
 def probe(args: argparse.Namespace) -> dict:
@@ -72,11 +58,11 @@ def probe(args: argparse.Namespace) -> dict:
     failed = [t for t in steep if not t["success"]][: args.max_cases]
     if not failed:
         raise SystemExit(f"{args.eval}: no failed trial on an incline of {args.min_slope}° or more")
-    _Replay.cases = [params_from_record(t["params"]) for t in failed]
+    FixedRoughWorlds.cases = [params_from_record(t["params"]) for t in failed]
     n = len(failed)
     sim = dataclasses.replace(skill_sim_config(n), foot_friction_range=(args.friction, args.friction))
     task = NavigationConfig(scenario="rough", num_envs=n, seed=1, world_refresh_prob=0.0, sim=sim)
-    env = CodebookEnv(_Replay(task), load_primitive(None))
+    env = CodebookEnv(FixedRoughWorlds(task), load_primitive(None))
     e = env.env
     e.v_cmd[:] = torch.tensor([t["speed_cmd_mps"] for t in failed])
     friction = np.array([t.get("foot_friction", args.friction) for t in failed])

@@ -54,9 +54,9 @@ EXTENDS = ("iterations", "out")
 
 def config_changes(path: Path, cfg: Any) -> list[str]:
     """``"field: saved → now"`` for every setting of ``cfg`` (but :data:`EXTENDS`) that differs from the
-    run's saved config (``path``, a :func:`write_config` YAML; none when it is missing). Why: ``--resume`` trains on the
-    command line's config, so flags left off a resume command silently fall back to their defaults
-    (a rough continuation lost its run's staggered starts and warm-start record that way)."""
+    run's saved config (``path``, a :func:`write_config` YAML; none when it is missing). Why: ``--resume``
+    trains on the command line's config, so flags left off a resume command silently fall back to their
+    defaults (a rough continuation lost its run's staggered starts and warm-start record that way)."""
     import yaml
 
     if not path.is_file():
