@@ -71,7 +71,7 @@ class _FakeEnv:
 
 def test_codes_are_held_for_k_steps_from_each_trial_start():
     env = _FakeEnv()
-    trials, hist, _ = _run_trials(
+    trials, hist, _, _ = _run_trials(
         env, None, SkillEvalConfig(trials=5, parallel=2, hold_steps=3), _CountingModel(), None
     )
     assert len(trials) == 5 and [t["trial"] for t in trials] == list(range(5))
@@ -144,3 +144,41 @@ def test_scaled_bearing_multiplies_the_bearing_and_keeps_distance_and_speed():
 def test_a_bad_bearing_gain_is_refused():
     with pytest.raises(QuadinspectError, match="bearing-gain"):
         evaluate_skill(NavigationConfig(), SkillEvalConfig(bearing_gain=0.0), None, None, "teacher")
+
+
+def test_code_transitions_count_consecutive_pairs_within_each_trial_only():
+    env = _FakeEnv()
+    _, hist, _, trans = _run_trials(env, None, SkillEvalConfig(trials=2, parallel=2), _CountingModel(), None)
+    codes = torch.stack(env.applied).long()  # [steps, 2]; env 0's trials restart every 7 steps, env 1's every 11
+    expect = torch.zeros(256, 256, dtype=torch.long)
+    for e, length in ((0, 7), (1, 11)):
+        for k in range(1, min(len(codes), length)):  # only the first trial of each env is counted (trials=2)
+            expect[codes[k - 1, e], codes[k, e]] += 1
+    assert torch.equal(trans, expect)
+    # a trial's first code has no predecessor: one pair fewer than codes per trial
+    assert int(trans.sum()) == int(hist.sum()) - 2
+
+
+def test_transition_decision_follows_the_prior_only_where_it_outweighs_the_policy(tmp_path):
+    from quadinspect.policies.skill import transition_code, transition_log_prior
+
+    counts = torch.zeros(256, 256, dtype=torch.long)
+    counts[5, 9] = counts[9, 9] = 10_000  # after code 5 or 9 the teacher nearly always emits 9
+    lp = transition_log_prior(counts)
+    assert torch.allclose(lp.exp().sum(-1), torch.ones(256))
+    logits = torch.full((3, 256), -30.0)
+    logits[:, 5], logits[:, 9] = 0.0, -1.0  # the policy prefers 5 by 1 nat
+    prev = torch.tensor([-1, 5, 5])
+    assert transition_code(logits[:1], prev[:1], lp, 1.0).tolist() == [5]  # a trial's first step: the argmax
+    assert transition_code(logits[1:2], prev[1:2], lp, 0.0).tolist() == [5]  # weight 0: the argmax
+    assert transition_code(logits[2:], prev[2:], lp, 1.0).tolist() == [9]  # the prior's 4+ nats win
+    # in the trial loop: the first step of each trial takes the argmax 5, every later one the successor 9
+    np.savez(tmp_path / "raw.npz", code_transitions=counts.numpy())
+    env = _FakeEnv()
+    cfg = SkillEvalConfig(trials=2, parallel=2, decision="transition", transitions=str(tmp_path / "raw.npz"))
+    cfg.transition_weight = 1.0
+    _run_trials(env, None, cfg, _LogitModel(), None)
+    codes = torch.stack(env.applied)
+    assert codes[0].tolist() == [5.0, 5.0] and codes[7, 0] == 5.0 and codes[1:7].eq(9.0).all()
+    with pytest.raises(QuadinspectError, match="needs --transitions"):
+        _run_trials(_FakeEnv(), None, SkillEvalConfig(trials=2, parallel=2, decision="transition"), _LogitModel(), None)

@@ -338,3 +338,22 @@ def action_mode_code(
     kernel = torch.exp(-torch.cdist(actions, actions).square() / (2.0 * sigma**2))
     mass = (kernel * p[:, None, :]).sum(-1)
     return idx.gather(1, mass.argmax(-1, keepdim=True)).squeeze(1)
+
+
+def transition_log_prior(counts: torch.Tensor, pseudo_count: float = 1.0) -> torch.Tensor:
+    """[K, K] log P(next code | code) from counts of consecutive code pairs (row = the earlier code, e.g. a
+    teacher's ``code_transitions`` in ``eval_raw.npz``), each row smoothed by ``pseudo_count`` per cell."""
+    c = counts.double() + pseudo_count
+    return (c / c.sum(-1, keepdim=True)).log().float()
+
+
+def transition_code(logits: torch.Tensor, prev: torch.Tensor, log_prior: torch.Tensor, weight: float) -> torch.Tensor:
+    """[N] argmax of log π(k) + ``weight`` · log P(k | previous code): the policy's choice tilted toward
+    the code sequences the teacher emits (``prev`` [N], −1 at a trial's first step: no prior). A code is
+    10 ms of one gait at one phase, and a student whose distribution is broad can flip to a code of
+    another phase; this asks whether such flips cost arrivals (a diagnostic)."""
+    score = torch.log_softmax(logits, dim=-1)
+    has = prev >= 0
+    if bool(has.any()):
+        score[has] += weight * log_prior[prev[has]]
+    return score.argmax(-1)

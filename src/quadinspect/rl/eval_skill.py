@@ -23,7 +23,13 @@ import torch
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.primitive import load_primitive
 from quadinspect.policies.shipped_skills import shipped_skill_path
-from quadinspect.policies.skill import action_mode_code, latent_mean_code, sharpen_
+from quadinspect.policies.skill import (
+    action_mode_code,
+    latent_mean_code,
+    sharpen_,
+    transition_code,
+    transition_log_prior,
+)
 from quadinspect.rl.codebook_env import (
     AVERAGE_KEY,
     SKILL_WEIGHT_KEYS,
@@ -48,7 +54,7 @@ class SkillEvalConfig:
     """Sample codes from the categorical instead of taking the most likely one."""
     temperature: float = 1.0
     """With ``sample``: the logits are divided by this first (< 1 sharper; PPO's ``init_temperature``)."""
-    decision: Literal["argmax", "latent_mean", "action_mode"] = "argmax"
+    decision: Literal["argmax", "latent_mean", "action_mode", "transition"] = "argmax"
     """Without ``sample``: the most likely code, or (a diagnostic) the code nearest the probability-weighted
     mean of the code vectors (:func:`~quadinspect.policies.skill.latent_mean_code`). Tried because two holes
     priors 50 iterations apart (8% and 62% of 50 held-out trials) agree on the argmax in only 56% of
@@ -57,6 +63,12 @@ class SkillEvalConfig:
     ``action_mode``: of the ``--mode-top`` most likely codes, the one whose decoded action gathers the most
     probability within ``--mode-sigma`` (:func:`~quadinspect.policies.skill.action_mode_code`): the
     shipped holes skill 12% of 50 (13 falls) against 66% argmax, also a diagnostic."""
+    transitions: str = ""
+    """``transition``: an ``eval_raw.npz`` whose ``code_transitions`` (counts of consecutive code pairs,
+    e.g. from a ``--policy teacher`` evaluation) give P(next code | code)
+    (:func:`~quadinspect.policies.skill.transition_code`); a diagnostic."""
+    transition_weight: float = 0.5
+    """``transition``: weight of log P(next code | code) beside the policy's log-probability."""
     mode_top: int = 32
     """``action_mode``: codes considered (the most likely ones)."""
     mode_sigma: float = 0.5
@@ -107,9 +119,14 @@ def evaluate_skill(
             if cfg.sample and cfg.temperature != 1.0:
                 sharpen_(model, cfg.temperature)
         t0 = time.time()
-        trials, code_hist, trace = _run_trials(env, obs, cfg, model, teacher)
+        trials, code_hist, trace, transitions = _run_trials(env, obs, cfg, model, teacher)
         doc = _document(task, cfg, policy, trials, code_hist, time.time() - t0)
-        return doc, {"code_counts": code_hist.numpy(), "trace": np.array(trace).reshape(-1, 3)}
+        raw = {
+            "code_counts": code_hist.numpy(),
+            "code_transitions": transitions.numpy(),
+            "trace": np.array(trace).reshape(-1, 3),
+        }
+        return doc, raw
     finally:
         env.close()
 
@@ -139,9 +156,12 @@ def scaled_bearing(command: torch.Tensor, gain: float) -> torch.Tensor:
     return torch.stack([d * torch.cos(b), d * torch.sin(b), command[:, 2]], -1)
 
 
-def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> tuple[list[dict], torch.Tensor, list]:
+def _run_trials(
+    env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher
+) -> tuple[list[dict], torch.Tensor, list, torch.Tensor]:
     """Step all envs until ``cfg.trials`` episodes ended; each env starts a new trial when its episode ends.
-    Returns (per-trial records, code-use histogram, speed trace of ``cfg.trace_trial``)."""
+    Returns (per-trial records, code-use histogram, speed trace of ``cfg.trace_trial``, [256, 256] counts
+    of consecutive code pairs within a trial, row = the earlier code)."""
     n = env.num_envs
     trials: list[dict] = []
     slot_trial = list(range(n))  # trial index each env is running
@@ -149,10 +169,13 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
     params = [dict(p) for p in env.env.scenario_params]
     friction = np.array(env.env.sim.foot_friction, dtype=float)  # each trial's, drawn at its reset
     code_hist = torch.zeros(256, dtype=torch.long)
+    transitions = torch.zeros(256 * 256, dtype=torch.long)
+    prev = torch.full((n,), -1, dtype=torch.long)  # each env's last code in its trial (-1: none yet)
     age = torch.zeros(n, dtype=torch.long)  # policy steps into each env's trial (for hold_steps)
     held = torch.zeros(n, 1)
     trace: list[tuple[float, float, float]] = []
     codebook = env.primitive.codebook if cfg.decision == "latent_mean" else None
+    log_prior = _transition_prior(cfg) if cfg.decision == "transition" and not cfg.sample else None
     torch.set_num_threads(1)
     with torch.inference_mode():
         while len(trials) < cfg.trials:
@@ -162,6 +185,8 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
                 act = teacher.act(obs, env.env)[:, None].float()
             elif cfg.decision == "latent_mean" and not cfg.sample:
                 act = latent_mean_code(model.logits(obs), codebook)[:, None].float()
+            elif log_prior is not None:
+                act = transition_code(model.logits(obs), prev, log_prior, cfg.transition_weight)[:, None].float()
             elif cfg.decision == "action_mode" and not cfg.sample:
                 proprio = env.env.history.flat()
                 act = action_mode_code(model.logits(obs), env.primitive.decode, proprio, cfg.mode_top, cfg.mode_sigma)
@@ -174,7 +199,10 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
             codes = act.reshape(-1).long()
             running = torch.tensor([t < cfg.trials for t in slot_trial])
             code_hist += torch.bincount(codes[running], minlength=256)
+            pair = running & (prev >= 0)
+            transitions += torch.bincount(prev[pair] * 256 + codes[pair], minlength=256 * 256)
             obs, _, done, ex = env.step(act)
+            prev = torch.where(done, -1, codes)
             age = torch.where(done, 0, age + 1)
             if cfg.trace_trial in slot_trial:
                 k = slot_trial.index(cfg.trace_trial)
@@ -194,7 +222,21 @@ def _run_trials(env: CodebookEnv, obs, cfg: SkillEvalConfig, model, teacher) -> 
                 params[i] = dict(env.env.scenario_params[i])
                 friction[i] = float(env.env.sim.foot_friction[i])
     trials.sort(key=lambda r: r["trial"])
-    return trials[: cfg.trials], code_hist, trace
+    return trials[: cfg.trials], code_hist, trace, transitions.reshape(256, 256)
+
+
+def _transition_prior(cfg: SkillEvalConfig) -> torch.Tensor:
+    """log P(next code | code) from ``cfg.transitions`` (clear errors for a missing or foreign file)."""
+    path = Path(cfg.transitions)
+    if not cfg.transitions or not path.is_file():
+        raise QuadinspectError(f"--decision transition needs --transitions EVAL_RAW.npz, got {cfg.transitions!r}")
+    with np.load(path) as raw:
+        if "code_transitions" not in raw.files:
+            raise QuadinspectError(f"{path} holds no code_transitions (written by eval skill since 2026-12-23)")
+        counts = torch.from_numpy(raw["code_transitions"])
+    if counts.shape != (256, 256):
+        raise QuadinspectError(f"{path}: code_transitions must be 256 × 256, got {tuple(counts.shape)}")
+    return transition_log_prior(counts)
 
 
 def _trial_record(trial: int, ex: dict, env_id: int, j: int, params: dict, foot_friction: float) -> dict:
@@ -245,6 +287,11 @@ def _document(
         "speed_range_mps": list(task.speed_range),
         "decision": None if cfg.sample or policy == "teacher" else cfg.decision,
         "mode_sigma": cfg.mode_sigma if cfg.decision == "action_mode" and not cfg.sample else None,
+        "transitions": (
+            {"file": cfg.transitions, "weight": cfg.transition_weight}
+            if cfg.decision == "transition" and not cfg.sample
+            else None
+        ),
         "wall_s": wall_s,
         "per_trial": trials,
     }
