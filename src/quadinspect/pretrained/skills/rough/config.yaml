@@ -1,4 +1,4 @@
-out: runs/skill/rough_v12_stall01
+out: runs/skill/rough_v14_beta07
 primitive: ''
 save_every: 25
 keep: 30
@@ -74,21 +74,21 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 350
+  iterations: 300
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
   num_mini_batches: 4
   replay_rollouts: 16
-  beta_iterations: 100
-  beta_min: 0.5
+  beta_iterations: 0
+  beta_min: 0.7
   driver_switch: rollout
   stint_s: 3.0
   teacher_resync: false
   stall_handover_s: 0.0
   stall_progress_m: 0.2
   stall_recover_s: 2.0
-  stagger_s: 0.0
+  stagger_s: 20.0
   label_temperature: 0.1
   spin_label_weight: 1.0
   ema_decay: 0.0
@@ -133,7 +133,7 @@ prior:
     stall_walk_progress_m: 0.1
     use_turn_clips: false
     approach_walk_m: 0.0
-  init_checkpoint: ''
+  init_checkpoint: checkpoints/skill/rough_v12_stall01/prior/checkpoints/model_300.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
