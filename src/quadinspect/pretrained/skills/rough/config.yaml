@@ -1,4 +1,4 @@
-out: runs/skill/rough_v14_beta07
+out: runs/skill/rough_v15_beta09
 primitive: ''
 save_every: 25
 keep: 30
@@ -74,14 +74,14 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 300
+  iterations: 150
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
   num_mini_batches: 4
   replay_rollouts: 16
   beta_iterations: 0
-  beta_min: 0.7
+  beta_min: 0.9
   driver_switch: rollout
   stint_s: 3.0
   teacher_resync: false
