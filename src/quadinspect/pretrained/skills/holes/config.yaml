@@ -1,4 +1,4 @@
-out: runs/skill/holes_v27_tf_lr
+out: runs/skill/holes_v33_beta09
 primitive: ''
 save_every: 25
 keep: 30
@@ -74,14 +74,14 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 350
+  iterations: 100
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
   num_mini_batches: 4
   replay_rollouts: 16
   beta_iterations: 0
-  beta_min: 0.7
+  beta_min: 0.9
   driver_switch: rollout
   stint_s: 3.0
   teacher_resync: false
@@ -125,11 +125,15 @@ prior:
     detour_clearance_m: 0.4
     crawl_clearance_m: 0.4
     follow_slope: true
+    slope_pitch_gain: 1.0
     slope_gait: none
     slope_gait_deg: 5.0
+    slope_cap_mps: 1.5
+    stall_walk_s: 0.0
+    stall_walk_progress_m: 0.3
     use_turn_clips: false
     approach_walk_m: 0.0
-  init_checkpoint: checkpoints/skill/holes_v19/prior/checkpoints/model_150.pt
+  init_checkpoint: checkpoints/skill/holes_v27_tf_lr/prior/checkpoints/model_300.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
