@@ -100,6 +100,8 @@ def evaluate_skill(
         raise QuadinspectError("--trials, --parallel, --hold-steps and --mode-top must be >= 1")
     if not cfg.mode_sigma > 0:
         raise QuadinspectError(f"--mode-sigma must be > 0, got {cfg.mode_sigma}")
+    if not (math.isfinite(cfg.transition_weight) and cfg.transition_weight >= 0):
+        raise QuadinspectError(f"--transition-weight must be a number >= 0, got {cfg.transition_weight}")
     if not (math.isfinite(cfg.bearing_gain) and cfg.bearing_gain > 0):
         raise QuadinspectError(f"--bearing-gain must be a positive number, got {cfg.bearing_gain}")
     n = min(cfg.trials, cfg.parallel)
@@ -200,7 +202,8 @@ def _run_trials(
             running = torch.tensor([t < cfg.trials for t in slot_trial])
             code_hist += torch.bincount(codes[running], minlength=256)
             pair = running & (prev >= 0)
-            transitions += torch.bincount(prev[pair] * 256 + codes[pair], minlength=256 * 256)
+            pairs = prev[pair] * 256 + codes[pair]  # flat (earlier, later) index; a bincount would allocate 64 k
+            transitions.index_put_((pairs,), torch.ones_like(pairs), accumulate=True)
             obs, _, done, ex = env.step(act)
             prev = torch.where(done, -1, codes)
             age = torch.where(done, 0, age + 1)
