@@ -1,7 +1,7 @@
-out: runs/skill/flat_v4
+out: runs/skill/flat_v7_beta09
 primitive: ''
 save_every: 25
-keep: 2
+keep: 30
 seed: 0
 task:
   scenario: flat
@@ -74,15 +74,26 @@ task:
       height_offset_m: 0.0
     march_step_m: 0.1
 prior:
-  iterations: 150
+  iterations: 100
   num_steps_per_env: 24
-  learning_rate: 0.001
+  learning_rate: 0.0001
   epochs: 4
   num_mini_batches: 4
   replay_rollouts: 16
-  beta_iterations: 50
-  beta_min: 0.5
+  beta_iterations: 0
+  beta_min: 0.9
+  driver_switch: rollout
+  stint_s: 3.0
+  teacher_resync: false
+  stall_handover_s: 0.0
+  stall_progress_m: 0.2
+  stall_recover_s: 2.0
+  stagger_s: 20.0
   label_temperature: 0.1
+  spin_label_weight: 1.0
+  ema_decay: 0.0
+  target_features: false
+  target_features_lr: 0.001
   teacher:
     spin_bearing_rad: 0.9
     turn_bearing_rad: 0.25
@@ -96,6 +107,8 @@ prior:
     max_lead_m: 0.35
     max_heading_error_rad: 0.6
     rematch_every_step: false
+    resync_every_step: false
+    anchor_lead_s: 0.0
     min_primitive_success: 0.9
     exclude_clips:
     - laikago_run
@@ -105,10 +118,22 @@ prior:
     step_lookahead_m: 0.6
     step_max_top_m: 0.25
     detour_lookahead_m: 1.0
+    detour_from: world
+    gap_half_width_m: 0.3
+    gap_length_m: 2.0
+    gap_max_speed_mps: 1.2
     detour_clearance_m: 0.4
     crawl_clearance_m: 0.4
+    follow_slope: true
+    slope_pitch_gain: 1.0
+    slope_gait: none
+    slope_gait_deg: 5.0
+    slope_cap_mps: 1.5
+    stall_walk_s: 0.0
+    stall_walk_progress_m: 0.3
     use_turn_clips: false
-  init_checkpoint: /work/main/checkpoints/skill/flat_v3/prior/prior.pt
+    approach_walk_m: 0.0
+  init_checkpoint: checkpoints/skill/flat_v4/prior/prior.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
