@@ -1,8 +1,8 @@
 """Where a mission fails: per-waypoint outcomes grouped by the site component (strip) under each point.
 
-    .venv/bin/python benchmarks/missions/where_it_fails.py RUN_DIR [RUN_DIR …] [--site SITE_DIR]
+    .venv/bin/python benchmarks/missions/where_it_fails.py RUN [RUN …] [--site SITE_DIR]
 
-Reads ``mission.json`` of each run and the site's ``site.json`` (default: the one the run names) and
+Reads ``mission.json`` of each run (a run directory, or the file itself, e.g. a kept ``mission_stage_d.json``) and the site's ``site.json`` (default: the one the run names) and
 prints, per strip of the site (west unpaved ground, drainage ditch, …, in x order), the route points
 reached / skipped / not attempted and the failed attempts by kind. Markdown, one table per run.
 """
@@ -39,7 +39,11 @@ def strip_of(x: float, table: list[tuple[float, float, str]]) -> str:
 
 
 def analyse(run: Path, site_dir: Path | None) -> str:
-    rec = json.loads((run / "mission.json").read_text())
+    """Markdown table of one run: ``run`` is a run directory or its ``mission.json`` (or a renamed copy)."""
+    path = run if run.is_file() else run / "mission.json"
+    if not path.is_file():
+        raise SystemExit(f"{run}: neither a mission.json nor a run directory holding one")
+    rec = json.loads(path.read_text())
     site_path = (site_dir or Path(rec["site"])) / "site.json"
     table = strips(json.loads(site_path.read_text()))
     rows: dict[str, Counter] = {}
@@ -75,7 +79,7 @@ def analyse(run: Path, site_dir: Path | None) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("runs", nargs="+", type=Path, help="run directories or mission.json files")
     ap.add_argument("--site", type=Path, default=None)
     args = ap.parse_args()
     for r in args.runs:
