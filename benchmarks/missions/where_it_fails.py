@@ -2,9 +2,10 @@
 
     .venv/bin/python benchmarks/missions/where_it_fails.py RUN [RUN …] [--site SITE_DIR]
 
-Reads ``mission.json`` of each run (a run directory, or the file itself, e.g. a kept ``mission_stage_d.json``) and the site's ``site.json`` (default: the one the run names) and
-prints, per strip of the site (west unpaved ground, drainage ditch, …, in x order), the route points
-reached / skipped / not attempted and the failed attempts by kind. Markdown, one table per run.
+Reads ``mission.json`` of each run (a run directory, or the file itself, e.g. a kept
+``mission_stage_d.json``) and the site's ``site.json`` (default: the one the run names) and prints,
+per strip of the site (west unpaved ground, drainage ditch, …, in x order), the route points reached /
+skipped / not attempted and the failed attempts by kind. Markdown, one table per run.
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ def analyse(run: Path, site_dir: Path | None) -> str:
         raise SystemExit(f"{run}: neither a mission.json nor a run directory holding one")
     rec = json.loads(path.read_text())
     site_path = (site_dir or Path(rec["site"])) / "site.json"
+    if not site_path.is_file():
+        raise SystemExit(f"{run}: its site {site_path} is missing; pass --site SITE_DIR")
     table = strips(json.loads(site_path.read_text()))
     rows: dict[str, Counter] = {}
     order: list[str] = []

@@ -144,6 +144,9 @@ def test_scaled_bearing_multiplies_the_bearing_and_keeps_distance_and_speed():
 def test_a_bad_bearing_gain_is_refused():
     with pytest.raises(QuadinspectError, match="bearing-gain"):
         evaluate_skill(NavigationConfig(), SkillEvalConfig(bearing_gain=0.0), None, None, "teacher")
+
+
+def test_a_bad_transition_weight_is_refused():
     with pytest.raises(QuadinspectError, match="transition-weight"):
         evaluate_skill(NavigationConfig(), SkillEvalConfig(transition_weight=float("nan")), None, None, "teacher")
 
