@@ -40,6 +40,7 @@ COMMANDS: dict[str, str] = {
     "motions capture": "quadinspect.motion.capture:capture_command",
     "motions import": "quadinspect.motion.commands:import_command",
     "motions list": "quadinspect.motion.commands:list_command",
+    "motions repack": "quadinspect.motion.commands:repack_command",
     "motions retarget": "quadinspect.motion.commands:retarget_command",
     "motions show": "quadinspect.motion.commands:show_command",
     "pipeline": "quadinspect.pipeline:pipeline_command",

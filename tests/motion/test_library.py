@@ -7,6 +7,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from quadinspect.errors import QuadinspectError
@@ -16,9 +17,12 @@ from quadinspect.motion.library import (
     MANIFEST_NAME,
     library_clips,
     library_dir,
+    load_entry,
     load_library_clip,
     load_manifest,
+    repack_library,
     update_manifest,
+    write_library_clip,
 )
 from quadinspect.robots.experts import EXPERT_ROBOTS
 
@@ -55,7 +59,8 @@ def test_manifest_consistent_with_the_files():
     for e in entries:
         assert set(LIBRARY_FIELDS) <= set(e)
         path = library_dir() / e["file"]
-        clip = load_clip(path)
+        assert load_clip(path).keypoints is None  # left out of the file: forward kinematics gives them
+        clip = load_entry(library_dir(), e)
         total += path.stat().st_size
         assert (clip.robot, e["target_robot"]) == ("go2", "go2") and e["robot"] in EXPERT_ROBOTS
         assert clip.gait == e["gait"] and e["name"] == f"{e['robot']}_{e['gait']}"
@@ -104,3 +109,73 @@ def test_malformed_manifest_names_the_file(tmp_path):
     (tmp_path / MANIFEST_NAME).write_text(json.dumps({"clips": [{"name": "a"}]}))
     with pytest.raises(QuadinspectError, match="entry 0 is missing"):
         load_manifest(tmp_path)
+
+
+def test_library_keypoints_are_the_forward_kinematics_of_the_stored_pose():
+    from quadinspect.motion.kinematics import clip_keypoints
+    from quadinspect.robots.experts import get_robot
+
+    e = load_manifest()[0]
+    clip = load_entry(library_dir(), e)
+    stored = np.load(library_dir() / e["file"])
+    assert stored["joint_pos"].dtype == np.float32 and "keypoints" not in stored.files
+    assert clip.joint_pos.dtype == np.float64
+    np.testing.assert_allclose(clip.keypoints, clip_keypoints(clip, get_robot("go2")), atol=1e-9)
+    # the feet of a walking clip touch the ground: the recomputed keypoints are positions, not zeros
+    assert clip.keypoints[:, :4, 2].min() < 0.05 < clip.keypoints[:, 4:, 2].min()
+
+
+def _old_format_library(tmp_path: Path, names: tuple[str, ...]) -> Path:
+    """A library of shipped clips written as before the repack (float64, keypoints in the file)."""
+    from quadinspect.fileio import file_sha256
+
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    entries = []
+    for name in names:
+        e = next(x for x in load_manifest() if x["name"] == name)
+        clip = load_entry(library_dir(), e)
+        arrays = dict(
+            fps=np.array(clip.fps), root_pos=clip.root_pos, root_quat=clip.root_quat, joint_pos=clip.joint_pos,
+            joint_names=np.array(clip.joint_names), robot=np.array(clip.robot), gait=np.array(clip.gait),
+            source=np.array(clip.source), keypoints=clip.keypoints,
+            **{f"extra_{k}": np.asarray(v, dtype=np.float64) for k, v in clip.extra.items()},
+        )  # fmt: skip
+        np.savez_compressed(lib / e["file"], **arrays)
+        entries.append({**e, "sha256": file_sha256(lib / e["file"])})
+    update_manifest(lib, entries)
+    return lib
+
+
+def test_repack_halves_an_old_library_and_keeps_its_motion(tmp_path):
+    names = ("a1_walk", "laikago_spin")
+    lib = _old_format_library(tmp_path, names)
+    before_clips = {n: load_library_clip(n, lib) for n in names}
+    before, after = repack_library(lib)
+    assert after < 0.55 * before
+    for n in names:
+        new, old = load_library_clip(n, lib), before_clips[n]  # checks the rewritten sha256 too
+        assert "keypoints" not in np.load(lib / f"{n}.npz").files
+        np.testing.assert_allclose(new.joint_pos, old.joint_pos, atol=1e-6)
+        np.testing.assert_allclose(new.root_pos, old.root_pos, atol=1e-5)
+        np.testing.assert_allclose(new.keypoints, old.keypoints, atol=2e-5)
+        np.testing.assert_allclose(new.joint_vel, old.joint_vel, atol=1e-3)
+
+
+def test_a_clip_without_keypoints_of_an_unknown_robot_is_a_clear_error(tmp_path):
+    clip = load_library_clip("a1_walk")
+    clip.robot = "not_a_robot"
+    write_library_clip(clip, tmp_path / "x.npz")
+    with pytest.raises(QuadinspectError, match=r"x\.npz: has no keypoints.*not_a_robot"):
+        load_entry(tmp_path, {"file": "x.npz"})
+
+
+def test_repack_command_reports_sizes_and_refuses_a_folder_without_a_manifest(tmp_path, capsys):
+    from quadinspect.motion.commands import repack_command
+
+    lib = _old_format_library(tmp_path, ("a1_walk",))
+    assert repack_command(lib) == 0
+    assert re.search(r"repacked 1 clip\(s\) in .*: \d+\.\d\d → \d+\.\d\d MB", capsys.readouterr().out)
+    assert load_library_clip("a1_walk", lib).keypoints is not None
+    with pytest.raises(QuadinspectError, match="no manifest.json"):
+        repack_command(tmp_path / "empty")

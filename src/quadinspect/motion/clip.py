@@ -3,7 +3,8 @@
 File format (``.npz``, see ../shared/design.md): ``fps``, ``root_pos [T,3]``, ``root_quat [T,4]`` (wxyz),
 ``joint_pos [T,12]`` (canonical order FL, FR, RL, RR × hip, thigh, calf), ``joint_names``, ``robot``,
 ``gait``, ``source``, and optionally ``keypoints [T,8,3]`` (world frame: feet FL, FR, RL, RR then hips
-FL, FR, RL, RR). Velocities are derived on load, never stored.
+FL, FR, RL, RR). Velocities are derived on load, never stored. Float arrays are stored as float32
+(:data:`STORAGE_DTYPE`) and read back as float64.
 """
 
 from __future__ import annotations
@@ -54,6 +55,10 @@ JOINT_ABS_MAX_RAD = 2 * np.pi
 """Largest joint angle magnitude (rad); beyond a full turn the angles are not radians."""
 KEYPOINT_ABS_MAX_M = ROOT_XY_MAX_M + 10.0
 """Largest keypoint coordinate magnitude (m)."""
+STORAGE_DTYPE = np.float32
+"""Precision of a clip file's float arrays. float32 keeps 7 significant digits (≤ 4 µm at 30 m from the
+origin, ≤ 1e-6 rad), three orders below the retargeting error (mm), in half the bytes of float64: the
+shipped library must stay under 15 MB (issue 10). In memory every array is float64."""
 
 
 @dataclass(kw_only=True)
@@ -124,25 +129,32 @@ class Clip:
         """[T,12] joint velocities (rad/s), central differences."""
         return np.gradient(self.joint_pos, self.dt, axis=0)
 
-    def save(self, path: str | Path) -> Path:
-        """Write the clip atomically to ``path`` (.npz)."""
+    def save(self, path: str | Path, keypoints: bool = True) -> Path:
+        """Write the clip atomically to ``path`` (.npz, float arrays at :data:`STORAGE_DTYPE`).
+
+        ``keypoints=False`` leaves the keypoints out of the file (a library clip's are forward kinematics
+        of its own pose, recomputed on load by :func:`quadinspect.motion.library.load_entry`)."""
         from quadinspect.fileio import save_npz
+
+        def stored(a: np.ndarray) -> np.ndarray:
+            a = np.asarray(a)
+            return a.astype(STORAGE_DTYPE) if np.issubdtype(a.dtype, np.floating) else a
 
         path = Path(path)
         arrays: dict[str, np.ndarray] = dict(
-            fps=np.array(self.fps),
-            root_pos=self.root_pos,
-            root_quat=self.root_quat,
-            joint_pos=self.joint_pos,
+            fps=np.array(self.fps),  # the one float64: frame timing must not drift
+            root_pos=stored(self.root_pos),
+            root_quat=stored(self.root_quat),
+            joint_pos=stored(self.joint_pos),
             joint_names=np.array(self.joint_names),
             robot=np.array(self.robot),
             gait=np.array(self.gait),
             source=np.array(self.source),
         )
-        if self.keypoints is not None:
-            arrays["keypoints"] = self.keypoints
+        if keypoints and self.keypoints is not None:
+            arrays["keypoints"] = stored(self.keypoints)
         for k, v in self.extra.items():
-            arrays[f"extra_{k}"] = np.asarray(v)
+            arrays[f"extra_{k}"] = stored(v)
         return save_npz(path, compressed=True, **arrays)
 
 

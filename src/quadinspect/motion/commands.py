@@ -16,7 +16,15 @@ from quadinspect.fileio import ensure_dir, file_sha256, save_figure, staged_dir,
 from quadinspect.motion.clip import KEYPOINT_NAMES, Clip, load_clip
 from quadinspect.motion.importers import load_motion_imitation, load_tencent
 from quadinspect.motion.kinematics import RobotKinematics, clip_keypoints, motion_summary, with_keypoints
-from quadinspect.motion.library import LIBRARY_FIELDS, library_dir, load_manifest, manifest_entry, update_manifest
+from quadinspect.motion.library import (
+    LIBRARY_FIELDS,
+    library_dir,
+    load_manifest,
+    manifest_entry,
+    repack_library,
+    update_manifest,
+    write_library_clip,
+)
 from quadinspect.motion.retarget import RetargetConfig, retarget
 from quadinspect.robots.spec import LEGS, SEGMENTS, RobotSpec
 
@@ -227,7 +235,7 @@ def _write_library(
         write_json(stage / REPORT_NAME, report_doc)
         entries = []
         for name, result, report in results:
-            dest = result.save(stage / f"{name}.npz")
+            dest = write_library_clip(result, stage / f"{name}.npz")
             entry = manifest_entry(name, dest.name, result, report, command)
             entries.append({**entry, "sha256": file_sha256(dest)})
         update_manifest(stage, entries)
@@ -335,6 +343,21 @@ def show_command(clip: tyro.conf.Positional[Path], out: Path, model: Path | None
         line += f", keypoint error {doc['keypoint_error_mm']['mean']:.1f} mm mean"
     print(line)
     print(f"wrote {', '.join(figures.values())} and {out / f'{stem}.json'}")
+    return 0
+
+
+def repack_command(library: Path | None = None) -> int:
+    """Rewrite a motion library's clips in the current file format (float32, keypoints left out and
+    recomputed on load), updating its manifest; a library written by an older version halves in size.
+
+    Args:
+        library: Library folder (one with a manifest.json); default: the shipped library.
+    """
+    directory = Path(library) if library is not None else library_dir()
+    if not (directory / "manifest.json").is_file():
+        raise QuadinspectError(f"--library {directory}: no manifest.json there (not a motion library)")
+    before, after = repack_library(directory)
+    print(f"repacked {len(load_manifest(directory))} clip(s) in {directory}: {before / 1e6:.2f} → {after / 1e6:.2f} MB")
     return 0
 
 

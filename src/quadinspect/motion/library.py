@@ -9,14 +9,18 @@ writes one into its output directory; the shipped library lives in the package a
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 import json
 from pathlib import Path
 from typing import Any
 
 from quadinspect.errors import QuadinspectError
-from quadinspect.fileio import check_sha256, write_json
+from quadinspect.fileio import check_sha256, file_sha256, write_json
 from quadinspect.motion.clip import Clip, load_clip
+from quadinspect.motion.kinematics import RobotKinematics, with_keypoints
+from quadinspect.robots.experts import get_robot
+from quadinspect.robots.spec import RobotSpec
 
 MANIFEST_NAME = "manifest.json"
 MANIFEST_VERSION = 1
@@ -97,10 +101,54 @@ def load_library_clip(name: str, directory: str | Path | None = None) -> Clip:
 
 def load_entry(directory: str | Path, entry: dict[str, Any]) -> Clip:
     """The clip a manifest entry names, checked against the entry's sha256 (when it records one):
-    a clip changed or half-written behind the manifest is an error naming it, never silently used."""
+    a clip changed or half-written behind the manifest is an error naming it, never silently used.
+    Keypoints the file leaves out (library files do, :func:`write_library_clip`) are recomputed by
+    forward kinematics of the clip's robot."""
     path = Path(directory) / entry["file"]
     check_sha256(path, entry.get("sha256"), Path(directory) / MANIFEST_NAME)
-    return load_clip(path)
+    clip = load_clip(path)
+    if clip.keypoints is None:
+        clip = with_keypoints(clip, *_kinematics(clip.robot, path))
+    return clip
+
+
+@functools.cache
+def _cached_kinematics(robot: str) -> tuple[RobotSpec, RobotKinematics]:
+    spec = get_robot(robot)
+    return spec, RobotKinematics(spec)
+
+
+def _kinematics(robot: str, path: Path) -> tuple[RobotSpec, RobotKinematics]:
+    """The spec and kinematics of a library clip's robot (built once per robot: loading the whole
+    library must not compile a model per clip)."""
+    try:
+        return _cached_kinematics(robot)
+    except QuadinspectError as e:
+        raise QuadinspectError(f"{path}: has no keypoints and its robot cannot give them ({e})") from None
+
+
+def write_library_clip(clip: Clip, path: str | Path) -> Path:
+    """Save a library clip without its keypoints: they are forward kinematics of the stored pose, and
+    half of the file (the shipped library's 15 MB budget, issue 10); :func:`load_entry` recomputes them."""
+    return clip.save(path, keypoints=False)
+
+
+def repack_library(directory: str | Path | None = None) -> tuple[int, int]:
+    """Rewrite every clip of a library in the current storage format (float32, no keypoints) and its
+    manifest's sha256s; returns the (before, after) bytes of its clips. Each clip is checked against its
+    sha256 before it is rewritten; the manifest is rewritten last (atomic files throughout)."""
+    directory = Path(directory or library_dir())
+    entries = load_manifest(directory)
+    before = after = 0
+    for entry in entries:
+        path = directory / entry["file"]
+        clip = load_entry(directory, entry)
+        before += path.stat().st_size
+        write_library_clip(clip, path)
+        after += path.stat().st_size
+        entry["sha256"] = file_sha256(path)
+    update_manifest(directory, entries)
+    return before, after
 
 
 def library_clips(
