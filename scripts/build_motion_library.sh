@@ -30,9 +30,9 @@ CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
 # h0 it slides sideways (0.3-1.1 m/s) with the default timing.
 # Laikago's flying trot (1.5 m/s) retargets to 1.27 m/s on Go2, no faster than its run.
 # Spirit40's fast crawl (0.5 h0, 0.8 m/s) slid sideways at 0.2 m/s and reached 0.66 m/s (outside
-# tolerance), peaking at 0.51 m on Go2. Laikago's (0.4 h0, params below) is good (0.68 m/s on Go2,
-# peak 0.238 m, tracked 6 of 6) but left out for the library's 15 MB budget: A1's is faster (0.85 m/s).
-SKIP=${SKIP:-"spirit40_crawl laikago_flying_trot spirit40_fast_crawl laikago_fast_crawl"}
+# tolerance), peaking at 0.51 m on Go2. Laikago's (0.4 h0, params below: 0.68 m/s on Go2, peak
+# 0.238 m) was left out for the 15 MB budget until the clips were stored at float32 (14.8 → 6.6 MB).
+SKIP=${SKIP:-"spirit40_crawl laikago_flying_trot spirit40_fast_crawl"}
 
 # Gait parameters per robot where the gait's default does not fit (issue 10): the crawl's height
 # keeps the retargeted Go2 under the holes envelope (every collision point < 0.24 m); the fast run

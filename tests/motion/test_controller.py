@@ -180,3 +180,40 @@ def test_leg_ik_solves_a_planar_two_link_leg() -> None:
     np.testing.assert_allclose(fk(q)[0], pos)
     q1, _, _ = solve_leg_ik(fk, q0, target, iterations=1, damping=1e-6, lower=q0 - 0.05, upper=q0 + 0.05)
     assert (np.abs(q1 - q0) <= 0.05 + 1e-12).all()  # steps clipped to the joint limits
+
+
+def test_a1_leaps_forward_where_the_jump_hops_in_place() -> None:
+    # The leap is the jump's hop cycle with a forward take-off: the push accelerates to the command
+    # (feed-forward only: with the lead and velocity feedback on top A1 flew at 1.37× it), flight keeps
+    # it, the landing brakes to a stand. The jump (no forward command) stays where it is.
+    cfg = CaptureConfig(duration_s=3.0)
+    leap = run_capture(get_robot("a1"), "leap", cfg, progress=False)
+    jump = run_capture(get_robot("a1"), "jump", cfg, progress=False)
+    r, j = leap.report, jump.report
+    assert not r["fell"] and r["within_tolerance"], r
+    assert r["primary"] == "flight_speed_mps" and r["measured"] == pytest.approx(0.7, rel=0.15)
+    assert r["hops"] >= 4 and r["mean_vx_mps"] > 0.3
+    assert abs(j["mean_vx_mps"]) < 0.05 and j["hops"] >= 4
+    # Higher than the jump: every foot leaves the ground by more than a trot's swing (0.06 m on A1).
+    lowest = leap.clip.keypoints[:, :4, 2].min(axis=1)
+    assert lowest.max() > 0.12 > jump.clip.keypoints[:, :4, 2].min(axis=1).max()
+
+
+def test_the_leap_report_judges_the_speed_in_flight() -> None:
+    from quadinspect.motion.capture_report import capture_report
+
+    n, dt = 1000, 0.002
+    qpos = np.zeros((n, 19))
+    qpos[:, 3] = 1.0
+    vel = np.zeros((n, 6))
+    contact = np.ones((n, 4), dtype=bool)
+    for k in range(4):  # four flights of 0.2 s at 0.9 m/s, stands in between
+        contact[100 + 250 * k : 200 + 250 * k] = False
+        vel[100 + 250 * k : 200 + 250 * k, 0] = 0.9
+    robot = get_robot("a1")
+    report = capture_report(robot, "leap", default_command("leap"), qpos, vel, contact, dt, None, CaptureConfig())
+    assert report["takeoffs"] == 4 and report["flight_speed_mps"] == pytest.approx(0.9)
+    assert report["ratio"] == pytest.approx(0.9 / 0.7) and not report["within_tolerance"]  # 29 % over
+    vel[:, 0] *= 0.7 / 0.9
+    report = capture_report(robot, "leap", default_command("leap"), qpos, vel, contact, dt, None, CaptureConfig())
+    assert report["within_tolerance"]

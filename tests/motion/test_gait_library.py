@@ -17,11 +17,11 @@ from quadinspect.motion.clip import GAITS, load_clip
 from quadinspect.motion.commands import merge_report
 from quadinspect.motion.controller_config import controller_config
 from quadinspect.motion.kinematics import RobotKinematics
-from quadinspect.motion.library import library_clips, library_dir, load_manifest
+from quadinspect.motion.library import library_clips, library_dir, load_library_clip, load_manifest
 from quadinspect.robots.experts import get_robot
 from quadinspect.robots.go2 import go2_robot
 
-NEW_GAITS = ("crawl", "fast_run", "turn_left", "turn_right", "side_left", "side_right")
+NEW_GAITS = ("crawl", "fast_run", "turn_left", "turn_right", "side_left", "side_right", "leap")
 HOLE_CLEARANCE_M = 0.24
 """Holes leave 0.25–0.32 m under the rail (terrain/holes.py): the crawl stays below this."""
 FAST_RUN_COMMAND = {"a1": 3.0, "spirit40": 2.0, "laikago": 2.0}
@@ -66,6 +66,22 @@ def test_crawl_clips_stay_under_the_holes_envelope() -> None:
         assert e["mean_speed_mps"] / e["scale"] == pytest.approx(0.4, rel=SPEED_TOLERANCE)
 
 
+def test_leap_clips_fly_forward_over_a_bar_height() -> None:
+    # Every expert's leap (the hurdles' gait, issue 10) retargeted onto Go2: it moves forward, it is in
+    # the air a share of the time, and its feet all rise above the lowest bars (0.08 m) and well above
+    # the in-place jump's hop.
+    entries = _entries("leap")
+    assert {e["robot"] for e in entries} == {"a1", "laikago", "spirit40"}
+    jump = load_library_clip("a1_jump").keypoints[:, :4, 2].min(axis=1).max()
+    for e in entries:
+        clip = load_library_clip(e["name"])
+        lowest = clip.keypoints[:, :4, 2].min(axis=1)
+        radius = go2_robot().foot_radius
+        assert e["mean_speed_mps"] > 0.3, e["name"]
+        assert (lowest > radius + 0.02).mean() > 0.25, e["name"]
+        assert lowest.max() > max(0.12, 2 * jump), e["name"]
+
+
 def test_other_clips_are_at_stand_height() -> None:
     # The envelope check has teeth: a walk clip does not pass it.
     walk = load_clip(library_dir() / _entries("walk")[0]["file"])
@@ -107,6 +123,12 @@ def test_resolve_gait_applies_parameters() -> None:
         resolve_gait("walk", GaitParams(duty=1.5), ctrl)
     with pytest.raises(QuadinspectError, match="jump"):
         resolve_gait("jump", GaitParams(speed_mps=1.0), ctrl)
+    cmd, timing = resolve_gait("leap", GaitParams(speed_mps=0.5), ctrl)
+    assert (cmd.gait, cmd.vx) == ("leap", 0.5) and timing == ctrl.timings["leap"]
+    with pytest.raises(QuadinspectError, match="only --params.speed"):
+        resolve_gait("leap", GaitParams(duty=0.5), ctrl)
+    with pytest.raises(QuadinspectError, match="take-off speed"):
+        resolve_gait("leap", GaitParams(speed_mps=-0.5), ctrl)
 
 
 def test_capture_cli_takes_gait_parameters(tmp_path: Path) -> None:

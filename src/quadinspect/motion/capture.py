@@ -30,6 +30,7 @@ from quadinspect.motion.capture_report import capture_report, capture_summary_li
 from quadinspect.motion.clip import GAITS, Clip, GaitName
 from quadinspect.motion.controller import LocomotionController, release_ctrl_limits
 from quadinspect.motion.controller_config import (
+    HOP_GAITS,
     ControllerConfig,
     GaitCommand,
     GaitTiming,
@@ -105,6 +106,14 @@ def resolve_gait(gait: str, params: GaitParams, ctrl: ControllerConfig) -> tuple
             raise QuadinspectError(f"--params.{name.replace('_', '-')} must be in [{lo}, {hi}], got {value}")
     if gait == "jump" and any(v is not None for v in asdict(params).values()):
         raise QuadinspectError("jump hops in place on its own event-driven timing: it takes no --params")
+    if gait == "leap" and any(v is not None for k, v in asdict(params).items() if k != "speed_mps"):
+        raise QuadinspectError(
+            "leap runs on the jump's event-driven timing: of the --params it takes only --params.speed"
+        )
+    if gait == "leap" and params.speed_mps is not None and not 0.0 < params.speed_mps <= 3.0:
+        raise QuadinspectError(
+            f"--params.speed of a leap (its take-off speed) must be in (0, 3] m/s, got {params.speed_mps}"
+        )
     cmd = replace(
         cmd,
         vx=cmd.vx if params.speed_mps is None else params.speed_mps,
@@ -182,7 +191,7 @@ def run_capture(
     report = capture_report(robot, gait, cmd, rec.qpos, rec.vel, rec.contact, rec.dt, rec.fell_at, cfg)
     report["gait"], report["schedule"] = label, gait
     report["timing"] = asdict(ctrl_cfg.timings[gait])
-    report["hops"] = controller.state.hop.hops if gait == "jump" else 0
+    report["hops"] = controller.state.hop.hops if gait in HOP_GAITS else 0
     report["config"] = asdict(cfg)
     return CaptureResult(clip=clip, report=report)
 

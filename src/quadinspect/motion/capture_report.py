@@ -37,7 +37,15 @@ def capture_report(
     along = float((mean_vx * cmd.vx + mean_vy * cmd.vy) / speed_cmd) if speed_cmd > 0 else 0.0
     cross = float((mean_vy * cmd.vx - mean_vx * cmd.vy) / speed_cmd) if speed_cmd > 0 else 0.0
     airborne = float((~contact_log.any(axis=1)).mean())
-    primary, commanded, measured, ratio, ok = _judge(gait, cmd, speed_cmd, along, cross, yaw_rate, airborne)
+    grounded = contact_log.any(axis=1)
+    takeoffs = int((grounded[:-1] & ~grounded[1:]).sum())
+    # A leap's speed in the air, where nothing brakes it: the take-off speed (a bounce on landing is a
+    # few steps of the flights)
+    flight_vx = float(vx[~grounded].mean()) if (~grounded).any() else 0.0
+    if gait == "leap":
+        primary, commanded, measured, ratio, ok = _judge_leap(cmd, flight_vx, takeoffs, cross)
+    else:
+        primary, commanded, measured, ratio, ok = _judge(gait, cmd, speed_cmd, along, cross, yaw_rate, airborne)
     fell = fell_at is not None
     return {
         "robot": robot.name,
@@ -59,11 +67,13 @@ def capture_report(
         "mean_vx_mps": mean_vx,
         "mean_vy_mps": mean_vy,
         "yaw_rate_rps": yaw_rate,
-        "yaw_ratio": yaw_rate / cmd.wz if cmd.wz and gait != "jump" else None,
+        "yaw_ratio": yaw_rate / cmd.wz if cmd.wz and gait not in ("jump", "leap") else None,
         "height_ratio": float(qpos_log[:, 2].mean() / robot.stand_height),
         "root_height_min_m": float(qpos_log[:, 2].min()),
         "root_height_max_m": float(qpos_log[:, 2].max()),
         "airborne_fraction": airborne,
+        "takeoffs": takeoffs,
+        "flight_speed_mps": flight_vx,
     }
 
 
@@ -100,11 +110,27 @@ def _judge(
     return "yaw_rate_rps", cmd.wz, yaw_rate, ratio, ok
 
 
+def _judge_leap(
+    cmd: GaitCommand, flight_vx: float, takeoffs: int, cross: float
+) -> tuple[str, float | None, float, float | None, bool]:
+    """A leap is judged by its forward speed in flight (the command is the take-off speed; the mean
+    speed includes the stops between leaps), at least two leaps, and no sideways drift."""
+    ratio = flight_vx / cmd.vx if cmd.vx else None
+    ok = ratio is not None and abs(ratio - 1.0) <= SPEED_TOLERANCE and takeoffs >= 2
+    ok = ok and abs(cross) <= SPEED_TOLERANCE * abs(cmd.vx)
+    return "flight_speed_mps", cmd.vx, flight_vx, ratio, ok
+
+
 def capture_summary_line(report: dict) -> str:
     """One line for the terminal: the gait's measured motion against its command, heights, fall."""
     r = report
     if r.get("schedule", r["gait"]) == "jump":
         what = f"airborne {100 * r['airborne_fraction']:.0f}% of the time, {r['hops']} hops"
+    elif r.get("schedule", r["gait"]) == "leap":
+        what = (
+            f"{r['hops']} leaps, {r['measured']:+.2f} m/s in flight (take-off command {r['commanded']:+.2f}), "
+            f"mean vx {r['mean_vx_mps']:+.2f} m/s, airborne {100 * r['airborne_fraction']:.0f}%"
+        )
     elif r["primary"] == "yaw_rate_rps":
         what = f"yaw rate {r['measured']:+.2f} rad/s (command {r['commanded']:+.2f}, ratio {r['ratio']:.2f})"
     else:

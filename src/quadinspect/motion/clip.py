@@ -35,6 +35,7 @@ GaitName = Literal[
     "high_step",
     "flying_trot",
     "fast_crawl",
+    "leap",
 ]
 """A gait name, spelled out for type checkers and the command line."""
 GAITS: tuple[str, ...] = get_args(GaitName)

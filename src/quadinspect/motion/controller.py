@@ -35,7 +35,9 @@ Per control step (every ``decimation`` physics steps: 250 Hz by default; the PD 
    physics step in C); feed-forward torque and desired velocity ride on the setpoint:
    ``ctrl = q_des + (τ_ff + kd · q̇_des) / kp``.
 
-Jumping is event-driven (LAND → PUSH → FLIGHT → LAND): :mod:`quadinspect.motion.hop`.
+Jumping is event-driven (LAND → PUSH → FLIGHT → LAND): :mod:`quadinspect.motion.hop`. A leap is a
+jump with a forward command: the push also accelerates the body to the command's speed, flight keeps
+it (the feet placed for it, not for a stop), and the landing brakes to a stand before the next push.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ import numpy as np
 from quadinspect.errors import QuadinspectError
 from quadinspect.motion.clip import GAITS
 from quadinspect.motion.controller_config import (
+    HOP_GAITS,
     TROT_OFFSETS,
     ControllerConfig,
     G,
@@ -110,6 +113,7 @@ class LocomotionController:
         self._nominal = nominal_footprint(model, robot, jm, self._fk.data)
         self._inertia = np.asarray(self.cfg.inertia_kg_m2)
         self.command = GaitCommand()
+        self._hop_cfg = self.cfg
         self.state = ControllerState()
         self._q_des = np.asarray(robot.stand_pose, dtype=np.float64).reshape(4, 3).copy()
         self._ctrl = np.zeros(12)
@@ -133,10 +137,11 @@ class LocomotionController:
         """Change the command; switching into or out of ``jump`` restarts the hop cycle."""
         if command.gait not in GAITS:
             raise QuadinspectError(f"unknown gait {command.gait!r}; choose one of {', '.join(GAITS)}")
-        if (command.gait == "jump") != (self.command.gait == "jump"):
+        if (command.gait in HOP_GAITS) != (self.command.gait in HOP_GAITS):
             self.state.hop = HopState(mode="land", since=self.state.t)
             self._take_footholds(np.ones(4, dtype=bool))
         self.command = replace(command)
+        self._hop_cfg = self.cfg.hop_shape(command.gait)
 
     def reset(self) -> None:
         """Take the current simulator state as the reference (call after setting qpos)."""
@@ -184,12 +189,16 @@ class LocomotionController:
     def _plan(self, body: BodyState, dt: float) -> ControlPlan:
         """Reference pose (step 2), gait schedule (step 1) and the desired base position."""
         cmd, st = self.command, self.state
-        jumping = cmd.gait == "jump"
-        v_cmd_b = np.zeros(3) if jumping else np.array([cmd.vx, cmd.vy, 0.0])
+        jumping = cmd.gait in HOP_GAITS
+        # A hop turns nowhere; a leap takes its forward speed in the push and keeps it in flight, and the
+        # landing brakes to a stand (a landing that kept it ran Laikago into a backward bounce)
+        v_cmd_b = np.array([cmd.vx, cmd.vy, 0.0])
+        if jumping and st.hop.mode == "land":
+            v_cmd_b[:] = 0.0
         wz_cmd = 0.0 if jumping else cmd.wz
         Rz_ref, v_ref, lead = self._advance_reference(body, v_cmd_b, wz_cmd, dt)
         if jumping:
-            stance, swing_s, h_target, thrust = self._hop_schedule(st, body.p)
+            stance, swing_s, h_target, thrust = self._hop_schedule(st, body)
             timing = None
         else:
             timing = self.cfg.timings[cmd.gait]
@@ -208,6 +217,8 @@ class LocomotionController:
         # line support, and through the landing points. The hop pushes on all four feet: full lead.
         p = body.p
         lead_pd = lead if jumping else Rz_ref[:2, 0] * float(Rz_ref[:2, 0] @ lead)
+        if cmd.gait == "leap":
+            lead_pd = np.zeros(2)  # the push's feed-forward alone sets the take-off speed (see _stance_torques)
         p_des = np.array([p[0] + lead_pd[0], p[1] + lead_pd[1], self._ground + h_target])
         return ControlPlan(
             stance=stance,
@@ -270,7 +281,9 @@ class LocomotionController:
         sw = ~stance
         if sw.any():
             if plan.timing is None:
-                self._flight_targets(sw, body.p, v, targets_w, vel_w)
+                # Landing points for the flight's own speed (Raibert on v − v_ref): placed for a stop,
+                # a leap's landing braked A1 and Laikago into a backward bounce.
+                self._flight_targets(sw, body.p, v - plan.v_ref, targets_w, vel_w)
             else:
                 # The landing point aims at the same lead-corrected velocity as the stance wrench
                 # (acc ∝ v_ref + (kp/kv)·lead − v): on a diagonal support, foot placement is the
@@ -313,6 +326,13 @@ class LocomotionController:
         acc[:2] = cfg.velocity_gain_per_s * (plan.v_ref[:2] - v[:2]) + cfg.position_gain_per_s2 * plan.lead
         if thrust > 0.0:  # hop push: feed-forward thrust only, no height feedback
             acc[2] = thrust
+            if self.command.gait == "leap":
+                # Feed-forward only, as vertically: the horizontal take-off speed over the push's stroke
+                # time (thrust / v_z reaches v_ref as the vertical acceleration reaches v_z). With the
+                # velocity and lead feedback on top, A1 and Spirit40 flew at 1.37× the command.
+                target = plan.v_ref[:2]  # the push stops adding speed once it is reached
+                reached = float(v[:2] @ target) >= float(target @ target)
+                acc[:2] = 0.0 if reached else target * (thrust / max(self._hop_cfg.hop_takeoff_speed_mps, 1e-3))
         else:
             acc[2] = wh * wh * (plan.p_des[2] - p[2]) - 2.0 * wh * v[2]
         force = cfg.mass_kg * (acc + np.array([0.0, 0.0, G]))
@@ -346,17 +366,18 @@ class LocomotionController:
 
     def _flight_targets(self, sw, p, v, targets_w, vel_w) -> None:
         ramp = min(1.0, (self.state.t - self.state.hop.since) / 0.1)
-        cfg = self.cfg
+        cfg = self._hop_cfg
         targets_w[sw] = flight_feet(
             self._takeoff_b[sw], self._nominal[sw], p, v, self._io.yaw(), ramp, cfg.raibert_gain_s, cfg.hop_retract
         )
         vel_w[sw] = 0.0
 
-    def _hop_schedule(self, st: ControllerState, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    def _hop_schedule(self, st: ControllerState, body: BodyState) -> tuple[np.ndarray, np.ndarray, float, float]:
+        p = body.p
         height = float(p[2]) - self._ground
-        if advance_hop(st.hop, st.t, self.cfg, height, st.contact, self._settled):
+        if advance_hop(st.hop, st.t, self._hop_cfg, height, st.contact, self._settled):
             self._takeoff_b = (self._io.feet_world() - p) @ rotz(self._io.yaw())
-        stance, h, thrust = hop_support(st.hop.mode, self.cfg, height)
+        stance, h, thrust = hop_support(st.hop.mode, self._hop_cfg, height)
         return stance, np.zeros(4), h, thrust
 
     def _settled(self) -> bool:

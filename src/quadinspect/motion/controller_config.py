@@ -7,7 +7,7 @@ height (:func:`controller_config`), nothing tuned per robot. The controller itse
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -21,6 +21,8 @@ TROT_OFFSETS: tuple[float, float, float, float] = (0.0, 0.5, 0.5, 0.0)
 """Phase offsets of FL, FR, RL, RR in a trot (diagonal pairs together)."""
 FAST_RUN_PERIOD = 0.8
 """Fast run: gait cycle as a fraction of the trot period (-)."""
+HOP_GAITS: tuple[str, ...] = ("jump", "leap")
+"""Gaits on the event-driven hop cycle (:mod:`quadinspect.motion.hop`) instead of the trot schedule."""
 
 
 @dataclass(kw_only=True)
@@ -48,7 +50,8 @@ def default_command(gait: str) -> GaitCommand:
     schedule at 2.0 m/s, between run and fast run (the primitive tracks it where it does not track the
     fast runs, so the skill teacher can run at it); fast_crawl a crawl at 0.8 m/s at 0.5 h0 on a shorter,
     half-duty cycle (the holes' rails at twice the crawl's pace: three rails crawled at 0.4 m/s do not fit
-    the time limit at v* ≥ 1.5)."""
+    the time limit at v* ≥ 1.5); leap = repeated forward hops taking off at 0.7 m/s (for the hurdles:
+    the jump hops in place)."""
     table = {
         "walk": GaitCommand(gait="walk", vx=0.5),
         "run": GaitCommand(gait="run", vx=1.5),
@@ -65,6 +68,7 @@ def default_command(gait: str) -> GaitCommand:
         "high_step": GaitCommand(gait="high_step", vx=0.6),
         "flying_trot": GaitCommand(gait="flying_trot", vx=2.0),
         "fast_crawl": GaitCommand(gait="fast_crawl", vx=0.8, height=0.5),
+        "leap": GaitCommand(gait="leap", vx=0.7),
     }
     if gait not in table:
         raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
@@ -139,6 +143,23 @@ class ControllerConfig:
     the stand height above take-off; the thrust reaches it over the crouch-to-take-off stroke."""
     hop_retract: float = 0.95
     """Jump: foot depth below the base in flight as a fraction of its depth at take-off (tucked)."""
+    leap_crouch: float = 0.8
+    """Leap: ``hop_crouch`` of the forward hop (a longer push stroke than the jump's 0.88)."""
+    leap_apex: float = 0.3
+    """Leap: apex above take-off as a fraction of h0 (the jump's: 0.12). Laikago sets the envelope
+    (``benchmarks/motion/leap_envelope.py``, 10 s each, seed 0): at apex 0.6 it fell at every take-off
+    speed tried (0.5, 0.7, 1.0 m/s), where A1 and Spirit40 held 0.6 at all three; at 0.3 with crouch 0.8
+    all three experts hold 0.7 m/s at seeds 0, 1 and 2 (1.0 m/s fells A1 and Laikago)."""
+    leap_retract: float = 0.8
+    """Leap: ``hop_retract`` of the forward hop (feet tucked higher than the jump's 0.95)."""
+
+    def hop_shape(self, gait: str) -> ControllerConfig:
+        """This config with the hop fields of ``gait`` (``jump`` or ``leap``) in the ``hop_*`` fields
+        the hop cycle reads."""
+        if gait != "leap":
+            return self
+        speed = math.sqrt(2.0 * G * self.leap_apex * self.stand_height_m)
+        return replace(self, hop_crouch=self.leap_crouch, hop_takeoff_speed_mps=speed, hop_retract=self.leap_retract)
 
 
 def inertia_and_feet(model: mujoco.MjModel, robot: RobotSpec, jm: JointMap) -> tuple[np.ndarray, np.ndarray]:
@@ -191,6 +212,7 @@ def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, pre
             "backward": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
             "spin": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
             "jump": GaitTiming(period_s=0.0, duty=1.0, swing_height_m=0.0),  # event-driven, see hop_*
+            "leap": GaitTiming(period_s=0.0, duty=1.0, swing_height_m=0.0),  # event-driven, see leap_*
             "crawl": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.15 * h0),
             "fast_run": GaitTiming(period_s=FAST_RUN_PERIOD * trot, duty=0.45, swing_height_m=0.25 * h0),
             "turn_left": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),

@@ -38,6 +38,7 @@ LAIKAGO_YUP_QUAT_XYZW: tuple[float, float, float, float] = (0.5, 0.5, 0.5, 0.5)
 LEG_ALIASES: dict[str, str] = {"HR": "RR", "HL": "RL"}
 """Leg names used by some formats for the canonical ones (hind = rear)."""
 GAIT_KEYWORDS: tuple[tuple[str, str], ...] = (
+    ("leap", "leap"),
     ("jump", "jump"),
     ("hop", "jump"),
     ("back", "backward"),

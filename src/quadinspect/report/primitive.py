@@ -34,6 +34,7 @@ GAIT_COLORS = {
     "jump": "tab:orange",
     "spin_cw": "tab:pink",
     "high_step": "tab:cyan",
+    "leap": "tab:brown",
 }
 
 
