@@ -398,3 +398,23 @@ def test_the_approach_cue_walks_the_last_metres_to_the_target():
     assert float(off.level[0]) == pytest.approx(2.5)
     with pytest.raises(ValueError, match="approach_walk_m"):
         _teacher(1, approach_walk_m=1.0, accel_mps2=0.0)
+
+
+def test_the_teacher_leaps_where_the_leap_cue_fires_and_only_with_a_leap_clip():
+    from types import SimpleNamespace
+
+    from quadinspect.sim.world import Obstacle, World
+
+    bar = World(obstacles=[Obstacle(kind="box", pos=(2.0, 0.0, 0.075), size=(0.05, 3.0, 0.075))])  # 0.15 m
+    env = SimpleNamespace(
+        sim=SimpleNamespace(env_worlds=[bar] * 2),
+        root_pos=torch.tensor([[0.0, 0.0, 0.3], [1.5, 0.0, 0.3]]),
+        root_quat=torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(2, 1),
+    )
+    t = _teacher(2, step_lookahead_m=0.6, leap_lookahead_m=0.6)
+    got = t.obstacle_cues(env, torch.ones(2))
+    assert got[0] == -1 and t.bank.category[int(got[1])] == "leap"  # the leap takes the bar from the high step
+    assert t.level[1] <= 0.5  # at a walk
+    leapless = _teacher(2, exclude=frozenset(n for n in t.bank.names if "leap" in n), leap_lookahead_m=0.6)
+    high = leapless.bank.category.index("high_step")  # without a leap the bar is stepped over, as before
+    assert leapless.leap.lookahead_m == 0 and leapless.obstacle_cues(env, torch.ones(2)).tolist() == [-1, high]

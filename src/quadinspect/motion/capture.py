@@ -74,7 +74,7 @@ class GaitParams:
     parameters means the same gait on every robot."""
 
     speed_mps: Annotated[float | None, tyro.conf.arg(aliases=("--params.speed",))] = None
-    """Forward velocity in the yaw frame (m/s), negative backward."""
+    """Forward velocity in the yaw frame (m/s), negative backward; a leap's take-off speed."""
     lateral_speed_mps: Annotated[float | None, tyro.conf.arg(aliases=("--params.lateral-speed",))] = None
     """Lateral velocity, left positive (m/s)."""
     yaw_rate_radps: Annotated[float | None, tyro.conf.arg(aliases=("--params.yaw-rate",))] = None

@@ -63,6 +63,7 @@ def _category(gait: str) -> str | None:
         "crawl": "crawl",
         "fast_crawl": "crawl",
         "high_step": "high_step",
+        "leap": "leap",
     }.get(gait)
 
 

@@ -33,7 +33,7 @@ from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.rl.clip_bank import CATEGORIES, MIRRORED, ClipBank
 from quadinspect.rl.detour import DetourCue
 from quadinspect.rl.gap import RayGapCue
-from quadinspect.rl.overhead import OverheadCue, StepOverCue
+from quadinspect.rl.overhead import LeapCue, OverheadCue, StepOverCue
 from quadinspect.rl.slope import ground_gradient
 from quadinspect.rl.stall import StallWatch
 from quadinspect.tasks import quat as Q
@@ -133,6 +133,12 @@ class MotionMatchingConfig:
     never. Used where the library has the clip and the primitive tracks it."""
     step_max_top_m: float = 0.25
     """Top (m above the ground) below which a bar standing on the ground is stepped over."""
+    leap_lookahead_m: float = 0.0
+    """Leap (the library's leap clip nearest the commanded speed, steered; the speed capped at a walk)
+    while a bar lower than ``step_max_top_m`` or a ditch lies under the base or within this distance
+    ahead (:class:`~quadinspect.rl.overhead.LeapCue`, privileged); it takes the bars over from the high
+    step. 0 = never (the default: other scenarios have neither). Used where the library has the clip
+    and the primitive tracks it."""
     detour_lookahead_m: float = 1.0
     """Steer toward the point this far along the shortest path around the obstacles that stand in the
     way (:mod:`quadinspect.rl.detour`, privileged: the world's obstacles) instead of straight at the
@@ -242,7 +248,7 @@ class MotionMatchingTeacher:
         self._crawl = [i for i, k in enumerate(bank.category) if k == "crawl"]
         self._crawl_ids = torch.tensor(self._crawl, dtype=torch.long)
         self._high = [i for i, k in enumerate(bank.category) if k == "high_step"]
-        self._steered = torch.tensor([k in ("forward", "crawl", "high_step") for k in bank.category])
+        self._steered = torch.tensor([k in ("forward", "crawl", "high_step", "leap") for k in bank.category])
         cw = [i for i, (n, k) in enumerate(zip(bank.names, bank.category, strict=True)) if k == "spin_cw"]
         own_cw = [i for i in cw if not bank.names[i].endswith(MIRRORED)]
         # the library's clockwise spin; else a mirrored one only when asked (the primitive never learned it)
@@ -258,6 +264,8 @@ class MotionMatchingTeacher:
             raise ValueError(f"teacher detour_from must be 'world' or 'rays', got {self.cfg.detour_from!r}")
         self.gap: RayGapCue | None = None
         self.step_over = StepOverCue(self.cfg.step_lookahead_m if self._high else 0.0, self.cfg.step_max_top_m)
+        self._leap_ids = torch.tensor([i for i, k in enumerate(bank.category) if k == "leap"], dtype=torch.long)
+        self.leap = LeapCue(self.cfg.leap_lookahead_m if len(self._leap_ids) else 0.0, self.cfg.step_max_top_m)
         self._lead_frames = int(round(self.cfg.anchor_lead_s / dt))
         window = max(1, round(self.cfg.stall_walk_s / dt))
         self.stall = StallWatch(num_envs, window, self.cfg.stall_walk_progress_m) if self.cfg.stall_walk_s > 0 else None
@@ -474,10 +482,11 @@ class MotionMatchingTeacher:
         """[N] the clip an obstacle ahead asks for, −1 where none does (None without any cue): the crawl
         under a low rail (:class:`~quadinspect.rl.overhead.OverheadCue`; of the library's crawls the one
         nearest the commanded speed ``speed`` [N], as for the forward gaits), the high step over a bar
-        (:class:`~quadinspect.rl.overhead.StepOverCue`). Both cap the speed level at a walk, the crawl
-        from ``crawl_slow_m`` before its zone on."""
+        (:class:`~quadinspect.rl.overhead.StepOverCue`), the leap over a bar or a ditch
+        (:class:`~quadinspect.rl.overhead.LeapCue`, before the high step). All cap the speed level at a
+        walk, the crawl from ``crawl_slow_m`` before its zone on."""
         crawl = self._crawl and self.cfg.crawl_lookahead_m > 0
-        if not crawl and self.step_over.lookahead_m <= 0:
+        if not crawl and self.step_over.lookahead_m <= 0 and self.leap.lookahead_m <= 0:
             return None
         worlds = env.sim.env_worlds
         xy, yaw = env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy()
@@ -486,6 +495,11 @@ class MotionMatchingTeacher:
         if self.step_over.lookahead_m > 0:
             high = torch.from_numpy(self.step_over(worlds, xy, yaw))
             out[high], slow = self._high[0], slow | high
+        if self.leap.lookahead_m > 0:
+            leap = torch.from_numpy(self.leap(worlds, xy, yaw))
+            ids = self._leap_ids
+            nearest = ids[(self.bank.speed[ids][None, :] - speed[:, None]).abs().argmin(-1)]
+            out, slow = torch.where(leap, nearest, out), slow | leap
         if crawl:
             crouch = torch.from_numpy(self.overhead(worlds, xy, yaw))
             crawls = self._crawl_ids

@@ -1,5 +1,5 @@
-"""Where a standing robot would hit something overhead, or trip over a low bar: the skill teacher's cues
-to crawl and to step high.
+"""Where a standing robot would hit something overhead, trip over a low bar or step into a ditch: the
+skill teacher's cues to crawl, to step high and to leap.
 
 Privileged (the teacher reads the world's obstacles, not the sensors), which is fine for a teacher the
 student only imitates. An obstacle counts as *overhead* when its underside is above the ground by more
@@ -114,3 +114,36 @@ class StepOverCue(OverheadCue):
 
     def _keep(self, bottom: float, top: float) -> bool:
         return bottom < self.min_gap_m and top < self.clearance_m
+
+
+class LeapCue(StepOverCue):
+    """Per env: a bar (as :class:`StepOverCue`, top below ``max_top_m``) or a ditch (ground more than
+    ``ditch_depth_m`` below the highest ground along the segment) under the base or within
+    ``lookahead_m`` ahead? The teacher's cue to leap (the hurdles' bars and gaps). Ditches are read
+    from the world's height field along the segment from ``margin_m`` behind the base; on a sloped
+    course the slope itself would count, so the cue is for flat courses with hurdles."""
+
+    def __init__(
+        self,
+        lookahead_m: float = 0.6,
+        max_top_m: float = 0.25,
+        min_gap_m: float = 0.1,
+        margin_m: float = 0.3,
+        ditch_depth_m: float = 0.05,
+    ):
+        super().__init__(lookahead_m, max_top_m, min_gap_m, margin_m)
+        self.ditch_depth_m = ditch_depth_m
+        self._along = np.linspace(-margin_m, max(lookahead_m, 0.0), 25)
+
+    def __call__(self, worlds: list[World], xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        out = super().__call__(worlds, xy, yaw)
+        if self.lookahead_m <= 0:
+            return out
+        for i, world in enumerate(worlds):
+            if out[i] or world.heightfield is None:
+                continue
+            ground = world.ground_height(
+                xy[i, 0] + self._along * np.cos(yaw[i]), xy[i, 1] + self._along * np.sin(yaw[i])
+            )
+            out[i] = bool(ground.min() < ground.max() - self.ditch_depth_m)
+        return out
