@@ -32,7 +32,9 @@ CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
 # Spirit40's fast crawl (0.5 h0, 0.8 m/s) slid sideways at 0.2 m/s and reached 0.66 m/s (outside
 # tolerance), peaking at 0.51 m on Go2. Laikago's (0.4 h0, params below: 0.68 m/s on Go2, peak
 # 0.238 m) was left out for the 15 MB budget until the clips were stored at float32 (14.8 → 6.6 MB).
-SKIP=${SKIP:-"spirit40_crawl laikago_flying_trot spirit40_fast_crawl"}
+# Laikago's high leap (1.0 m/s, apex 0.6 h0) fell at every setting of benchmarks/motion/leap_envelope.py
+# with apex 0.6 or 1.0 m/s; its leap (0.7 m/s, apex 0.3) is in.
+SKIP=${SKIP:-"spirit40_crawl laikago_flying_trot spirit40_fast_crawl laikago_high_leap"}
 
 # Gait parameters per robot where the gait's default does not fit (issue 10): the crawl's height
 # keeps the retargeted Go2 under the holes envelope (every collision point < 0.24 m); the fast run

@@ -4,11 +4,11 @@
         [--speeds 0.5 0.7 1.0] [--apex 0.3 0.6] [--crouch 0.75 0.8] [--seeds 0] [--seconds 10]
         [--json benchmarks/motion/results/leap_envelope.json]
 
-Each run is a capture (``quadinspect motions capture --gait leap``, 1 s unrecorded settling) with the
-controller's ``leap_apex`` / ``leap_crouch`` overridden; it reports whether the robot fell (and when),
+Each run is a capture (``quadinspect motions capture --gait leap --params.speed V --params.jump-height A
+--params.crouch C``, 1 s unrecorded settling); it reports whether the robot fell (and when),
 the leaps, the forward speed in flight against the take-off command (the capture's tolerance: 15 %),
 the mean speed and how high the lowest foot got (m, on the expert). The defaults of
-``ControllerConfig`` are the shape every robot held at every seed tried.
+the leap's timing (``controller_config``) are the shape every robot held at every seed tried.
 """
 
 from __future__ import annotations
@@ -27,20 +27,10 @@ from quadinspect.robots.experts import get_robot
 
 def leap_run(robot: str, speed: float, apex: float, crouch: float, seed: int, seconds: float) -> dict:
     """One leap capture with the given take-off speed and hop shape; its summary."""
-    import quadinspect.motion.capture as capture
-
     spec = get_robot(robot)
-    default = capture.controller_config
-
-    def shaped(r, model=None, prefix=""):
-        return dataclasses.replace(controller_config(r, model, prefix), leap_apex=apex, leap_crouch=crouch)
-
-    capture.controller_config = shaped  # run_capture builds its config through this name
-    try:
-        cmd = dataclasses.replace(default_command("leap"), vx=speed)
-        res = run_capture(spec, "leap", CaptureConfig(duration_s=seconds, seed=seed), cmd, progress=False)
-    finally:
-        capture.controller_config = default
+    timing = dataclasses.replace(controller_config(spec).timings["leap"], hop_apex=apex, hop_crouch=crouch)
+    cmd = dataclasses.replace(default_command("leap"), vx=speed)
+    res = run_capture(spec, "leap", CaptureConfig(duration_s=seconds, seed=seed), cmd, timing=timing, progress=False)
     r = res.report
     return {
         "robot": robot, "speed_cmd_mps": speed, "apex": apex, "crouch": crouch, "seed": seed,

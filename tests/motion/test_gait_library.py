@@ -21,7 +21,7 @@ from quadinspect.motion.library import library_clips, library_dir, load_library_
 from quadinspect.robots.experts import get_robot
 from quadinspect.robots.go2 import go2_robot
 
-NEW_GAITS = ("crawl", "fast_run", "turn_left", "turn_right", "side_left", "side_right", "leap")
+NEW_GAITS = ("crawl", "fast_run", "turn_left", "turn_right", "side_left", "side_right", "leap", "high_leap")
 HOLE_CLEARANCE_M = 0.24
 """Holes leave 0.25–0.32 m under the rail (terrain/holes.py): the crawl stays below this."""
 FAST_RUN_COMMAND = {"a1": 3.0, "spirit40": 2.0, "laikago": 2.0}
@@ -80,6 +80,13 @@ def test_leap_clips_fly_forward_over_a_bar_height() -> None:
         assert e["mean_speed_mps"] > 0.3, e["name"]
         assert (lowest > radius + 0.02).mean() > 0.25, e["name"]
         assert lowest.max() > max(0.12, 2 * jump), e["name"]
+    # The high leap (A1 and Spirit40; Laikago fell at its apex) flies further and higher than the leap.
+    for robot in ("a1", "spirit40"):
+        leap, high = load_library_clip(f"{robot}_leap"), load_library_clip(f"{robot}_high_leap")
+        top = [c.keypoints[:, :4, 2].min(axis=1).max() for c in (leap, high)]
+        assert top[1] > top[0] + 0.05, robot
+        speed = {n: e["mean_speed_mps"] for n, e in ((x["name"], x) for x in load_manifest())}
+        assert speed[f"{robot}_high_leap"] > speed[f"{robot}_leap"] + 0.15, robot
 
 
 def test_other_clips_are_at_stand_height() -> None:
@@ -125,10 +132,16 @@ def test_resolve_gait_applies_parameters() -> None:
         resolve_gait("jump", GaitParams(speed_mps=1.0), ctrl)
     cmd, timing = resolve_gait("leap", GaitParams(speed_mps=0.5), ctrl)
     assert (cmd.gait, cmd.vx) == ("leap", 0.5) and timing == ctrl.timings["leap"]
-    with pytest.raises(QuadinspectError, match="only --params.speed"):
+    with pytest.raises(QuadinspectError, match="it takes --params.speed"):
         resolve_gait("leap", GaitParams(duty=0.5), ctrl)
     with pytest.raises(QuadinspectError, match="take-off speed"):
         resolve_gait("leap", GaitParams(speed_mps=-0.5), ctrl)
+    cmd, timing = resolve_gait("leap", GaitParams(jump_height=0.5, crouch=0.7), ctrl)
+    assert (timing.hop_apex, timing.hop_crouch) == (0.5, 0.7) and ctrl.timings["leap"].hop_apex == 0.3
+    with pytest.raises(QuadinspectError, match="shape a leap only"):
+        resolve_gait("walk", GaitParams(jump_height=0.5), ctrl)
+    with pytest.raises(QuadinspectError, match="crouch"):
+        resolve_gait("leap", GaitParams(crouch=0.2), ctrl)
 
 
 def test_capture_cli_takes_gait_parameters(tmp_path: Path) -> None:

@@ -31,6 +31,7 @@ from quadinspect.motion.clip import GAITS, Clip, GaitName
 from quadinspect.motion.controller import LocomotionController, release_ctrl_limits
 from quadinspect.motion.controller_config import (
     HOP_GAITS,
+    LEAP_GAITS,
     ControllerConfig,
     GaitCommand,
     GaitTiming,
@@ -87,6 +88,10 @@ class GaitParams:
     """Fraction of the cycle each foot is on the ground (-)."""
     swing_height: float | None = None
     """Swing-foot apex above the ground as a fraction of h0 (-)."""
+    jump_height: float | None = None
+    """Leap: apex above take-off as a fraction of h0 (-; default 0.3)."""
+    crouch: float | None = None
+    """Leap: base height while landing and before the push, as a fraction of h0 (-; default 0.8)."""
 
 
 def resolve_gait(gait: str, params: GaitParams, ctrl: ControllerConfig) -> tuple[GaitCommand, GaitTiming]:
@@ -101,16 +106,23 @@ def resolve_gait(gait: str, params: GaitParams, ctrl: ControllerConfig) -> tuple
         (params.period, "period", 0.2, 5.0),
         (params.duty, "duty", 0.05, 0.95),
         (params.swing_height, "swing_height", 0.0, 1.0),
+        (params.jump_height, "jump_height", 0.02, 1.0),
+        (params.crouch, "crouch", 0.5, 1.0),
     ):
         if value is not None and not lo <= value <= hi:
             raise QuadinspectError(f"--params.{name.replace('_', '-')} must be in [{lo}, {hi}], got {value}")
     if gait == "jump" and any(v is not None for v in asdict(params).values()):
         raise QuadinspectError("jump hops in place on its own event-driven timing: it takes no --params")
-    if gait == "leap" and any(v is not None for k, v in asdict(params).items() if k != "speed_mps"):
+    hop_only = ("jump_height", "crouch")
+    if gait not in LEAP_GAITS and any(getattr(params, k) is not None for k in hop_only):
+        raise QuadinspectError("--params.jump-height and --params.crouch shape a leap only")
+    leap_keys = ("speed_mps", *hop_only)
+    if gait in LEAP_GAITS and any(v is not None for k, v in asdict(params).items() if k not in leap_keys):
         raise QuadinspectError(
-            "leap runs on the jump's event-driven timing: of the --params it takes only --params.speed"
+            "leap runs on the jump's event-driven timing: of the --params it takes --params.speed, "
+            "--params.jump-height and --params.crouch"
         )
-    if gait == "leap" and params.speed_mps is not None and not 0.0 < params.speed_mps <= 3.0:
+    if gait in LEAP_GAITS and params.speed_mps is not None and not 0.0 < params.speed_mps <= 3.0:
         raise QuadinspectError(
             f"--params.speed of a leap (its take-off speed) must be in (0, 3] m/s, got {params.speed_mps}"
         )
@@ -128,6 +140,10 @@ def resolve_gait(gait: str, params: GaitParams, ctrl: ControllerConfig) -> tuple
         timing.duty = params.duty
     if params.swing_height is not None:
         timing.swing_height_m = params.swing_height * h0
+    if params.jump_height is not None:
+        timing.hop_apex = params.jump_height
+    if params.crouch is not None:
+        timing.hop_crouch = params.crouch
     return cmd, timing
 
 

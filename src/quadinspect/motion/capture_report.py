@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from quadinspect.motion.controller_config import GaitCommand
+from quadinspect.motion.controller_config import HOP_GAITS, LEAP_GAITS, GaitCommand
 from quadinspect.robots.spec import RobotSpec
 
 if TYPE_CHECKING:
@@ -42,7 +42,7 @@ def capture_report(
     # A leap's speed in the air, where nothing brakes it: the take-off speed (a bounce on landing is a
     # few steps of the flights)
     flight_vx = float(vx[~grounded].mean()) if (~grounded).any() else 0.0
-    if gait == "leap":
+    if gait in LEAP_GAITS:
         primary, commanded, measured, ratio, ok = _judge_leap(cmd, flight_vx, takeoffs, cross)
     else:
         primary, commanded, measured, ratio, ok = _judge(gait, cmd, speed_cmd, along, cross, yaw_rate, airborne)
@@ -67,7 +67,7 @@ def capture_report(
         "mean_vx_mps": mean_vx,
         "mean_vy_mps": mean_vy,
         "yaw_rate_rps": yaw_rate,
-        "yaw_ratio": yaw_rate / cmd.wz if cmd.wz and gait not in ("jump", "leap") else None,
+        "yaw_ratio": yaw_rate / cmd.wz if cmd.wz and gait not in HOP_GAITS else None,
         "height_ratio": float(qpos_log[:, 2].mean() / robot.stand_height),
         "root_height_min_m": float(qpos_log[:, 2].min()),
         "root_height_max_m": float(qpos_log[:, 2].max()),
@@ -126,7 +126,7 @@ def capture_summary_line(report: dict) -> str:
     r = report
     if r.get("schedule", r["gait"]) == "jump":
         what = f"airborne {100 * r['airborne_fraction']:.0f}% of the time, {r['hops']} hops"
-    elif r.get("schedule", r["gait"]) == "leap":
+    elif r.get("schedule", r["gait"]) in LEAP_GAITS:
         what = (
             f"{r['hops']} leaps, {r['measured']:+.2f} m/s in flight (take-off command {r['commanded']:+.2f}), "
             f"mean vx {r['mean_vx_mps']:+.2f} m/s, airborne {100 * r['airborne_fraction']:.0f}%"

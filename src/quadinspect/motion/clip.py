@@ -36,6 +36,7 @@ GaitName = Literal[
     "flying_trot",
     "fast_crawl",
     "leap",
+    "high_leap",
 ]
 """A gait name, spelled out for type checkers and the command line."""
 GAITS: tuple[str, ...] = get_args(GaitName)

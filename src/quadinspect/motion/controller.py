@@ -52,6 +52,7 @@ from quadinspect.errors import QuadinspectError
 from quadinspect.motion.clip import GAITS
 from quadinspect.motion.controller_config import (
     HOP_GAITS,
+    LEAP_GAITS,
     TROT_OFFSETS,
     ControllerConfig,
     G,
@@ -217,7 +218,7 @@ class LocomotionController:
         # line support, and through the landing points. The hop pushes on all four feet: full lead.
         p = body.p
         lead_pd = lead if jumping else Rz_ref[:2, 0] * float(Rz_ref[:2, 0] @ lead)
-        if cmd.gait == "leap":
+        if cmd.gait in LEAP_GAITS:
             lead_pd = np.zeros(2)  # the push's feed-forward alone sets the take-off speed (see _stance_torques)
         p_des = np.array([p[0] + lead_pd[0], p[1] + lead_pd[1], self._ground + h_target])
         return ControlPlan(
@@ -326,7 +327,7 @@ class LocomotionController:
         acc[:2] = cfg.velocity_gain_per_s * (plan.v_ref[:2] - v[:2]) + cfg.position_gain_per_s2 * plan.lead
         if thrust > 0.0:  # hop push: feed-forward thrust only, no height feedback
             acc[2] = thrust
-            if self.command.gait == "leap":
+            if self.command.gait in LEAP_GAITS:
                 # Feed-forward only, as vertically: the horizontal take-off speed over the push's stroke
                 # time (thrust / v_z reaches v_ref as the vertical acceleration reaches v_z). With the
                 # velocity and lead feedback on top, A1 and Spirit40 flew at 1.37× the command.

@@ -21,8 +21,10 @@ TROT_OFFSETS: tuple[float, float, float, float] = (0.0, 0.5, 0.5, 0.0)
 """Phase offsets of FL, FR, RL, RR in a trot (diagonal pairs together)."""
 FAST_RUN_PERIOD = 0.8
 """Fast run: gait cycle as a fraction of the trot period (-)."""
-HOP_GAITS: tuple[str, ...] = ("jump", "leap")
+HOP_GAITS: tuple[str, ...] = ("jump", "leap", "high_leap")
 """Gaits on the event-driven hop cycle (:mod:`quadinspect.motion.hop`) instead of the trot schedule."""
+LEAP_GAITS: tuple[str, ...] = ("leap", "high_leap")
+"""Hop gaits with a forward take-off."""
 
 
 @dataclass(kw_only=True)
@@ -51,7 +53,7 @@ def default_command(gait: str) -> GaitCommand:
     fast runs, so the skill teacher can run at it); fast_crawl a crawl at 0.8 m/s at 0.5 h0 on a shorter,
     half-duty cycle (the holes' rails at twice the crawl's pace: three rails crawled at 0.4 m/s do not fit
     the time limit at v* ≥ 1.5); leap = repeated forward hops taking off at 0.7 m/s (for the hurdles:
-    the jump hops in place)."""
+    the jump hops in place), high_leap the same at 1.0 m/s and twice the apex."""
     table = {
         "walk": GaitCommand(gait="walk", vx=0.5),
         "run": GaitCommand(gait="run", vx=1.5),
@@ -69,6 +71,7 @@ def default_command(gait: str) -> GaitCommand:
         "flying_trot": GaitCommand(gait="flying_trot", vx=2.0),
         "fast_crawl": GaitCommand(gait="fast_crawl", vx=0.8, height=0.5),
         "leap": GaitCommand(gait="leap", vx=0.7),
+        "high_leap": GaitCommand(gait="high_leap", vx=1.0),
     }
     if gait not in table:
         raise QuadinspectError(f"unknown gait {gait!r}; choose one of {', '.join(GAITS)}")
@@ -85,6 +88,12 @@ class GaitTiming:
     """Fraction of the cycle each foot is on the ground."""
     swing_height_m: float
     """Apex of the swing foot above the ground (m)."""
+    hop_apex: float = 0.0
+    """Hop gaits (jump, leap): apex above take-off as a fraction of h0 (-)."""
+    hop_crouch: float = 0.0
+    """Hop gaits: base height while landing and before the push, as a fraction of h0 (-)."""
+    hop_retract: float = 0.0
+    """Hop gaits: foot depth below the base in flight as a fraction of its depth at take-off (-)."""
 
 
 @dataclass(kw_only=True)
@@ -127,7 +136,8 @@ class ControllerConfig:
     ik_damping_m2: float = 1e-4
     """Levenberg damping of the IK normal equations (m²)."""
     hop_crouch: float = 0.88
-    """Jump: base height while landing, as a fraction of h0."""
+    """Hop in progress: base height while landing, as a fraction of h0 (set per gait from its timing by
+    :meth:`hop_shape`; here the jump's)."""
     hop_land_time_s: float = 0.25
     """Jump: least time crouched after touchdown before the next push (s)."""
     hop_max_tilt: float = 0.08
@@ -143,23 +153,15 @@ class ControllerConfig:
     the stand height above take-off; the thrust reaches it over the crouch-to-take-off stroke."""
     hop_retract: float = 0.95
     """Jump: foot depth below the base in flight as a fraction of its depth at take-off (tucked)."""
-    leap_crouch: float = 0.8
-    """Leap: ``hop_crouch`` of the forward hop (a longer push stroke than the jump's 0.88)."""
-    leap_apex: float = 0.3
-    """Leap: apex above take-off as a fraction of h0 (the jump's: 0.12). Laikago sets the envelope
-    (``benchmarks/motion/leap_envelope.py``, 10 s each, seed 0): at apex 0.6 it fell at every take-off
-    speed tried (0.5, 0.7, 1.0 m/s), where A1 and Spirit40 held 0.6 at all three; at 0.3 with crouch 0.8
-    all three experts hold 0.7 m/s at seeds 0, 1 and 2 (1.0 m/s fells A1 and Laikago)."""
-    leap_retract: float = 0.8
-    """Leap: ``hop_retract`` of the forward hop (feet tucked higher than the jump's 0.95)."""
 
     def hop_shape(self, gait: str) -> ControllerConfig:
-        """This config with the hop fields of ``gait`` (``jump`` or ``leap``) in the ``hop_*`` fields
-        the hop cycle reads."""
-        if gait != "leap":
+        """This config with the hop shape of ``gait``'s timing (``jump`` or ``leap``: apex, crouch, tuck)
+        in the ``hop_*`` fields the hop cycle reads; itself for the trot gaits."""
+        t = self.timings.get(gait)
+        if gait not in HOP_GAITS or t is None:
             return self
-        speed = math.sqrt(2.0 * G * self.leap_apex * self.stand_height_m)
-        return replace(self, hop_crouch=self.leap_crouch, hop_takeoff_speed_mps=speed, hop_retract=self.leap_retract)
+        speed = math.sqrt(2.0 * G * t.hop_apex * self.stand_height_m)
+        return replace(self, hop_crouch=t.hop_crouch, hop_takeoff_speed_mps=speed, hop_retract=t.hop_retract)
 
 
 def inertia_and_feet(model: mujoco.MjModel, robot: RobotSpec, jm: JointMap) -> tuple[np.ndarray, np.ndarray]:
@@ -211,8 +213,22 @@ def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, pre
             "run": GaitTiming(period_s=trot, duty=0.5, swing_height_m=0.25 * h0),
             "backward": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
             "spin": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
-            "jump": GaitTiming(period_s=0.0, duty=1.0, swing_height_m=0.0),  # event-driven, see hop_*
-            "leap": GaitTiming(period_s=0.0, duty=1.0, swing_height_m=0.0),  # event-driven, see leap_*
+            # event-driven (see hop_*): a hop in place, apex 0.12 h0
+            "jump": GaitTiming(
+                period_s=0.0, duty=1.0, swing_height_m=0.0, hop_apex=0.12, hop_crouch=0.88, hop_retract=0.95
+            ),
+            # Laikago sets the leap's envelope (benchmarks/motion/leap_envelope.py, 10 s each, seed 0): at
+            # apex 0.6 it fell at every take-off speed tried (0.5, 0.7, 1.0 m/s), where A1 and Spirit40 held
+            # 0.6 at all three; at 0.3 with crouch 0.8 all three hold 0.7 m/s at seeds 0, 1 and 2 (1.0 m/s
+            # fells A1 and Laikago); the feet tucked higher than the jump's
+            "leap": GaitTiming(
+                period_s=0.0, duty=1.0, swing_height_m=0.0, hop_apex=0.3, hop_crouch=0.8, hop_retract=0.8
+            ),
+            # the hurdles' wider ditches (to 0.4 m): 1.0 m/s at apex 0.6, crouch 0.75, held by A1 and Spirit40
+            # at seeds 0, 1, 2 (0.46-0.48 m a leap, every foot up to 0.22-0.24 m); Laikago fell (leap_envelope)
+            "high_leap": GaitTiming(
+                period_s=0.0, duty=1.0, swing_height_m=0.0, hop_apex=0.6, hop_crouch=0.75, hop_retract=0.8
+            ),
             "crawl": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.15 * h0),
             "fast_run": GaitTiming(period_s=FAST_RUN_PERIOD * trot, duty=0.45, swing_height_m=0.25 * h0),
             "turn_left": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.2 * h0),
@@ -229,5 +245,5 @@ def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, pre
             "fast_crawl": GaitTiming(period_s=0.8 * trot, duty=0.5, swing_height_m=0.08 * h0),
         },
         raibert_gain_s=math.sqrt(h0 / G),
-        hop_takeoff_speed_mps=math.sqrt(2.0 * G * 0.12 * h0),
+        hop_takeoff_speed_mps=math.sqrt(2.0 * G * 0.12 * h0),  # the jump's (hop_shape sets each hop gait's)
     )

@@ -35,6 +35,7 @@ GAIT_COLORS = {
     "spin_cw": "tab:pink",
     "high_step": "tab:cyan",
     "leap": "tab:brown",
+    "high_leap": "tab:olive",
 }
 
 

@@ -64,6 +64,7 @@ def _category(gait: str) -> str | None:
         "fast_crawl": "crawl",
         "high_step": "high_step",
         "leap": "leap",
+        "high_leap": "leap",
     }.get(gait)
 
 
