@@ -68,9 +68,10 @@ def test_every_rename_names_a_current_field_and_a_retired_one():
 
 def test_old_capture_report_timing_loads():
     timing = controller_config(get_robot("a1")).timings["walk"]
-    old = _old_names(dataclasses.asdict(timing), GaitTiming)
+    # a report of that time: the old unit-less names, and no hop shape (added with the leap)
+    old = {k: v for k, v in _old_names(dataclasses.asdict(timing), GaitTiming).items() if not k.startswith("hop_")}
     assert set(old) == {"period", "duty", "swing_height"}
-    assert GaitTiming(**upgrade_keys(old, GaitTiming)) == timing
+    assert GaitTiming(**upgrade_keys(old, GaitTiming)) == timing  # a trot's hop shape is the default
 
 
 def test_nested_timings_of_a_controller_config_are_upgraded():
