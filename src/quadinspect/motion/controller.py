@@ -135,7 +135,7 @@ class LocomotionController:
 
     # ------------------------------------------------------------------ public API
     def set_command(self, command: GaitCommand) -> None:
-        """Change the command; switching into or out of ``jump`` restarts the hop cycle."""
+        """Change the command; switching into or out of a hop gait (jump, leap) restarts the hop cycle."""
         if command.gait not in GAITS:
             raise QuadinspectError(f"unknown gait {command.gait!r}; choose one of {', '.join(GAITS)}")
         if (command.gait in HOP_GAITS) != (self.command.gait in HOP_GAITS):
@@ -192,14 +192,14 @@ class LocomotionController:
         cmd, st = self.command, self.state
         jumping = cmd.gait in HOP_GAITS
         # A hop turns nowhere; a leap takes its forward speed in the push and keeps it in flight, and the
-        # landing brakes to a stand (a landing that kept it ran Laikago into a backward bounce)
+        # landing brakes to a stand (a landing that kept it pulled A1 and Spirit40 over)
         v_cmd_b = np.array([cmd.vx, cmd.vy, 0.0])
         if jumping and st.hop.mode == "land":
             v_cmd_b[:] = 0.0
         wz_cmd = 0.0 if jumping else cmd.wz
         Rz_ref, v_ref, lead = self._advance_reference(body, v_cmd_b, wz_cmd, dt)
         if jumping:
-            stance, swing_s, h_target, thrust = self._hop_schedule(st, body)
+            stance, swing_s, h_target, thrust = self._hop_schedule(st, body.p)
             timing = None
         else:
             timing = self.cfg.timings[cmd.gait]
@@ -283,7 +283,7 @@ class LocomotionController:
         if sw.any():
             if plan.timing is None:
                 # Landing points for the flight's own speed (Raibert on v − v_ref): placed for a stop,
-                # a leap's landing braked A1 and Laikago into a backward bounce.
+                # a leap's landing braked Laikago into a backward bounce and over.
                 self._flight_targets(sw, body.p, v - plan.v_ref, targets_w, vel_w)
             else:
                 # The landing point aims at the same lead-corrected velocity as the stance wrench
@@ -373,8 +373,7 @@ class LocomotionController:
         )
         vel_w[sw] = 0.0
 
-    def _hop_schedule(self, st: ControllerState, body: BodyState) -> tuple[np.ndarray, np.ndarray, float, float]:
-        p = body.p
+    def _hop_schedule(self, st: ControllerState, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
         height = float(p[2]) - self._ground
         if advance_hop(st.hop, st.t, self._hop_cfg, height, st.contact, self._settled):
             self._takeoff_b = (self._io.feet_world() - p) @ rotz(self._io.yaw())
