@@ -179,3 +179,21 @@ def test_repack_command_reports_sizes_and_refuses_a_folder_without_a_manifest(tm
     assert load_library_clip("a1_walk", lib).keypoints is not None
     with pytest.raises(QuadinspectError, match="no manifest.json"):
         repack_command(tmp_path / "empty")
+
+
+def test_recomputed_keypoints_are_a_fresh_copy_each_load_and_follow_a_rewritten_file(tmp_path):
+    lib = _old_format_library(tmp_path, ("a1_walk",))
+    repack_library(lib)
+    first = load_library_clip("a1_walk", lib)
+    first.keypoints[:] = 0.0  # a caller scribbling on its clip must not change the next load
+    second = load_library_clip("a1_walk", lib)
+    assert np.abs(second.keypoints).max() > 0.1
+    # the file rewritten with another pose: the keypoints are its own, not the first file's
+    moved = load_library_clip("a1_walk", lib)
+    moved.root_pos = moved.root_pos + np.array([1.0, 0.0, 0.0])
+    write_library_clip(moved, lib / "a1_walk.npz")
+    from quadinspect.fileio import file_sha256
+
+    entry = {"file": "a1_walk.npz", "sha256": file_sha256(lib / "a1_walk.npz")}
+    third = load_entry(lib, entry)
+    np.testing.assert_allclose(third.keypoints[..., 0], second.keypoints[..., 0] + 1.0, atol=1e-5)

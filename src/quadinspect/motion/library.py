@@ -15,6 +15,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import check_sha256, file_sha256, write_json
 from quadinspect.motion.clip import Clip, load_clip
@@ -108,8 +110,27 @@ def load_entry(directory: str | Path, entry: dict[str, Any]) -> Clip:
     check_sha256(path, entry.get("sha256"), Path(directory) / MANIFEST_NAME)
     clip = load_clip(path)
     if clip.keypoints is None:
-        clip = with_keypoints(clip, *_kinematics(clip.robot, path))
+        clip.keypoints = _recomputed_keypoints(clip, path)
     return clip
+
+
+_KEYPOINTS: dict[tuple[str, int, int, int, str], np.ndarray] = {}
+"""Keypoints recomputed per clip file (path, inode, mtime, size, robot: an atomic rewrite is a new
+file): forward kinematics of a 10 s clip takes ~35 ms, and a process (a test run, a training with its
+evaluations) loads the library many times."""
+
+
+def _recomputed_keypoints(clip: Clip, path: Path) -> np.ndarray:
+    """[T, 8, 3] keypoints of ``clip`` (loaded from ``path``) by forward kinematics, a fresh copy."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_ino, st.st_mtime_ns, st.st_size, clip.robot)
+    hit = _KEYPOINTS.get(key)
+    if hit is None or hit.shape[0] != clip.num_frames:
+        if len(_KEYPOINTS) > 512:
+            _KEYPOINTS.clear()
+        hit = with_keypoints(clip, *_kinematics(clip.robot, path)).keypoints
+        _KEYPOINTS[key] = hit
+    return hit.copy()
 
 
 @functools.cache
