@@ -125,7 +125,7 @@ def _recomputed_keypoints(clip: Clip, path: Path) -> np.ndarray:
     st = path.stat()
     key = (str(path.resolve()), st.st_ino, st.st_mtime_ns, st.st_size, clip.robot)
     hit = _KEYPOINTS.get(key)
-    if hit is None or hit.shape[0] != clip.num_frames:
+    if hit is None:
         if len(_KEYPOINTS) > 512:
             _KEYPOINTS.clear()
         hit = with_keypoints(clip, *_kinematics(clip.robot, path)).keypoints

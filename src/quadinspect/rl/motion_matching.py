@@ -293,6 +293,10 @@ class MotionMatchingTeacher:
         resynced every step teach standing (:attr:`~quadinspect.rl.skill_config.SkillPriorConfig.teacher_resync`)."""
         self.fresh |= mask
 
+    def _nearest_speed(self, ids: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
+        """[N] of the bank clips ``ids``, the one whose speed is nearest each env's ``speed`` [N]."""
+        return ids[(self.bank.speed[ids][None, :] - speed[:, None]).abs().argmin(-1)]
+
     def desired_clip(
         self, command: torch.Tensor, speed_level: torch.Tensor | None = None, override: torch.Tensor | None = None
     ) -> torch.Tensor:
@@ -301,7 +305,7 @@ class MotionMatchingTeacher:
         is ≥ 0 (an obstacle cue's clip, :meth:`obstacle_cues`), that clip, whatever the bearing)."""
         bearing = torch.atan2(command[:, 1], command[:, 0])
         v = command[:, 2] if speed_level is None else torch.minimum(command[:, 2], speed_level)
-        fwd = self._forward[(self.bank.speed[self._forward][None, :] - v[:, None]).abs().argmin(-1)]
+        fwd = self._nearest_speed(self._forward, v)
         c = self.cfg
         out = fwd.clone()
         turn = bearing.abs() > c.turn_bearing_rad
@@ -474,7 +478,7 @@ class MotionMatchingTeacher:
         pool = self._slope_pool
         if not len(pool):
             return override
-        clip = pool[(self.bank.speed[pool][None, :] - speed[:, None]).abs().argmin(-1)]
+        clip = self._nearest_speed(pool, speed)
         out = torch.full_like(speed, -1, dtype=torch.long) if override is None else override
         return torch.where(steep & (out < 0), clip, out)
 
@@ -497,14 +501,10 @@ class MotionMatchingTeacher:
             out[high], slow = self._high[0], slow | high
         if self.leap.lookahead_m > 0:
             leap = torch.from_numpy(self.leap(worlds, xy, yaw))
-            ids = self._leap_ids
-            nearest = ids[(self.bank.speed[ids][None, :] - speed[:, None]).abs().argmin(-1)]
-            out, slow = torch.where(leap, nearest, out), slow | leap
+            out, slow = torch.where(leap, self._nearest_speed(self._leap_ids, speed), out), slow | leap
         if crawl:
             crouch = torch.from_numpy(self.overhead(worlds, xy, yaw))
-            crawls = self._crawl_ids
-            nearest = crawls[(self.bank.speed[crawls][None, :] - speed[:, None]).abs().argmin(-1)]
-            out, slow = torch.where(crouch, nearest, out), slow | crouch
+            out, slow = torch.where(crouch, self._nearest_speed(self._crawl_ids, speed), out), slow | crouch
             if self.overhead_slow.lookahead_m > 0:
                 slow |= torch.from_numpy(self.overhead_slow(worlds, xy, yaw))
         self.level = torch.where(slow, self.level.clamp(max=WALK_LEVEL_MPS), self.level)

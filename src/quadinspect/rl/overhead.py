@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadinspect.sim.world import Obstacle, World
+from quadinspect.terrain.hurdles import GAP_PROBE_DEPTH
 
 
 def _half_extents(ob: Obstacle) -> np.ndarray:
@@ -129,7 +130,7 @@ class LeapCue(StepOverCue):
         max_top_m: float = 0.25,
         min_gap_m: float = 0.1,
         margin_m: float = 0.3,
-        ditch_depth_m: float = 0.05,
+        ditch_depth_m: float = GAP_PROBE_DEPTH,
     ):
         super().__init__(lookahead_m, max_top_m, min_gap_m, margin_m)
         self.ditch_depth_m = ditch_depth_m
