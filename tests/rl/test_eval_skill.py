@@ -187,3 +187,14 @@ def test_transition_decision_follows_the_prior_only_where_it_outweighs_the_polic
     assert codes[0].tolist() == [5.0, 5.0] and codes[7, 0] == 5.0 and codes[1:7].eq(9.0).all()
     with pytest.raises(QuadinspectError, match="needs --transitions"):
         _run_trials(_FakeEnv(), None, SkillEvalConfig(trials=2, parallel=2, decision="transition"), _LogitModel(), None)
+
+
+def test_evaluation_samples_the_full_space_whatever_curriculum_the_training_task_had():
+    from quadinspect.rl.eval_skill import EVAL_SEED_OFFSET, eval_task
+    from quadinspect.tasks.navigation import CurriculumConfig
+
+    trained = NavigationConfig(scenario="hurdles", curriculum=CurriculumConfig(enabled=True, init_max_level=0.2))
+    task = eval_task(trained, SkillEvalConfig(trials=10, parallel=4, seed=3, speed_range=(1.0, 2.0)))
+    assert not task.curriculum.enabled
+    assert task.num_envs == 4 and task.seed == 3 and task.speed_range == (1.0, 2.0)
+    assert task.world_refresh_prob == 1.0 and task.scenario_seed_offset == EVAL_SEED_OFFSET

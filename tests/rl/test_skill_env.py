@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -220,3 +221,60 @@ def test_a_teacher_through_a_primitive_without_its_evaluation_warns(tmp_path):
         assert len(everything.bank.names) > len(shipped.bank.names)
     finally:
         env.close()
+
+
+def test_curriculum_levels_rise_on_arrival_fall_on_a_short_failure_and_pick_the_next_world():
+    from quadinspect.tasks.navigation import CurriculumConfig
+
+    env = _env("hurdles", n=3, curriculum=CurriculumConfig(enabled=True, init_max_level=0.0, step=0.25))
+    try:
+        assert (env.levels == 0.0).all()
+        assert all(p["height_m"] <= 0.05 for p in env.scenario_params)  # level 0: the easy space
+        env.levels[:] = 0.5
+        # env 0 arrives, env 1 times out where it started, env 2 goes on
+        env.target_xy[0] = env.root_pos[0, :2] + torch.tensor([0.1, 0.0])
+        env.time_limit[1] = 1
+        _, _, done, ex = env.step_targets(env.joint_pos.clone())
+        assert done.tolist() == [True, True, False]
+        assert env.levels.tolist() == [0.75, 0.25, 0.5]
+        assert ex["curriculum_level"] == pytest.approx(0.5)
+        seeds = [p["seed"] for p in env.scenario_params]
+        assert seeds[0] != seeds[1] and max(seeds[:2]) > seeds[2]  # both ending envs got new instances
+        assert env.scenario_params[1]["height_m"] <= 0.05 + 0.25 * (0.2 - 0.05) + 1e-9
+    finally:
+        env.close()
+
+
+def test_a_curriculum_on_flat_ground_is_refused():
+    from quadinspect.tasks.navigation import CurriculumConfig
+
+    with pytest.raises(QuadinspectError, match="curriculum"):
+        _env("flat", curriculum=CurriculumConfig(enabled=True))
+
+
+def test_curriculum_levels_survive_a_checkpoint_and_a_change_of_env_count():
+    from quadinspect.tasks.navigation import CurriculumConfig
+
+    cur = CurriculumConfig(enabled=True, init_max_level=0.0)
+    env = _env("hurdles", n=2, curriculum=cur)
+    try:
+        env.levels[:] = [0.3, 0.9]
+        state = env.curriculum_state()
+    finally:
+        env.close()
+    same, more = _env("hurdles", n=2, curriculum=cur), _env("hurdles", n=3, curriculum=cur)
+    try:
+        same.restore_curriculum(state)
+        more.restore_curriculum(state)
+        assert same.levels.tolist() == pytest.approx([0.3, 0.9])
+        assert set(np.round(more.levels, 6)) <= {0.3, 0.9}  # drawn from the saved levels
+    finally:
+        same.close()
+        more.close()
+    plain = _env("hurdles", n=2)
+    try:
+        assert plain.curriculum_state() == {}
+        plain.restore_curriculum(state)  # no curriculum: the levels stay at the full space
+        assert (plain.levels == 1.0).all()
+    finally:
+        plain.close()

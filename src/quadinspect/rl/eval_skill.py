@@ -39,7 +39,7 @@ from quadinspect.rl.codebook_env import (
     teacher_for,
 )
 from quadinspect.rl.motion_matching import MotionMatchingConfig
-from quadinspect.tasks.navigation import NavigationConfig, NavigationEnv
+from quadinspect.tasks.navigation import CurriculumConfig, NavigationConfig, NavigationEnv
 
 EVAL_SEED_OFFSET = 2_000_000_000
 
@@ -92,6 +92,22 @@ class SkillEvalConfig:
     how a retrained vocabulary changes a skill (the result is not that skill's)."""
 
 
+def eval_task(task: NavigationConfig, cfg: SkillEvalConfig) -> NavigationConfig:
+    """The task the trials run: ``cfg``'s seed and batch, a fresh held-out instance every trial, the full
+    scenario space (no curriculum) and ``cfg``'s speed range where it sets one."""
+    task = dataclasses.replace(
+        task,
+        num_envs=min(cfg.trials, cfg.parallel),
+        seed=cfg.seed,
+        world_refresh_prob=1.0,
+        scenario_seed_offset=EVAL_SEED_OFFSET,
+        curriculum=CurriculumConfig(),
+    )
+    if cfg.speed_range is not None:
+        task = dataclasses.replace(task, speed_range=tuple(cfg.speed_range))
+    return task
+
+
 def evaluate_skill(
     task: NavigationConfig, cfg: SkillEvalConfig, checkpoint: Path | None, primitive: str | None, policy: str
 ) -> tuple[dict, dict]:
@@ -104,12 +120,7 @@ def evaluate_skill(
         raise QuadinspectError(f"--transition-weight must be a number >= 0, got {cfg.transition_weight}")
     if not (math.isfinite(cfg.bearing_gain) and cfg.bearing_gain > 0):
         raise QuadinspectError(f"--bearing-gain must be a positive number, got {cfg.bearing_gain}")
-    n = min(cfg.trials, cfg.parallel)
-    task = dataclasses.replace(
-        task, num_envs=n, seed=cfg.seed, world_refresh_prob=1.0, scenario_seed_offset=EVAL_SEED_OFFSET
-    )
-    if cfg.speed_range is not None:
-        task = dataclasses.replace(task, speed_range=tuple(cfg.speed_range))
+    task = eval_task(task, cfg)
     env = CodebookEnv(NavigationEnv(task), load_primitive(primitive))
     try:
         obs = env.get_observations()

@@ -212,18 +212,20 @@ def _start(cfg: SkillTrainConfig, out: Path, prior: Path | None, resume: bool):
         return base, env, alg, pull, (0, 0.0, 0), initial is not None
     d = load_checkpoint(ckpt, ("actor_state_dict", "iter"))
     alg.load(d, None, strict=True)
+    base.env.restore_curriculum(d)  # a curriculum's levels go on where they were
     return base, env, alg, pull, (d["iter"], d["wall_s"], d["env_steps"]), initial is not None
 
 
 def _rollout(env, alg, obs, steps: int) -> tuple[object, dict]:
     """Collect one PPO rollout and compute returns; returns the last observations and episode stats."""
     torch.set_num_threads(ROLLOUT_THREADS)
-    st = {"done": 0, "success": 0, "fell": 0, "v_err": 0.0, "reward": 0.0}
+    st = {"done": 0, "success": 0, "fell": 0, "v_err": 0.0, "reward": 0.0, "level": None}
     with torch.inference_mode():
         for _ in range(steps):
             obs, rew, done, ex = env.step(alg.act(obs))
             alg.process_env_step(obs, rew, done, ex)
             st["reward"] += float(rew.mean()) / steps
+            st["level"] = ex.get("curriculum_level", st["level"])
             if "done_ids" in ex:
                 st["done"] += len(ex["done_ids"])
                 st["success"] += int(ex["done_success"].sum())
@@ -252,6 +254,7 @@ def _row(it: int, env_steps: int, wall_s: float, st: dict, losses: dict, pull: P
         "loss_surrogate": losses["surrogate"],
         "code_entropy": losses["entropy"],
         **pull.means(),
+        **({"curriculum_level": st["level"]} if st["level"] is not None else {}),
     }
 
 
@@ -285,6 +288,7 @@ def train_skill_ppo(cfg: SkillTrainConfig, prior: Path | None, resume: bool = Fa
             bar.set_postfix(succ=f"{row['success_rate']:.2f}", fell=f"{row['fall_rate']:.2f}")
             if checkpoint_due(it, pc.iterations, cfg.save_every):
                 payload = {**alg.save(), "iter": it, "wall_s": row["wall_s"], "env_steps": env_steps}
+                payload |= base.env.curriculum_state()
                 save_periodic(
                     out,
                     it,

@@ -291,6 +291,7 @@ def _start(cfg: SkillTrainConfig, out: Path, resume: bool) -> tuple[_Prior, int,
         _watch_stalls(p)
         return p, 0, 0.0, 0
     student.load_state_dict(d["student_state_dict"])
+    env.env.restore_curriculum(d)
     if pc.ema_decay > 0:  # the average continues (or starts from the student where none was kept)
         p.average = copy.deepcopy(student)
         p.average.load_state_dict(d.get(AVERAGE_KEY, d["student_state_dict"]))
@@ -395,4 +396,5 @@ def _payload(p: _Prior, cfg: SkillTrainConfig, it: int, wall_s: float, env_steps
         "config": config_to_dict(cfg),
         "obs_layout": p.env.env.layout,
         PRIMITIVE_KEY: p.env.primitive.fingerprint(),
+        **p.env.env.curriculum_state(),
     }

@@ -48,9 +48,12 @@ from quadinspect.sim.sensors import SensorConfig
 from quadinspect.sim.world import World
 from quadinspect.tasks import quat as Q
 from quadinspect.tasks.proprio import ProprioHistory, proprio_frame, proprio_layout, read_robot_state
+from quadinspect.terrain.curriculum import space_at
 from quadinspect.terrain.scenario import SCENARIOS, make_scenario
 
 SCENARIO_KINDS: tuple[str, ...] = ("flat", *SCENARIOS)
+CURRICULUM_KEY = "curriculum_levels"
+"""Checkpoint key of the env levels of a terrain curriculum (:meth:`NavigationEnv.curriculum_state`)."""
 
 
 @dataclass(kw_only=True)
@@ -60,6 +63,25 @@ class NavigationRewards:
     direction: float = 0.2
     distance: float = 0.2
     speed: float = 1.0
+
+
+@dataclass(kw_only=True)
+class CurriculumConfig:
+    """A terrain curriculum (legged_gym's terrain levels; the levels are :mod:`quadinspect.terrain.curriculum`'s).
+
+    Each env has a difficulty level in [0, 1] (0: the family's easy space, 1: the full space C). An
+    arrival moves its level up ``step``; an episode that ends (fall or time-out) having covered less than
+    ``demote_below`` of its start distance moves it down ``step``; and with the curriculum on, every
+    ending episode moves into a new instance sampled at its env's level (``world_refresh_prob`` is not
+    used). Off by default; evaluation always samples the full space.
+    """
+
+    enabled: bool = False
+    init_max_level: float = 0.0
+    """Levels start uniform in [0, this]."""
+    step: float = 0.1
+    demote_below: float = 0.5
+    """Fraction of the start distance below which a failed episode lowers its env's level."""
 
 
 @dataclass(kw_only=True)
@@ -96,6 +118,7 @@ class NavigationConfig:
     seed: int = 0
     sim: SimConfig = field(default_factory=skill_sim_config)
     sensors: SensorConfig = field(default_factory=SensorConfig.all)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
 
 
 def observation_layout(cfg: NavigationConfig) -> dict[str, list[list]]:
@@ -154,6 +177,15 @@ class NavigationEnv:
         lo, hi = cfg.speed_range
         if not (0 < lo <= hi):
             raise QuadinspectError(f"speed_range must satisfy 0 < lo <= hi, got {cfg.speed_range}")
+        cur = cfg.curriculum
+        if cur.enabled:
+            if cfg.scenario == "flat":
+                raise QuadinspectError("the terrain curriculum needs a scenario with terrain, not flat")
+            if not (0.0 <= cur.init_max_level <= 1.0 and 0.0 < cur.step <= 1.0 and 0.0 <= cur.demote_below <= 1.0):
+                raise QuadinspectError(
+                    "curriculum: init_max_level and demote_below must be in [0, 1] and step in (0, 1], got "
+                    f"{cur.init_max_level}, {cur.demote_below}, {cur.step}"
+                )
         self.cfg = cfg
         n = self.num_envs = cfg.num_envs
         self.num_actions = 12
@@ -164,9 +196,11 @@ class NavigationEnv:
         self.scenario_params: list[dict] = [{} for _ in range(cfg.num_envs)]
         """The parameter vector c of each env's current scenario instance."""
         self._flat_world = World(bounds=(-30.0, -30.0, 30.0, 30.0))  # one object: one compile, one raster
+        self.levels = self.rng.uniform(0.0, cur.init_max_level, n) if cur.enabled else np.ones(n)
+        """Curriculum level of each env (1 = the full space; all 1 without a curriculum)."""
         worlds, geo = [], []
         for i in range(n):
-            w, g = self._new_instance()
+            w, g = self._new_instance(i)
             worlds.append(w)
             geo.append(g)
             self.scenario_params[i] = self._last_params
@@ -198,9 +232,9 @@ class NavigationEnv:
         self._obs = self._observe()
 
     # --- scenario instances -----------------------------------------------------------------------------
-    def _new_instance(self) -> tuple[World, tuple[np.ndarray, float, np.ndarray]]:
-        """A freshly sampled world and its (start position, start yaw, target); its parameters go to
-        ``self._last_params``."""
+    def _new_instance(self, env: int) -> tuple[World, tuple[np.ndarray, float, np.ndarray]]:
+        """A freshly sampled world for env ``env`` (at its curriculum level) and its (start position, start
+        yaw, target); its parameters go to ``self._last_params``."""
         self._scenario_counter += 1
         self._last_params: dict = {"seed": self._scenario_counter}
         if self.cfg.scenario == "flat":
@@ -208,7 +242,8 @@ class NavigationEnv:
             d = float(self.rng.uniform(*self.cfg.flat_target_range))
             b = yaw + float(self.rng.uniform(-self.cfg.flat_bearing_range, self.cfg.flat_bearing_range))
             return self._flat_world, (np.array([0.0, 0.0, 0.0]), yaw, np.array([d * math.cos(b), d * math.sin(b)]))
-        sc = make_scenario(self.cfg.scenario, self._scenario_counter)
+        space = space_at(self.cfg.scenario, float(self.levels[env])) if self.cfg.curriculum.enabled else None
+        sc = make_scenario(self.cfg.scenario, self._scenario_counter, space)
         self._last_params = {"seed": self._scenario_counter, **sc.params}
         return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))
 
@@ -234,15 +269,16 @@ class NavigationEnv:
         idn = ids.numpy()
         if self.cfg.scenario == "flat":  # same plane: a new start heading and target every episode
             for i in idn:
-                _, (st, y, t) = self._new_instance()
+                _, (st, y, t) = self._new_instance(i)
                 self.scenario_params[i] = self._last_params
                 self.episode_geo.start[i], self.episode_geo.start_yaw[i], self.episode_geo.target[i] = st, y, t
-        elif refresh and self.cfg.world_refresh_prob > 0:
-            moved = idn[self.rng.random(len(idn)) < self.cfg.world_refresh_prob]
+        elif refresh and (self.cfg.world_refresh_prob > 0 or self.cfg.curriculum.enabled):
+            p = 1.0 if self.cfg.curriculum.enabled else self.cfg.world_refresh_prob
+            moved = idn[self.rng.random(len(idn)) < p]
             if len(moved):
                 new = []
                 for i in moved:
-                    new.append(self._new_instance())
+                    new.append(self._new_instance(i))
                     self.scenario_params[i] = self._last_params
                 for i, (_, (s, y, t)) in zip(moved, new, strict=True):
                     self.episode_geo.start[i], self.episode_geo.start_yaw[i], self.episode_geo.target[i] = s, y, t
@@ -262,6 +298,25 @@ class NavigationEnv:
         self.targets[ids] = self.joint_pos[ids]
         self.episode_length_buf[ids] = 0
         self.history.fill(ids, self._proprio_frame()[ids])
+
+    def _update_levels(self, ids: np.ndarray, arrived: np.ndarray, covered: np.ndarray) -> None:
+        """Curriculum: up a step for an arrival, down a step for an episode that covered less than
+        ``demote_below`` of its start distance (:class:`CurriculumConfig`)."""
+        cur = self.cfg.curriculum
+        delta = np.where(arrived, cur.step, np.where(covered < cur.demote_below, -cur.step, 0.0))
+        self.levels[ids] = np.clip(self.levels[ids] + delta, 0.0, 1.0)
+
+    def curriculum_state(self) -> dict:
+        """What a checkpoint keeps of the curriculum (the env levels), empty without one."""
+        return {CURRICULUM_KEY: torch.from_numpy(self.levels.copy())} if self.cfg.curriculum.enabled else {}
+
+    def restore_curriculum(self, d: dict) -> None:
+        """Resume the levels of :meth:`curriculum_state` (drawn from them where the env count changed);
+        without a curriculum or saved levels, nothing changes."""
+        if not (self.cfg.curriculum.enabled and CURRICULUM_KEY in d):
+            return
+        saved = torch.as_tensor(d[CURRICULUM_KEY]).double().numpy().clip(0.0, 1.0)
+        self.levels[:] = saved if len(saved) == self.num_envs else self.rng.choice(saved, self.num_envs)
 
     def cut_episodes(self, max_steps: torch.Tensor) -> None:
         """End each env's current episode by age ``max_steps`` [N] (steps) at the latest, as a time-out
@@ -373,7 +428,11 @@ class NavigationEnv:
             extras["done_duration_s"] = elapsed[ids].clone()
             extras["done_closest_m"] = self.closest[ids].clone()
             extras["done_off_course"] = off_course[ids]  # of the falls: walked out of the course
+            if self.cfg.curriculum.enabled:
+                self._update_levels(ids.numpy(), arrived[ids].numpy(), ((self.d0 - d) / self.d0)[ids].numpy())
             self._reset_envs(ids)
+        if self.cfg.curriculum.enabled:
+            extras["curriculum_level"] = float(self.levels.mean())
         self._obs = self._observe()
         return self._obs, reward, done, extras
 

@@ -62,10 +62,11 @@ def scenario_type(kind: str) -> ScenarioType:
     return SCENARIOS[kind]
 
 
-def make_scenario(kind: str, seed: int) -> Scenario:
-    """Sample c from the kind's space with ``seed`` and generate the scenario (deterministic)."""
+def make_scenario(kind: str, seed: int, space: Any = None) -> Scenario:
+    """Sample c from the kind's space (``space``, e.g. a curriculum level's; default the full one) with
+    ``seed`` and generate the scenario (deterministic)."""
     st = scenario_type(kind)
-    params = st.sample(np.random.default_rng([seed, 0x1000]))
+    params = st.sample(np.random.default_rng([seed, 0x1000]), space)
     return st.generate(params, seed)
 
 
