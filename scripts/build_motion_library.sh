@@ -21,7 +21,7 @@ QI=.venv/bin/quadinspect
 CAPTURE=runs/motions/capture
 LIB=src/quadinspect/motion/library
 ROBOTS=${ROBOTS:-"a1 laikago spirit40"}
-GAITS=${GAITS:-"walk run backward spin jump crawl fast_run turn_left turn_right side_left side_right spin_cw high_step flying_trot fast_crawl"}
+GAITS=${GAITS:-"walk run backward spin jump crawl fast_run turn_left turn_right side_left side_right spin_cw high_step flying_trot fast_crawl leap high_leap"}
 CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
 [ -n "${RECAPTURE:-}" ] && REBUILD=1
 # Pairs left out (issue 10): Spirit40 has no crawl that is both steady and under the holes envelope.
@@ -32,7 +32,7 @@ CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
 # Spirit40's fast crawl (0.5 h0, 0.8 m/s) slid sideways at 0.2 m/s and reached 0.66 m/s (outside
 # tolerance), peaking at 0.51 m on Go2. Laikago's (0.4 h0, params below: 0.68 m/s on Go2, peak
 # 0.238 m) was left out for the 15 MB budget until the clips were stored at float32 (14.8 → 6.6 MB).
-# Laikago's high leap (1.0 m/s, apex 0.6 h0) fell at every setting of benchmarks/motion/leap_envelope.py
+# Laikago's high leap (1.0 m/s, apex 1.0 h0) is left out: it fell at every setting of benchmarks/motion/leap_envelope.py
 # with apex 0.6 or 1.0 m/s; its leap (0.7 m/s, apex 0.3) is in.
 SKIP=${SKIP:-"spirit40_crawl laikago_flying_trot spirit40_fast_crawl laikago_high_leap"}
 

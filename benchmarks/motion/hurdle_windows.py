@@ -1,6 +1,6 @@
 """Which hurdles each library gait could cross, if its steps were timed perfectly.
 
-    .venv/bin/python benchmarks/motion/hurdle_windows.py [--gaits walk run ...] [--json FILE]
+    .venv/bin/python benchmarks/motion/hurdle_windows.py [--gaits walk run ...] [--library DIR] [--json FILE]
 
 A hurdle lies across the course (``terrain/hurdles.py``): a ditch opens 0.2–0.45 m along it (0.15–0.4
 m plus one 0.05 m heightfield cell), a bar is 0.08–0.25 m deep and 0.08–0.2 m tall. Whatever the
@@ -90,17 +90,19 @@ def main() -> None:
         nargs="+",
         default=["walk", "run", "fast_run", "flying_trot", "crawl", "fast_crawl", "high_step", "leap", "high_leap"],
     )
+    ap.add_argument("--library", type=Path, help="a Go2 motion library (default: the shipped one)")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
+    directory = a.library or library_dir()
     r = go2_robot().foot_radius
     out = {}
     head = "ditch widest " + " ".join(f"@{w:.2f}" for w in DITCH_OPENINGS_M)
     bars = "  ".join(f"bar{h:.2f} widest " + " ".join(f"@{d:.2f}" for d in BAR_DEPTHS_M) for h in BAR_HEIGHTS_M)
     print(f"{'clip':22s} {'m/s':>5s}  {head}  {bars}")
-    for entry in library_clips():
+    for entry in library_clips(directory=directory):
         if entry["gait"] not in a.gaits:
             continue
-        clip = load_entry(library_dir(), entry)
+        clip = load_entry(directory, entry)
         res = clip_windows(np.asarray(clip.keypoints), np.asarray(clip.root_pos), r)
         if res is None:
             continue

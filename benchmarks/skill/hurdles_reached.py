@@ -6,7 +6,8 @@ A whole-course success needs every one of 2–6 hurdles, so while a policy is fa
 its success stays near 0 and says little; the hurdles it crossed say more. From each trial's scenario
 parameters (``per_trial[*].params``) the hurdle centres are rebuilt (:func:`hurdle_positions`), and a
 hurdle counts as crossed when the robot's last position (the course distance less ``distance_left_m``)
-lies beyond its far edge. The first hurdle not crossed is the one that stopped the trial; the report
+lies ``CLEAR_M`` beyond its far edge (the hind feet over it and a step on: a trial that stops closer
+fell or stalled on that hurdle). The first hurdle not crossed is the one that stopped the trial; the report
 gives, per kind (bar / gap), how many were met and how many crossed, and the pass rate by bar height
 and gap width.
 """
@@ -22,6 +23,10 @@ import numpy as np
 
 from quadinspect.terrain.base import Course
 from quadinspect.terrain.hurdles import HurdlesParams, hurdle_positions
+
+CLEAR_M = 0.5
+"""How far past a hurdle's far edge the root must be for the hurdle to count as crossed (m): the Go2's
+hind feet trail its root by ≈ 0.3 m."""
 
 
 def course_params(params: dict) -> HurdlesParams:
@@ -41,7 +46,7 @@ def hurdles_crossed(trial: dict) -> tuple[int, HurdlesParams]:
     reached = p.course.distance_m - trial["distance_left_m"]
     half = np.where(np.array(p.kinds) == "bar", p.bar_depth_m, p.gap_width_m) / 2
     far_edges = hurdle_positions(p) + half
-    return int(np.sum(far_edges < reached)), p
+    return int(np.sum(far_edges + CLEAR_M < reached)), p
 
 
 def report(trials: list[dict]) -> dict:

@@ -53,7 +53,7 @@ def default_command(gait: str) -> GaitCommand:
     fast runs, so the skill teacher can run at it); fast_crawl a crawl at 0.8 m/s at 0.5 h0 on a shorter,
     half-duty cycle (the holes' rails at twice the crawl's pace: three rails crawled at 0.4 m/s do not fit
     the time limit at v* ≥ 1.5); leap = repeated forward hops taking off at 0.7 m/s (for the hurdles:
-    the jump hops in place), high_leap the same at 1.0 m/s and twice the apex."""
+    the jump hops in place), high_leap the same at 1.0 m/s and apex 1.0 h0 (over the taller bars)."""
     table = {
         "walk": GaitCommand(gait="walk", vx=0.5),
         "run": GaitCommand(gait="run", vx=1.5),
@@ -224,10 +224,13 @@ def controller_config(robot: RobotSpec, model: mujoco.MjModel | None = None, pre
             "leap": GaitTiming(
                 period_s=0.0, duty=1.0, swing_height_m=0.0, hop_apex=0.3, hop_crouch=0.8, hop_retract=0.8
             ),
-            # the hurdles' wider ditches (to 0.4 m): 1.0 m/s at apex 0.6, crouch 0.75, held by A1 and Spirit40
-            # at seeds 0, 1, 2 (0.46-0.48 m a leap, every foot up to 0.22-0.24 m); Laikago fell (leap_envelope)
+            # the hurdles' wider ditches and taller bars: 1.0 m/s at apex 1.0, crouch 0.75, held by A1 and
+            # Spirit40 at seeds 0, 1, 2 (every foot up to 0.28-0.32 m on the expert); at apex 0.6 the Go2
+            # clips' feet cleared 0.2 m bars over 5-6 cm only, at 1.0 over 12 cm (A1) and 26 cm (Spirit40;
+            # benchmarks/motion/hurdle_windows.py). 1.2 m/s fell A1 at apex 0.8 and 1.0, 1.5 and 2.0 m/s
+            # both at their first landing; Laikago fell at apex 0.6 at every speed (leap_envelope)
             "high_leap": GaitTiming(
-                period_s=0.0, duty=1.0, swing_height_m=0.0, hop_apex=0.6, hop_crouch=0.75, hop_retract=0.8
+                period_s=0.0, duty=1.0, swing_height_m=0.0, hop_apex=1.0, hop_crouch=0.75, hop_retract=0.8
             ),
             "crawl": GaitTiming(period_s=trot, duty=0.6, swing_height_m=0.15 * h0),
             "fast_run": GaitTiming(period_s=FAST_RUN_PERIOD * trot, duty=0.45, swing_height_m=0.25 * h0),
