@@ -198,3 +198,14 @@ def test_evaluation_samples_the_full_space_whatever_curriculum_the_training_task
     assert not task.curriculum.enabled
     assert task.num_envs == 4 and task.seed == 3 and task.speed_range == (1.0, 2.0)
     assert task.world_refresh_prob == 1.0 and task.scenario_seed_offset == EVAL_SEED_OFFSET
+
+
+def test_a_level_below_one_fixes_every_trial_at_that_curriculum_level_and_bad_levels_are_refused():
+    from quadinspect.rl.eval_skill import eval_task
+
+    task = eval_task(NavigationConfig(scenario="hurdles"), SkillEvalConfig(trials=4, level=0.25))
+    cur = task.curriculum
+    assert cur.enabled and cur.init_min_level == cur.init_max_level == 0.25 and cur.step == 0.0
+    for bad in (-0.5, 1.5, float("nan")):
+        with pytest.raises(QuadinspectError, match="--level"):
+            eval_task(NavigationConfig(scenario="hurdles"), SkillEvalConfig(level=bad))

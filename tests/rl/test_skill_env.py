@@ -278,3 +278,19 @@ def test_curriculum_levels_survive_a_checkpoint_and_a_change_of_env_count():
         assert (plain.levels == 1.0).all()
     finally:
         plain.close()
+
+
+def test_a_curriculum_with_step_zero_keeps_its_envs_at_a_fixed_level():
+    from quadinspect.tasks.navigation import CurriculumConfig
+
+    cur = CurriculumConfig(enabled=True, init_min_level=0.4, init_max_level=0.4, step=0.0)
+    env = _env("hurdles", n=2, curriculum=cur)
+    try:
+        env.target_xy[0] = env.root_pos[0, :2] + torch.tensor([0.1, 0.0])  # an arrival
+        env.time_limit[1] = 1  # a failure at the start
+        _, _, done, _ = env.step_targets(env.joint_pos.clone())
+        assert done.all() and env.levels.tolist() == pytest.approx([0.4, 0.4])
+    finally:
+        env.close()
+    with pytest.raises(QuadinspectError, match="init_min_level"):
+        _env("hurdles", curriculum=CurriculumConfig(enabled=True, init_min_level=0.6, init_max_level=0.2))

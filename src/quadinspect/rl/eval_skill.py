@@ -90,18 +90,26 @@ class SkillEvalConfig:
     any_primitive: bool = False
     """Decode the skill through ``--primitive`` even if it was trained on another one: a measurement of
     how a retrained vocabulary changes a skill (the result is not that skill's)."""
+    level: float = 1.0
+    """Scenario difficulty the trials are drawn at (:mod:`quadinspect.terrain.curriculum`): 1 = the full
+    space (held-out evaluation, Table III); lower, a curriculum level's space — a diagnostic of what a
+    policy does on easier courses (``eval.json`` records it)."""
 
 
 def eval_task(task: NavigationConfig, cfg: SkillEvalConfig) -> NavigationConfig:
     """The task the trials run: ``cfg``'s seed and batch, a fresh held-out instance every trial, the full
-    scenario space (no curriculum) and ``cfg``'s speed range where it sets one."""
+    scenario space (no curriculum; at ``cfg.level`` < 1 that level's space, fixed) and ``cfg``'s speed
+    range where it sets one."""
+    if not (math.isfinite(cfg.level) and 0.0 <= cfg.level <= 1.0):
+        raise QuadinspectError(f"--level must be in [0, 1], got {cfg.level}")
+    fixed = CurriculumConfig(enabled=True, init_min_level=cfg.level, init_max_level=cfg.level, step=0.0)
     task = dataclasses.replace(
         task,
         num_envs=min(cfg.trials, cfg.parallel),
         seed=cfg.seed,
         world_refresh_prob=1.0,
         scenario_seed_offset=EVAL_SEED_OFFSET,
-        curriculum=CurriculumConfig(),
+        curriculum=fixed if cfg.level < 1.0 else CurriculumConfig(),
     )
     if cfg.speed_range is not None:
         task = dataclasses.replace(task, speed_range=tuple(cfg.speed_range))
@@ -298,6 +306,7 @@ def _document(
         "temperature": cfg.temperature if cfg.sample else None,
         "hold_steps": cfg.hold_steps,
         "bearing_gain": cfg.bearing_gain,
+        "level": cfg.level,
         "speed_range_mps": list(task.speed_range),
         "decision": None if cfg.sample or policy == "teacher" else cfg.decision,
         "mode_sigma": cfg.mode_sigma if cfg.decision == "action_mode" and not cfg.sample else None,

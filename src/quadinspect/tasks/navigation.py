@@ -77,9 +77,11 @@ class CurriculumConfig:
     """
 
     enabled: bool = False
+    init_min_level: float = 0.0
     init_max_level: float = 0.0
-    """Levels start uniform in [0, this]."""
+    """Levels start uniform in [``init_min_level``, this]."""
     step: float = 0.1
+    """Level change per episode; 0 keeps every env at its starting level (a fixed-difficulty evaluation)."""
     demote_below: float = 0.5
     """Fraction of the start distance below which a failed episode lowers its env's level."""
 
@@ -181,10 +183,11 @@ class NavigationEnv:
         if cur.enabled:
             if cfg.scenario == "flat":
                 raise QuadinspectError("the terrain curriculum needs a scenario with terrain, not flat")
-            if not (0.0 <= cur.init_max_level <= 1.0 and 0.0 < cur.step <= 1.0 and 0.0 <= cur.demote_below <= 1.0):
+            levels_ok = 0.0 <= cur.init_min_level <= cur.init_max_level <= 1.0
+            if not (levels_ok and 0.0 <= cur.step <= 1.0 and 0.0 <= cur.demote_below <= 1.0):
                 raise QuadinspectError(
-                    "curriculum: init_max_level and demote_below must be in [0, 1] and step in (0, 1], got "
-                    f"{cur.init_max_level}, {cur.demote_below}, {cur.step}"
+                    "curriculum: need 0 <= init_min_level <= init_max_level <= 1 and step, demote_below in "
+                    f"[0, 1], got {cur.init_min_level}, {cur.init_max_level}, {cur.step}, {cur.demote_below}"
                 )
         self.cfg = cfg
         n = self.num_envs = cfg.num_envs
@@ -196,7 +199,7 @@ class NavigationEnv:
         self.scenario_params: list[dict] = [{} for _ in range(cfg.num_envs)]
         """The parameter vector c of each env's current scenario instance."""
         self._flat_world = World(bounds=(-30.0, -30.0, 30.0, 30.0))  # one object: one compile, one raster
-        self.levels = self.rng.uniform(0.0, cur.init_max_level, n) if cur.enabled else np.ones(n)
+        self.levels = self.rng.uniform(cur.init_min_level, cur.init_max_level, n) if cur.enabled else np.ones(n)
         """Curriculum level of each env (1 = the full space; all 1 without a curriculum)."""
         worlds, geo = [], []
         for i in range(n):
