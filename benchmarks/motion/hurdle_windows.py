@@ -76,11 +76,18 @@ def clip_windows(keypoints: np.ndarray, root_pos: np.ndarray, foot_radius: float
         return None
     along, height = feet
     span = float(np.ptp(along))
-    out = {"ditch": window_report(free_stretches(along, height, foot_radius + CONTACT_TOL_M, foot_radius), DITCH_OPENINGS_M, span)}
+    ditch = free_stretches(along, height, foot_radius + CONTACT_TOL_M, foot_radius)
+    out = {"ditch": window_report(ditch, DITCH_OPENINGS_M, span)}
     for h in BAR_HEIGHTS_M:
         # a foot passes over a bar of top h only with its lowest point above it
-        out[f"bar {h:.2f}"] = window_report(free_stretches(along, height, h + foot_radius, foot_radius), BAR_DEPTHS_M, span)
+        bar = free_stretches(along, height, h + foot_radius, foot_radius)
+        out[f"bar {h:.2f}"] = window_report(bar, BAR_DEPTHS_M, span)
     return out
+
+
+def _row(res: dict, key: str) -> str:
+    """One hurdle's columns of the printed table: its widest window and its shares."""
+    return f"{res[key]['widest_m']:6.3f} " + " ".join(f"{v:5.2f}" for v in res[key]["share"].values())
 
 
 def main() -> None:
@@ -109,12 +116,8 @@ def main() -> None:
         dur = (len(clip.root_pos) - 1) / clip.fps
         res["speed_mps"] = float(np.linalg.norm(clip.root_pos[-1, :2] - clip.root_pos[0, :2]) / dur)
         out[entry["name"]] = res
-
-        def row(k: str) -> str:
-            return f"{res[k]['widest_m']:6.3f} " + " ".join(f"{v:5.2f}" for v in res[k]["share"].values())
-
-        cols = "  ".join(f"      {row(f'bar {h:.2f}')}" for h in BAR_HEIGHTS_M)
-        print(f"{entry['name']:22s} {res['speed_mps']:5.2f}  {row('ditch'):>27s}  {cols}")
+        cols = "  ".join(f"      {_row(res, f'bar {h:.2f}')}" for h in BAR_HEIGHTS_M)
+        print(f"{entry['name']:22s} {res['speed_mps']:5.2f}  {_row(res, 'ditch'):>27s}  {cols}")
     if a.json:
         a.json.write_text(json.dumps(out, indent=1))
 

@@ -32,7 +32,9 @@ hind feet trail its root by ≈ 0.3 m."""
 def course_params(params: dict) -> HurdlesParams:
     """The hurdles parameter vector of a trial record's ``params``."""
     course = Course(
-        distance_m=params["distance_m"], corridor_width_m=params["corridor_width_m"], body_friction=params["body_friction"]
+        distance_m=params["distance_m"],
+        corridor_width_m=params["corridor_width_m"],
+        body_friction=params["body_friction"],
     )
     fields = ("count", "spacing_m", "height_m", "bar_depth_m", "gap_width_m", "gap_depth_m")
     return HurdlesParams(course=course, kinds=tuple(params["kinds"]), **{k: params[k] for k in fields})

@@ -369,3 +369,47 @@ def test_a_bad_encoder_anchor_is_refused_before_the_student_run_starts(tiny_run:
         (alien, True, "does not keep"),
     )
     _assert_refused_before_start(tiny_run, tmp_path, "encoder_anchor", cases)
+
+
+class _Constant(torch.nn.Module):
+    def __init__(self, value: float):
+        super().__init__()
+        self.value = value
+
+    def forward(self, obs) -> torch.Tensor:
+        return torch.full((obs["proprio"].shape[0], 12), self.value)
+
+
+def test_a_routed_teacher_labels_each_env_by_the_teacher_of_its_clip():
+    from quadinspect.rl.student import ClipRoutedTeacher
+    from quadinspect.tasks.imitation import ImitationEnv
+
+    env = ImitationEnv(ImitationConfig(num_envs=4, clips=CLIPS, sim=SimConfig(num_workers=0)))
+    try:
+        routed = ClipRoutedTeacher(_Constant(0.0), _Constant(1.0), env, ("a1_jump",))
+        jump = env.ref.names.index("a1_jump")
+        env.clip[:] = torch.tensor([jump, 1 - jump, jump, 1 - jump])
+        action = routed(env.get_observations())
+        assert action[:, 0].tolist() == [1.0, 0.0, 1.0, 0.0]
+        env.clip[:] = 1 - jump  # no env on the second teacher's clips
+        assert (routed(env.get_observations()) == 0.0).all()
+        for bad in ((), ("a1_moonwalk",)):
+            with pytest.raises(QuadinspectError, match="second-teacher-clips"):
+                ClipRoutedTeacher(_Constant(0.0), _Constant(1.0), env, bad)
+    finally:
+        env.close()
+
+
+def test_second_teacher_clips_without_a_second_teacher_are_refused(tiny_run: Path, tmp_path: Path):
+    from quadinspect.rl.student import train_student
+
+    cfg = _cfg(tmp_path / "routed", student=1)
+    cfg.dagger.second_teacher_clips = ("a1_jump",)
+    flag = StopFlag()
+    try:
+        with pytest.raises(QuadinspectError, match="needs --dagger.second-teacher"):
+            train_student(cfg, tiny_run / "teacher" / "teacher.pt", resume=False, stop=flag)
+        cfg.dagger.second_teacher = str(tiny_run / "teacher" / "teacher.pt")
+        assert train_student(cfg, tiny_run / "teacher" / "teacher.pt", resume=False, stop=flag) is not None
+    finally:
+        flag.restore()

@@ -66,6 +66,14 @@ class DAggerConfig:
     ``freeze_codebook``."""
     encoder_anchor_weight: float = 1.0
     """Weight of the encoder-anchor regression (latent MSE, same batch size)."""
+    second_teacher: str = ""
+    """A second imitation teacher (``teacher.pt``) that labels the envs playing ``second_teacher_clips``,
+    the run's own teacher labelling the rest (:class:`~quadinspect.rl.student.ClipRoutedTeacher`): e.g. a
+    specialist fine-tuned on the leaps alone. Why: one teacher fine-tuned on the whole library traded
+    clips against each other as the hard ones joined (stage F2: Spirit40's leap 1 → 6 of 6, A1's 6 → 2,
+    Laikago's run 6 → 0; ``docs/skill_log.md``, fourteenth session)."""
+    second_teacher_clips: tuple[str, ...] = ()
+    """Library clip names the ``second_teacher`` labels (each must be in the run's clip set)."""
 
 
 @dataclass(kw_only=True)

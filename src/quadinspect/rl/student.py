@@ -143,10 +143,36 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
         env.close()
 
 
+class ClipRoutedTeacher(torch.nn.Module):
+    """Two frozen imitation teachers, each labelling the envs that play its clips: ``second`` those of
+    ``clips`` (by library name), ``main`` every other one (:attr:`DAggerConfig.second_teacher`)."""
+
+    def __init__(self, main: torch.nn.Module, second: torch.nn.Module, env: ImitationEnv, clips: tuple[str, ...]):
+        super().__init__()
+        names = env.ref.names
+        unknown = sorted(set(clips) - set(names))
+        if not clips or unknown:
+            raise QuadinspectError(
+                f"--dagger.second-teacher-clips must name clips of the run's set; not in it: {unknown or 'none given'}"
+            )
+        self.main, self.second, self.env = main, second, env
+        self.register_buffer("routed", torch.tensor([n in clips for n in names]))
+        """[C] bool: clip c is labelled by ``second``."""
+
+    def forward(self, obs) -> torch.Tensor:
+        """[N, 12] each env's action from the teacher of the clip it plays."""
+        action = self.main(obs)
+        second = self.routed[self.env.clip]
+        if bool(second.any()):
+            action = torch.where(second[:, None], self.second(obs), action)
+        return action
+
+
 def _setup(
     cfg: PrimitiveTrainConfig, teacher_path: Path, env: ImitationEnv
 ) -> tuple[torch.nn.Module, VQVAEPolicy, torch.optim.Optimizer]:
-    """The frozen teacher actor, a fresh student with the teacher's normaliser, the student's optimiser."""
+    """The frozen teacher actor (routed with ``--dagger.second-teacher``), a fresh student with the
+    teacher's normaliser, the student's optimiser."""
     teacher = load_teacher_actor(teacher_path, env, cfg.ppo)
     student = make_student(cfg, env)
     # The student reads the same observations as the teacher's actor: reuse its normaliser.
@@ -158,6 +184,12 @@ def _setup(
     trained = [student.decoder] if cfg.dagger.freeze_encoder else [student.encoder, student.decoder]
     student.encoder.requires_grad_(not cfg.dagger.freeze_encoder)
     opt = torch.optim.Adam([p for m in trained for p in m.parameters()], lr=cfg.dagger.learning_rate)
+    dc = cfg.dagger
+    if dc.second_teacher or dc.second_teacher_clips:
+        if not dc.second_teacher:
+            raise QuadinspectError("--dagger.second-teacher-clips needs --dagger.second-teacher")
+        second = load_teacher_actor(Path(dc.second_teacher), env, cfg.ppo)
+        teacher = ClipRoutedTeacher(teacher, second, env, tuple(dc.second_teacher_clips))
     return teacher, student, opt
 
 
