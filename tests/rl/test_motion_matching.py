@@ -418,3 +418,32 @@ def test_the_teacher_leaps_where_the_leap_cue_fires_and_only_with_a_leap_clip():
     leapless = _teacher(2, exclude=frozenset(n for n in t.bank.names if "leap" in n), leap_lookahead_m=0.6)
     high = leapless.bank.category.index("high_step")  # without a leap the bar is stepped over, as before
     assert leapless.leap.lookahead_m == 0 and leapless.obstacle_cues(env, torch.ones(2)).tolist() == [-1, high]
+
+
+def test_a_timed_leap_waits_for_a_clear_take_off_commits_near_the_hurdle_and_keeps_a_leap_going():
+    from types import SimpleNamespace
+
+    from quadinspect.sim.world import Obstacle, World
+
+    bar = World(obstacles=[Obstacle(kind="box", pos=(2.0, 0.0, 0.075), size=(0.05, 3.0, 0.075))])  # 1.95–2.05 m
+    stand = torch.tensor(go2_robot().stand_pose, dtype=torch.float32)
+    env = SimpleNamespace(
+        sim=SimpleNamespace(env_worlds=[bar] * 4),
+        root_pos=torch.tensor([[0.0, 0.0, 0.3], [1.0, 0.0, 0.3], [1.7, 0.0, 0.3], [1.2, 0.0, 0.3]]),
+        root_quat=torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(4, 1),
+        joint_pos=stand.repeat(4, 1),
+        joint_vel=torch.zeros(4, 12),
+    )
+    # a 1 m margin makes every take-off look blocked: only the commit distance lets the robot leap
+    t = _teacher(4, leap_lookahead_m=1.2, leap_timing=True, leap_timing_margin_m=1.0, leap_commit_m=0.3)
+    leap = t.bank.category.index("leap")
+    t.clip[3], t.fresh[:] = leap, False  # env 3 is already leaping
+    got = t.obstacle_cues(env, torch.ones(4))
+    assert got[0] == -1  # the bar is 1.95 m ahead: beyond the cue
+    assert got[1] == -1  # 0.95 m ahead, blocked: walks on, slowed to a walk
+    assert t.bank.category[int(got[2])] == "leap" and bool(t.fresh[2])  # 0.25 m ahead: takes off now
+    assert got[3] == leap and not bool(t.fresh[3])  # keeps its leap
+    assert (t.level[1:] <= 0.5).all()
+    # with a plain margin the take-off is judged by the clip's feet: a decision either way, never an error
+    free = _teacher(4, leap_lookahead_m=1.2, leap_timing=True)
+    assert free.timing is not None and free.obstacle_cues(env, torch.ones(4)).shape == (4,)

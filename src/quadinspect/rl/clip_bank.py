@@ -47,6 +47,10 @@ class ClipBank:
     joint_vel: torch.Tensor
     lin_vel: torch.Tensor  # world
     ang_vel_body: torch.Tensor
+    feet: torch.Tensor
+    """[rows, 4, 3] foot keypoints (FL, FR, RL, RR) in the clip's own world frame (where its footholds fall)."""
+    foot_radius: float = 0.0
+    """The robot's foot radius (m): a foot keypoint is the foot's centre."""
 
 
 def _category(gait: str) -> str | None:
@@ -95,7 +99,7 @@ def build_clip_bank(
     missing = [c for c in CATEGORIES if c not in cats]
     if missing:
         raise QuadinspectError(f"the motion-matching teacher needs clips of every kind; the library lacks {missing}")
-    rows: dict[str, list[np.ndarray]] = {k: [] for k in ("pos", "quat", "jp", "jv", "v", "w")}
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in ("pos", "quat", "jp", "jv", "v", "w", "feet")}
     start, length, speed, total = [], [], [], 0
     for _, clip in chosen:
         s = ClipSampler(clip, robot, kin)
@@ -107,6 +111,7 @@ def build_clip_bank(
         rows["jv"].append(st.joint_vel)
         rows["v"].append(st.root_lin_vel)
         rows["w"].append(st.root_ang_vel)
+        rows["feet"].append(st.foot_pos)
         start.append(total)
         length.append(n)
         speed.append(motion_summary(clip)["mean_speed_mps"])
@@ -129,4 +134,6 @@ def build_clip_bank(
         joint_vel=t(rows["jv"]),
         lin_vel=t(rows["v"]),
         ang_vel_body=t(rows["w"]),
+        feet=t(rows["feet"]),
+        foot_radius=robot.foot_radius,
     )

@@ -27,12 +27,14 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
 import torch
 
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.rl.clip_bank import CATEGORIES, MIRRORED, ClipBank
 from quadinspect.rl.detour import DetourCue
 from quadinspect.rl.gap import RayGapCue
+from quadinspect.rl.hurdle_timing import LeapTiming
 from quadinspect.rl.overhead import LeapCue, OverheadCue, StepOverCue
 from quadinspect.rl.slope import ground_gradient
 from quadinspect.rl.stall import StallWatch
@@ -139,6 +141,19 @@ class MotionMatchingConfig:
     ahead (:class:`~quadinspect.rl.overhead.LeapCue`, privileged); it takes the bars over from the high
     step. 0 = never (the default: other scenarios have neither). Used where the library has the clip
     and the primitive tracks it."""
+    leap_timing: bool = False
+    """With the leap cue: time each take-off (:class:`~quadinspect.rl.hurdle_timing.LeapTiming`): while a
+    hurdle is within ``leap_lookahead_m`` keep walking, and enter the leap at the first step where its
+    feet, over the next ``leap_timing_horizon_s``, stay out of every ditch and above every bar (or once
+    the hurdle is nearer than ``leap_commit_m``); False: leap from the moment the cue fires."""
+    leap_timing_horizon_s: float = 2.0
+    """How far ahead (s) the leap's feet are checked: two to three hops, the hind feet past the hurdle."""
+    leap_timing_margin_m: float = 0.03
+    """Each hurdle is widened by this on both sides (m) for the check: the primitive's feet land near the
+    clip's, not on them."""
+    leap_commit_m: float = 0.3
+    """Leap anyway once the nearest hurdle edge is this close ahead of the root (m): the walking front
+    feet, ≈ 0.2 m ahead of it, would step into it next."""
     detour_lookahead_m: float = 1.0
     """Steer toward the point this far along the shortest path around the obstacles that stand in the
     way (:mod:`quadinspect.rl.detour`, privileged: the world's obstacles) instead of straight at the
@@ -265,7 +280,21 @@ class MotionMatchingTeacher:
         self.gap: RayGapCue | None = None
         self.step_over = StepOverCue(self.cfg.step_lookahead_m if self._high else 0.0, self.cfg.step_max_top_m)
         self._leap_ids = torch.tensor([i for i, k in enumerate(bank.category) if k == "leap"], dtype=torch.long)
+        self._is_leap = torch.tensor([k == "leap" for k in bank.category])
         self.leap = LeapCue(self.cfg.leap_lookahead_m if len(self._leap_ids) else 0.0, self.cfg.step_max_top_m)
+        self.timing = (
+            LeapTiming(
+                bank,
+                dt,
+                bank.foot_radius,
+                self.cfg.leap_timing_horizon_s,
+                self.cfg.leap_timing_margin_m,
+                reach_m=self.cfg.leap_lookahead_m + 2.5,
+                max_top_m=self.cfg.step_max_top_m,
+            )
+            if self.cfg.leap_timing and self.leap.lookahead_m > 0
+            else None
+        )
         self._lead_frames = int(round(self.cfg.anchor_lead_s / dt))
         window = max(1, round(self.cfg.stall_walk_s / dt))
         self.stall = StallWatch(num_envs, window, self.cfg.stall_walk_progress_m) if self.cfg.stall_walk_s > 0 else None
@@ -323,6 +352,13 @@ class MotionMatchingTeacher:
     def _match(self, ids: torch.Tensor, clip: torch.Tensor, joint_pos: torch.Tensor, joint_vel: torch.Tensor) -> None:
         """Enter ``clip`` for envs ``ids`` at the frame whose joint angles (and, weighted, velocities) are
         nearest the robot's (vectorised over envs: each env's clip frames padded to the longest)."""
+        self.clip[ids], self.phase[ids] = clip, self.matched_frame(ids, clip, joint_pos, joint_vel)
+        self.dwell[ids] = 0
+
+    def matched_frame(
+        self, ids: torch.Tensor, clip: torch.Tensor, joint_pos: torch.Tensor, joint_vel: torch.Tensor
+    ) -> torch.Tensor:
+        """[M] the frame of ``clip`` [M] that envs ``ids`` would enter now (:meth:`_match`), without entering it."""
         b = self.bank
         margin = int(self.offsets.max()) + 2
         usable = (b.length[clip] - margin).clamp(min=1)
@@ -331,8 +367,7 @@ class MotionMatchingTeacher:
         d = (b.joint_pos[rows] - joint_pos[ids][:, None]).square().sum(-1)
         d = d + self.cfg.velocity_weight * (b.joint_vel[rows] - joint_vel[ids][:, None]).square().sum(-1)
         d = torch.where(frames[None, :] < usable[:, None], d, torch.inf)
-        self.clip[ids], self.phase[ids] = clip, torch.minimum(d.argmin(-1) + self._lead_frames, usable - 1)
-        self.dwell[ids] = 0
+        return torch.minimum(d.argmin(-1) + self._lead_frames, usable - 1)
 
     def reference(self, root_height: torch.Tensor, yaw_rate: torch.Tensor | None = None) -> torch.Tensor:
         """[N, 27·k] synthetic reference in the imitation task's layout, anchored at the robot; with
@@ -501,13 +536,35 @@ class MotionMatchingTeacher:
             out[high], slow = self._high[0], slow | high
         if self.leap.lookahead_m > 0:
             leap = torch.from_numpy(self.leap(worlds, xy, yaw))
-            out, slow = torch.where(leap, self._nearest_speed(self._leap_ids, speed), out), slow | leap
+            clip = self._nearest_speed(self._leap_ids, speed)
+            if self.timing is not None:
+                clip = self._timed_leap(env, leap, clip, worlds, xy, yaw)
+            out, slow = torch.where(leap & (clip >= 0), clip, out), slow | leap
         if crawl:
             crouch = torch.from_numpy(self.overhead(worlds, xy, yaw))
             out, slow = torch.where(crouch, self._nearest_speed(self._crawl_ids, speed), out), slow | crouch
             if self.overhead_slow.lookahead_m > 0:
                 slow |= torch.from_numpy(self.overhead_slow(worlds, xy, yaw))
         self.level = torch.where(slow, self.level.clamp(max=WALK_LEVEL_MPS), self.level)
+        return out
+
+    def _timed_leap(
+        self, env, leap: torch.Tensor, clip: torch.Tensor, worlds: list, xy: np.ndarray, yaw: np.ndarray
+    ) -> torch.Tensor:
+        """[N] the leap clip each env with a hurdle ahead (``leap``) enters or keeps, −1 where it keeps
+        walking until its take-off is clear (:class:`~quadinspect.rl.hurdle_timing.LeapTiming`); an env
+        taking off now is marked fresh, so :meth:`advance` enters the clip at once at the frame checked."""
+        out = torch.full_like(clip, -1)
+        leaping = leap & self._is_leap[self.clip] & ~self.fresh
+        out[leaping] = self.clip[leaping]
+        ids = (leap & ~leaping).nonzero().flatten()
+        if len(ids):
+            frames = self.matched_frame(ids, clip[ids], env.joint_pos, env.joint_vel)
+            sub = [worlds[i] for i in ids.tolist()]
+            ok, first = self.timing.clear(sub, xy[ids.numpy()], yaw[ids.numpy()], clip[ids], frames)
+            go = ok | (first < self.cfg.leap_commit_m)
+            out[ids[go]] = clip[ids[go]]
+            self.fresh[ids[go]] = True
         return out
 
     def steer_command(self, command: torch.Tensor, env, rays: torch.Tensor | None = None) -> torch.Tensor:
