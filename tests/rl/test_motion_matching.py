@@ -447,3 +447,27 @@ def test_a_timed_leap_waits_for_a_clear_take_off_commits_near_the_hurdle_and_kee
     # with a plain margin the take-off is judged by the clip's feet: a decision either way, never an error
     free = _teacher(4, leap_lookahead_m=1.2, leap_timing=True)
     assert free.timing is not None and free.obstacle_cues(env, torch.ones(4)).shape == (4,)
+
+
+def test_a_leap_past_its_hurdle_lands_before_the_walk_takes_over():
+    from types import SimpleNamespace
+
+    from quadinspect.sim.world import World
+
+    env = SimpleNamespace(
+        sim=SimpleNamespace(env_worlds=[World()] * 2),
+        root_pos=torch.tensor([[0.0, 0.0, 0.3], [0.0, 0.0, 0.3]]),
+        root_quat=torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(2, 1),
+        joint_pos=torch.tensor(go2_robot().stand_pose, dtype=torch.float32).repeat(2, 1),
+        joint_vel=torch.zeros(2, 12),
+    )
+    t = _teacher(2, leap_lookahead_m=1.2, leap_timing=True)
+    leap = t.bank.category.index("leap")
+    b = t.bank
+    feet_z = b.feet[b.start[leap] : b.start[leap] + b.length[leap], :, 2]
+    down = (feet_z < b.foot_radius + 0.01).all(-1)
+    t.clip[:], t.fresh[:] = leap, False
+    t.phase[0] = int(down.nonzero()[0])  # env 0 stands in its leap, env 1 is in the air
+    t.phase[1] = int((~down).nonzero()[0])
+    got = t.obstacle_cues(env, torch.ones(2))  # no hurdle anywhere
+    assert got.tolist() == [-1, leap]

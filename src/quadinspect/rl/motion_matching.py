@@ -539,6 +539,7 @@ class MotionMatchingTeacher:
             clip = self._nearest_speed(self._leap_ids, speed)
             if self.timing is not None:
                 clip = self._timed_leap(env, leap, clip, worlds, xy, yaw)
+                leap = leap | (clip >= 0)  # a hop in the air lands before the walk takes over
             out, slow = torch.where(leap & (clip >= 0), clip, out), slow | leap
         if crawl:
             crouch = torch.from_numpy(self.overhead(worlds, xy, yaw))
@@ -553,9 +554,14 @@ class MotionMatchingTeacher:
     ) -> torch.Tensor:
         """[N] the leap clip each env with a hurdle ahead (``leap``) enters or keeps, −1 where it keeps
         walking until its take-off is clear (:class:`~quadinspect.rl.hurdle_timing.LeapTiming`); an env
-        taking off now is marked fresh, so :meth:`advance` enters the clip at once at the frame checked."""
+        taking off now is marked fresh, so :meth:`advance` enters the clip at once at the frame checked.
+        A leap whose hurdle is behind it keeps its clip until the clip's feet are all down (no switch to a
+        walk in mid-air)."""
         out = torch.full_like(clip, -1)
-        leaping = leap & self._is_leap[self.clip] & ~self.fresh
+        b = self.bank
+        now = b.start[self.clip] + torch.minimum(self.phase, b.length[self.clip] - 1)
+        airborne = ~(b.feet[now, :, 2] < b.foot_radius + 0.01).all(-1)
+        leaping = self._is_leap[self.clip] & ~self.fresh & (leap | airborne)
         out[leaping] = self.clip[leaping]
         ids = (leap & ~leaping).nonzero().flatten()
         if len(ids):
