@@ -315,7 +315,8 @@ class NavigationEnv:
 
     def restore_curriculum(self, d: dict) -> None:
         """Resume the levels of :meth:`curriculum_state` (drawn from them where the env count changed);
-        without a curriculum or saved levels, nothing changes."""
+        without a curriculum or saved levels, nothing changes. The instances already built keep their
+        worlds until their episodes end; the next ones are drawn at the restored levels."""
         if not (self.cfg.curriculum.enabled and CURRICULUM_KEY in d):
             return
         saved = torch.as_tensor(d[CURRICULUM_KEY]).double().numpy().clip(0.0, 1.0)
