@@ -77,7 +77,7 @@ def _bank() -> ClipBank:
 )
 def test_an_entry_is_clear_only_if_no_foot_comes_inside_the_hurdle(kind, width, height, robot_behind, clear):
     world, x = _world(kind, width, height)
-    timing = LeapTiming(_bank(), 0.01, R, horizon_s=1.5, margin_m=0.02)
+    timing = LeapTiming(_bank(), 0.01, horizon_s=1.5, margin_m=0.02)
     ok, first = timing.clear(
         [world], np.array([[x - robot_behind, 0.0]]), np.zeros(1), torch.tensor([0]), torch.tensor([0])
     )
@@ -89,7 +89,7 @@ def test_a_later_entry_frame_moves_the_footholds_with_it():
     # Entered after the landing, the feet stay where they landed, 0.9 − 0.7 = 0.2 m ahead of the root
     # there: a ditch 0.4–0.6 m ahead is not reached within the horizon; one at 0.1–0.3 m is stood in.
     world, x = _world("gap", 0.2)
-    timing = LeapTiming(_bank(), 0.01, R, horizon_s=1.5)
+    timing = LeapTiming(_bank(), 0.01, horizon_s=1.5)
     ok, _ = timing.clear([world], np.array([[x - 0.5, 0.0]]), np.zeros(1), torch.tensor([0]), torch.tensor([100]))
     assert bool(ok[0])
     ahead, _ = timing.foot_paths(torch.tensor([0]), torch.tensor([100]))

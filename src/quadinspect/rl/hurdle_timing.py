@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from quadinspect.rl.clip_bank import ClipBank
-from quadinspect.rl.overhead import _half_extents, heights_above_ground
+from quadinspect.rl.overhead import bar_boxes
 from quadinspect.sim.world import World
 from quadinspect.terrain.hurdles import GAP_PROBE_DEPTH
 
@@ -27,24 +27,19 @@ PROFILE_STEP_M = 0.01
 
 
 def hurdle_profile(
-    world: World, xy: np.ndarray, yaw: float, along: np.ndarray, max_top_m: float = 0.25, min_gap_m: float = 0.1
+    world: World, xy: np.ndarray, yaw: float, along: np.ndarray, bars: np.ndarray | None = None, max_top_m: float = 0.25
 ) -> np.ndarray:
-    """Heights (m) at the points ``along`` (m, ahead of ``xy`` on heading ``yaw``): a bar's top where a box
-    standing on the ground (underside below ``min_gap_m``, top below ``max_top_m``) covers the point, the
-    ground's height where it lies more than :data:`GAP_PROBE_DEPTH` below 0 (a ditch, negative), else 0."""
+    """Heights (m) at the points ``along`` (m, ahead of ``xy`` on heading ``yaw``): a bar's top where one of
+    ``bars`` (:func:`~quadinspect.rl.overhead.bar_boxes` of the world, computed when not given) covers the
+    point, the ground's height where it lies more than :data:`GAP_PROBE_DEPTH` below 0 (a ditch,
+    negative), else 0."""
     px, py = xy[0] + along * np.cos(yaw), xy[1] + along * np.sin(yaw)
     out = np.zeros(len(along))
     if world.heightfield is not None:
         ground = world.ground_height(px, py)
         out = np.where(ground < -GAP_PROBE_DEPTH, ground, 0.0)
-    for ob in world.obstacles:
-        if ob.kind != "box":
-            continue
-        bottom, top = heights_above_ground(world, ob)
-        if not (bottom < min_gap_m and top < max_top_m):
-            continue
-        half = _half_extents(ob)
-        inside = (np.abs(px - ob.pos[0]) <= half[0]) & (np.abs(py - ob.pos[1]) <= half[1])
+    for x0, x1, y0, y1, top in bar_boxes(world, max_top_m) if bars is None else bars:
+        inside = (px >= x0) & (px <= x1) & (py >= y0) & (py <= y1)
         out = np.where(inside, np.maximum(out, top), out)
     return out
 
@@ -61,15 +56,24 @@ class LeapTiming:
         self,
         bank: ClipBank,
         dt: float,
-        foot_radius: float,
         horizon_s: float = 2.0,
         margin_m: float = 0.03,
         reach_m: float = 3.0,
         max_top_m: float = 0.25,
     ):
-        self.bank, self.foot_radius, self.margin_m, self.max_top_m = bank, foot_radius, margin_m, max_top_m
+        self.bank, self.foot_radius, self.margin_m, self.max_top_m = bank, bank.foot_radius, margin_m, max_top_m
         self.frames = torch.arange(max(1, round(horizon_s / dt)))
         self.along = np.arange(-1.0, reach_m, PROFILE_STEP_M)
+        self._bars: dict[int, tuple[World, np.ndarray]] = {}
+
+    def _bars_of(self, world: World) -> np.ndarray:
+        """The world's bars, computed once per world (worlds come and go with the scenario pool)."""
+        hit = self._bars.get(id(world))
+        if hit is None or hit[0] is not world:
+            if len(self._bars) > 4096:
+                self._bars.clear()
+            hit = self._bars[id(world)] = (world, bar_boxes(world, self.max_top_m))
+        return hit[1]
 
     def foot_paths(self, clip: torch.Tensor, frame: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(along [M, H, 4], height [M, H, 4]) of the feet of clips ``clip`` [M] from frame ``frame`` [M] on:
@@ -93,7 +97,7 @@ class LeapTiming:
         first = torch.full((len(worlds),), float("inf"))
         grow = int(round((self.margin_m + self.foot_radius) / PROFILE_STEP_M))
         for i, world in enumerate(worlds):
-            prof = hurdle_profile(world, xy[i], float(yaw[i]), self.along, self.max_top_m)
+            prof = hurdle_profile(world, xy[i], float(yaw[i]), self.along, self._bars_of(world))
             front = np.flatnonzero((prof != 0.0) & (self.along >= 0.0))
             if len(front):
                 first[i] = float(self.along[front[0]])

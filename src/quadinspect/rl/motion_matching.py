@@ -286,7 +286,6 @@ class MotionMatchingTeacher:
             LeapTiming(
                 bank,
                 dt,
-                bank.foot_radius,
                 self.cfg.leap_timing_horizon_s,
                 self.cfg.leap_timing_margin_m,
                 reach_m=self.cfg.leap_lookahead_m + 2.5,

@@ -41,17 +41,24 @@ def heights_above_ground(world: World, ob: Obstacle) -> tuple[float, float]:
 
 
 def _footprints(world: World, keep) -> np.ndarray:
-    """[M, 4] (x_min, x_max, y_min, y_max) of the world's boxes whose (underside, top) heights above the
-    ground satisfy ``keep`` (axis-aligned bounds of rotated ones)."""
+    """[M, 5] (x_min, x_max, y_min, y_max, top above the ground) of the world's boxes whose (underside,
+    top) heights above the ground satisfy ``keep`` (axis-aligned bounds of rotated ones)."""
     out = []
     for ob in world.obstacles:
         if ob.kind != "box":
             continue
         half = _half_extents(ob)
         cx, cy = ob.pos[0], ob.pos[1]
-        if keep(*heights_above_ground(world, ob)):
-            out.append((cx - half[0], cx + half[0], cy - half[1], cy + half[1]))
-    return np.array(out, dtype=float).reshape(-1, 4)
+        bottom, top = heights_above_ground(world, ob)
+        if keep(bottom, top):
+            out.append((cx - half[0], cx + half[0], cy - half[1], cy + half[1], top))
+    return np.array(out, dtype=float).reshape(-1, 5)
+
+
+def bar_boxes(world: World, max_top_m: float = 0.25, min_gap_m: float = 0.1) -> np.ndarray:
+    """[M, 5] footprints and tops (as :func:`_footprints`) of the boxes standing on the ground (underside
+    below ``min_gap_m``) with their top below ``max_top_m``: the bars :class:`StepOverCue` steps over."""
+    return _footprints(world, lambda bottom, top: bottom < min_gap_m and top < max_top_m)
 
 
 class OverheadCue:
@@ -74,7 +81,7 @@ class OverheadCue:
         if hit is None or hit[0] is not world:
             if len(self._cache) > 4096:  # worlds come and go with the scenario pool
                 self._cache.clear()
-            hit = (world, _footprints(world, self._keep))
+            hit = (world, _footprints(world, self._keep)[:, :4])
             self._cache[id(world)] = hit
         return hit[1]
 
