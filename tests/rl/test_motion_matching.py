@@ -471,3 +471,22 @@ def test_a_leap_past_its_hurdle_lands_before_the_walk_takes_over():
     t.phase[1] = int((~down).nonzero()[0])
     got = t.obstacle_cues(env, torch.ones(2))  # no hurdle anywhere
     assert got.tolist() == [-1, leap]
+
+
+def test_median_label_scale_keeps_the_labels_of_the_other_envs_when_one_latent_is_far_from_every_code():
+    from quadinspect.errors import QuadinspectError
+    from quadinspect.rl.motion_matching import soft_labels
+
+    g = torch.Generator().manual_seed(0)
+    codebook = torch.randn(16, 4, generator=g)
+    z = codebook[:6] + 0.1 * torch.randn(6, 4, generator=g)  # six envs near their codes
+    far = torch.cat([z, 100.0 * torch.ones(1, 4)])  # and one stranded far from every code
+    for scale in ("mean", "median"):
+        alone, with_far = soft_labels(z, codebook, 0.1, scale), soft_labels(far, codebook, 0.1, scale)[:6]
+        top_alone, top_far = alone.max(-1).values, with_far.max(-1).values
+        if scale == "median":  # the six labels barely move (the median shifts by one rank)
+            assert torch.allclose(top_far, top_alone, atol=0.15)
+        else:  # the mean grows ~10^3-fold and flattens them towards uniform (1/16)
+            assert (top_far < 0.1).all() and (top_alone > 0.3).all()
+    with pytest.raises(QuadinspectError, match="label scale"):
+        soft_labels(z, codebook, 0.1, "max")

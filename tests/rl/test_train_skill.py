@@ -338,8 +338,8 @@ def test_a_stalled_student_driven_env_is_handed_to_the_teacher(tiny_primitive: P
     _watch_stalls(p)  # every env "stalls" (100 m of progress asked for) once its episode is 4 steps old
     real_act, real_step, seen = p.teacher.act_soft, p.env.step, []
 
-    def act_soft(obs, env, temperature):
-        _, soft = real_act(obs, env, temperature)
+    def act_soft(obs, env, temperature, scale="mean"):
+        _, soft = real_act(obs, env, temperature, scale)
         return torch.full((env.num_envs,), 7, dtype=torch.long), soft  # the teacher's code: always 7
 
     def step(actions):
@@ -358,6 +358,33 @@ def test_a_stalled_student_driven_env_is_handed_to_the_teacher(tiny_primitive: P
         assert int(handed.max()) == 4  # stall_recover_s in steps
         student_codes = torch.stack([a for a, _ in seen])[handed == 0]
         assert bool((student_codes != 7).any())  # elsewhere the student's own codes
+    finally:
+        p.env.close()
+
+
+def test_the_prior_labels_with_the_configured_label_scale(tiny_primitive: Path, tmp_path: Path):
+    """prior.label_scale reaches the teacher's soft labels: the rollout's labels are those of
+    soft_labels at that scale (median and mean differ on the same latents)."""
+    from quadinspect.rl.motion_matching import soft_labels
+    from quadinspect.rl.skill_prior import _rollout, _start
+
+    cfg = SkillTrainConfig(out=str(tmp_path), primitive=str(tiny_primitive), stage="prior")
+    cfg.task = NavigationConfig(num_envs=8, sim=SimConfig(num_workers=0, foot_friction_range=(0.2, 0.7)))
+    cfg.prior.num_steps_per_env, cfg.prior.label_scale = 2, "median"
+    p, *_ = _start(cfg, tmp_path / "prior", resume=False)
+    real_act, seen = p.teacher.act_soft, []
+
+    def act_soft(obs, env, temperature, scale="mean"):
+        idx, soft = real_act(obs, env, temperature, scale)
+        z = p.teacher.last_latent
+        seen.append((soft, soft_labels(z, p.teacher.net.codebook, temperature, "median"), scale))
+        return idx, soft
+
+    p.teacher.act_soft = act_soft
+    try:
+        _rollout(p, p.env.get_observations(), 0.5)
+        assert seen and all(scale == "median" for *_, scale in seen)
+        assert all(torch.allclose(soft, want) for soft, want, _ in seen)
     finally:
         p.env.close()
 

@@ -30,6 +30,7 @@ from typing import Literal
 import numpy as np
 import torch
 
+from quadinspect.errors import QuadinspectError
 from quadinspect.policies.vqvae import VQVAEPolicy
 from quadinspect.rl.clip_bank import CATEGORIES, MIRRORED, ClipBank
 from quadinspect.rl.detour import DetourCue
@@ -44,11 +45,23 @@ WALK_LEVEL_MPS = 0.5
 """Speed level of the ramp's start (m/s): the forward gait nearest it is a walk."""
 
 
-def soft_labels(z_e: torch.Tensor, codebook: torch.Tensor, temperature: float) -> torch.Tensor:
-    """[N, K] q_k ∝ exp(−‖z_e − e_k‖² / τ) over the codebook [K, D], τ = ``temperature`` × the batch's mean
-    squared distance to the nearest code (:meth:`MotionMatchingTeacher.act_soft`)."""
+LABEL_SCALES = ("mean", "median")
+"""Statistics of the batch's squared nearest-code distances that set the soft labels' τ."""
+
+
+def soft_labels(z_e: torch.Tensor, codebook: torch.Tensor, temperature: float, scale: str = "mean") -> torch.Tensor:
+    """[N, K] q_k ∝ exp(−‖z_e − e_k‖² / τ) over the codebook [K, D], τ = ``temperature`` × the batch's
+    ``scale`` ("mean" or "median") squared distance to the nearest code (:meth:`MotionMatchingTeacher.act_soft`).
+
+    Why the median exists: a few envs whose latent lies far from every code (a robot stranded in a
+    hurdles ditch while its reference walks on: squared distances to 5000 against a median of 2.6)
+    raise the mean by up to 200× and blur every other env's label towards uniform; the median ignores
+    them (``benchmarks/skill/label_scale.py``)."""
+    if scale not in LABEL_SCALES:
+        raise QuadinspectError(f"label scale must be one of {LABEL_SCALES}, got {scale!r}")
     d = torch.cdist(z_e, codebook).square()
-    tau = temperature * d.min(-1).values.mean().clamp(min=1e-6)
+    nearest = d.min(-1).values
+    tau = temperature * (nearest.mean() if scale == "mean" else nearest.median()).clamp(min=1e-6)
     return torch.softmax(-d / tau, dim=-1)
 
 
@@ -464,10 +477,10 @@ class MotionMatchingTeacher:
         return self.act_soft(obs, env)[0]
 
     @torch.no_grad()
-    def act_soft(self, obs, env, temperature: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+    def act_soft(self, obs, env, temperature: float = 1.0, scale: str = "mean") -> tuple[torch.Tensor, torch.Tensor]:
         """(code indices [N], soft labels [N, K]): q_k ∝ exp(−‖z_e − e_k‖² / τ) with τ = ``temperature`` ×
-        the batch's mean nearest-code distance — neighbouring codes that decode to nearly the same action
-        share the label instead of one of them being "right"."""
+        the batch's ``scale`` nearest-code distance (:func:`soft_labels`) — neighbouring codes that decode
+        to nearly the same action share the label instead of one of them being "right"."""
         proprio = obs["proprio"]
         if self.cfg.follow_slope:
             grad = ground_gradient(env.sim.env_worlds, env.root_pos[:, :2].numpy(), Q.yaw_of(env.root_quat).numpy())
@@ -481,7 +494,7 @@ class MotionMatchingTeacher:
         z_e = self.net.encode(proprio, ref)
         self.last_latent, self.last_reference = z_e, ref
         _, idx = self.net.quantize(z_e)
-        return idx, soft_labels(z_e, self.net.codebook, temperature)
+        return idx, soft_labels(z_e, self.net.codebook, temperature, scale)
 
     def approach_cue(self, command: torch.Tensor) -> None:
         """Cap the speed level at a walk where the target of ``command`` [N, 3] (heading frame, before any

@@ -86,11 +86,19 @@ class SkillPriorConfig:
     (66%) 38 / 44 / 20% at 50 / 75 / 100 (holes v17), so it does not always keep a warm start level.
     Off by default, so that older runs resume as they were trained."""
     label_temperature: float = 0.1
-    """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × mean nearest-code distance; 0 = the teacher's
-    code as a hard label. Measured on flat ground (256 envs): hard labels reached agreement 0.12 after 30
-    iterations; factor 1.0 made the labels nearly uniform (≈ 5.4 nats) and reached 0.16 after 75; 0.1
-    reached 0.29 after 250 — but that prior still does not walk to the target (0 of 30 held-out trials,
-    argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
+    """Soft labels: q_k ∝ exp(−‖z_e − e_k‖²/τ), τ = this × the batch's ``label_scale`` nearest-code
+    distance; 0 = the teacher's code as a hard label. Measured on flat ground (256 envs): hard labels
+    reached agreement 0.12 after 30 iterations; factor 1.0 made the labels nearly uniform (≈ 5.4 nats)
+    and reached 0.16 after 75; 0.1 reached 0.29 after 250 — but that prior still does not walk to the
+    target (0 of 30 held-out trials, argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
+    label_scale: Literal["mean", "median"] = "mean"
+    """Which statistic of the batch's nearest-code distances τ scales with (:func:`~quadinspect.rl.
+    motion_matching.soft_labels`). "mean" (the default, every shipped skill's) is blown up by the few envs
+    whose latent lies far from every code: on hurdles (G3 primitive, 64 envs, leap teacher) the mean
+    was 5.8× the median at the median step and up to 217×, the labels' entropy 4.25 nats against 3.52 on
+    flat, and a prior warm-started from the flat skill fell to agreement 0.02 with a loss near ln 256 in
+    30 iterations. "median" ignores those envs (on flat it is 1.6× sharper than "mean" at the same
+    temperature)."""
     spin_label_weight: float = 1.0
     """Steps where the teacher turns on the spot (a spin clip) weigh this much in the loss, the others 1
     (each rollout's weights rescaled to mean 1; needs soft labels). Why: the shipped flat skill, driving

@@ -112,7 +112,7 @@ def _rollout(p: _Prior, obs, beta: float) -> tuple[object, dict]:
             p.stint_left = torch.randint(1, _stint_steps(p) + 1, (n,), generator=p.gen)
         for _ in range(pc.num_steps_per_env):
             driven = p.driven if p.handover is None else p.driven | (p.handover > 0)
-            label, soft = p.teacher.act_soft(obs, env.env, max(pc.label_temperature, 1e-6))
+            label, soft = p.teacher.act_soft(obs, env.env, max(pc.label_temperature, 1e-6), pc.label_scale)
             if pc.spin_label_weight != 1.0:
                 soft = spin_weighted(soft, p.teacher.spinning, pc.spin_label_weight)
             s_code = p.student(obs, stochastic_output=False).reshape(-1).long()
