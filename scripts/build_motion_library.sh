@@ -28,6 +28,8 @@ CAPTURE_TIMEOUT=${CAPTURE_TIMEOUT:-1200}
 # At 0.5 h0 (duty 0.65, period 1.4) it trots straight at 0.40 m/s but its Go2 clip peaks at 0.268 m
 # (its keypoint floor is 24 mm); at 0.44 h0 a knee winds past 2π, at 0.40-0.42 h0 it falls; at 0.55-0.6
 # h0 it slides sideways (0.3-1.1 m/s) with the default timing.
+# With swing 0.08 h0 at 0.48 / 0.46 h0 (duty 0.65, period 1.4) it crawls straight at 0.40 m/s but peaks at
+# 0.324 / 0.359 m on Go2 (rear knees up behind the body); longer, more supported cycles miss the speed.
 # Laikago's flying trot (1.5 m/s) retargets to 1.27 m/s on Go2, no faster than its run.
 # Spirit40's fast crawl (0.5 h0, 0.8 m/s) slid sideways at 0.2 m/s and reached 0.66 m/s (outside
 # tolerance), peaking at 0.51 m on Go2. Laikago's (0.4 h0, params below: 0.68 m/s on Go2, peak
