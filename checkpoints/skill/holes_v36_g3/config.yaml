@@ -80,7 +80,7 @@ task:
     step: 0.1
     demote_below: 0.5
 prior:
-  iterations: 50
+  iterations: 100
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
@@ -96,6 +96,7 @@ prior:
   stall_recover_s: 2.0
   stagger_s: 20.0
   label_temperature: 0.1
+  label_scale: mean
   spin_label_weight: 1.0
   ema_decay: 0.0
   target_features: true
