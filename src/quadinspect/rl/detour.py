@@ -20,6 +20,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from quadinspect.rl.overhead import heights_above_ground
+from quadinspect.rl.world_cache import WorldCache
 from quadinspect.sim.world import World
 from quadinspect.terrain.cubes import occupancy
 
@@ -112,17 +113,11 @@ class DetourCue:
 
     def __init__(self, lookahead_m: float = 1.0, clearance_m: float = 0.3, resolution_m: float = 0.1):
         self.lookahead_m, self.clearance_m, self.resolution_m = lookahead_m, clearance_m, resolution_m
-        self._cache: dict[tuple, tuple[World, _Plan]] = {}
+        self._cache: WorldCache[_Plan] = WorldCache()
 
     def _plan(self, world: World, target: np.ndarray) -> _Plan:
-        key = (id(world), round(float(target[0]), 3), round(float(target[1]), 3))
-        hit = self._cache.get(key)
-        if hit is None or hit[0] is not world:
-            if len(self._cache) > 4096:  # worlds come and go with the scenario pool
-                self._cache.clear()
-            hit = (world, plan(world, target, self.clearance_m, self.resolution_m))
-            self._cache[key] = hit
-        return hit[1]
+        key = (round(float(target[0]), 3), round(float(target[1]), 3))
+        return self._cache.get(world, lambda w: plan(w, target, self.clearance_m, self.resolution_m), *key)
 
     def __call__(self, worlds: list[World], xy: np.ndarray, target: np.ndarray) -> np.ndarray:
         """[N, 2] sub-goals (world x, y) for robots at ``xy`` [N, 2] heading for ``target`` [N, 2]."""

@@ -19,6 +19,7 @@ import torch
 
 from quadinspect.rl.clip_bank import ClipBank
 from quadinspect.rl.overhead import bar_boxes
+from quadinspect.rl.world_cache import WorldCache
 from quadinspect.sim.world import World
 from quadinspect.terrain.hurdles import GAP_PROBE_DEPTH
 
@@ -64,16 +65,11 @@ class LeapTiming:
         self.bank, self.foot_radius, self.margin_m, self.max_top_m = bank, bank.foot_radius, margin_m, max_top_m
         self.frames = torch.arange(max(1, round(horizon_s / dt)))
         self.along = np.arange(-1.0, reach_m, PROFILE_STEP_M)
-        self._bars: dict[int, tuple[World, np.ndarray]] = {}
+        self._bars: WorldCache[np.ndarray] = WorldCache()
 
-    def _bars_of(self, world: World) -> np.ndarray:
-        """The world's bars, computed once per world (worlds come and go with the scenario pool)."""
-        hit = self._bars.get(id(world))
-        if hit is None or hit[0] is not world:
-            if len(self._bars) > 4096:
-                self._bars.clear()
-            hit = self._bars[id(world)] = (world, bar_boxes(world, self.max_top_m))
-        return hit[1]
+    def _bars_in(self, world: World) -> np.ndarray:
+        """The bars the timing checks against (:func:`~quadinspect.rl.overhead.bar_boxes`)."""
+        return bar_boxes(world, self.max_top_m)
 
     def foot_paths(self, clip: torch.Tensor, frame: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(along [M, H, 4], height [M, H, 4]) of the feet of clips ``clip`` [M] from frame ``frame`` [M] on:
@@ -97,7 +93,7 @@ class LeapTiming:
         first = torch.full((len(worlds),), float("inf"))
         grow = int(round((self.margin_m + self.foot_radius) / PROFILE_STEP_M))
         for i, world in enumerate(worlds):
-            prof = hurdle_profile(world, xy[i], float(yaw[i]), self.along, self._bars_of(world))
+            prof = hurdle_profile(world, xy[i], float(yaw[i]), self.along, self._bars.get(world, self._bars_in))
             front = np.flatnonzero((prof != 0.0) & (self.along >= 0.0))
             if len(front):
                 first[i] = float(self.along[front[0]])

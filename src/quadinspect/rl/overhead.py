@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadinspect.rl.world_cache import WorldCache
 from quadinspect.sim.world import Obstacle, World
 from quadinspect.terrain.hurdles import GAP_PROBE_DEPTH
 
@@ -73,17 +74,11 @@ class OverheadCue:
             min_gap_m,
             margin_m,
         )
-        self._cache: dict[int, tuple[World, np.ndarray]] = {}
+        self._cache: WorldCache[np.ndarray] = WorldCache()
         self._ahead = np.linspace(0.0, max(lookahead_m, 0.0), 9)
 
     def _boxes(self, world: World) -> np.ndarray:
-        hit = self._cache.get(id(world))
-        if hit is None or hit[0] is not world:
-            if len(self._cache) > 4096:  # worlds come and go with the scenario pool
-                self._cache.clear()
-            hit = (world, _footprints(world, self._keep)[:, :4])
-            self._cache[id(world)] = hit
-        return hit[1]
+        return self._cache.get(world, lambda w: _footprints(w, self._keep)[:, :4])
 
     def _keep(self, bottom: float, top: float) -> bool:
         """An obstacle to crawl under: its underside between ``min_gap_m`` and ``clearance_m``."""

@@ -95,10 +95,10 @@ class SkillPriorConfig:
     """Which statistic of the batch's nearest-code distances τ scales with (:func:`~quadinspect.rl.
     motion_matching.soft_labels`). "mean" (the default, every shipped skill's) is blown up by the few envs
     whose latent lies far from every code: on hurdles (G3 primitive, 64 envs, leap teacher) the mean
-    was 5.8× the median at the median step and up to 217×, the labels' entropy 4.25 nats against 3.52 on
-    flat, and a prior warm-started from the flat skill fell to agreement 0.02 with a loss near ln 256 in
-    30 iterations. "median" ignores those envs (on flat it is 1.6× sharper than "mean" at the same
-    temperature)."""
+    was 5.8× the median at the median step and up to 217×, the labels' entropy 4.23 nats against 3.20 on
+    flat (``benchmarks/skill/results/label_scale/``), and a prior warm-started from the flat skill fell
+    to agreement 0.02 with a loss near ln 256 in 30 iterations. "median" ignores those envs; at the same
+    temperature it is sharper everywhere (flat: top-code mass 0.46 against 0.19)."""
     spin_label_weight: float = 1.0
     """Steps where the teacher turns on the spot (a spin clip) weigh this much in the loss, the others 1
     (each rollout's weights rescaled to mean 1; needs soft labels). Why: the shipped flat skill, driving
