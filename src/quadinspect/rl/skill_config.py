@@ -92,8 +92,8 @@ class SkillPriorConfig:
     and reached 0.16 after 75; 0.1 reached 0.29 after 250 — but that prior still does not walk to the
     target (0 of 30 held-out trials, argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
     label_scale: Literal["mean", "median"] = "mean"
-    """Which statistic of the batch's nearest-code distances τ scales with (:func:`~quadinspect.rl.
-    motion_matching.soft_labels`). "mean" (the default, every shipped skill's) is blown up by the few envs
+    """Which statistic of the batch's nearest-code distances τ scales with (``soft_labels`` in
+    ``rl/motion_matching.py``). "mean" (the default, every shipped skill's) is blown up by the few envs
     whose latent lies far from every code: on hurdles (G3 primitive, 64 envs, leap teacher) the mean
     was 5.8× the median at the median step and up to 217×, the labels' entropy 4.23 nats against 3.20 on
     flat (``benchmarks/skill/results/label_scale/``), and a prior warm-started from the flat skill fell
