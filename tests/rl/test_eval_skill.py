@@ -193,9 +193,11 @@ def test_evaluation_samples_the_full_space_whatever_curriculum_the_training_task
     from quadinspect.rl.eval_skill import EVAL_SEED_OFFSET, eval_task
     from quadinspect.tasks.navigation import CurriculumConfig
 
-    trained = NavigationConfig(scenario="hurdles", curriculum=CurriculumConfig(enabled=True, init_max_level=0.2))
+    trained = NavigationConfig(
+        scenario="hurdles", curriculum=CurriculumConfig(enabled=True, init_max_level=0.2), focus_speed_fraction=0.3
+    )
     task = eval_task(trained, SkillEvalConfig(trials=10, parallel=4, seed=3, speed_range=(1.0, 2.0)))
-    assert not task.curriculum.enabled
+    assert not task.curriculum.enabled and task.focus_speed_fraction == 0.0
     assert task.num_envs == 4 and task.seed == 3 and task.speed_range == (1.0, 2.0)
     assert task.world_refresh_prob == 1.0 and task.scenario_seed_offset == EVAL_SEED_OFFSET
 

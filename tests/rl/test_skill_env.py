@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -123,6 +124,32 @@ def test_reaching_the_target_ends_the_episode_as_a_success_with_the_arrival_term
         assert (reward > 0).all()
     finally:
         env.close()
+
+
+def test_a_focus_share_draws_that_share_of_commands_from_its_range_and_none_keeps_the_uniform_stream():
+    env = _env(n=2)
+    try:
+        torch.manual_seed(0)
+        gen_state = env.gen.get_state()
+        uniform = env._draw_speed(4000)
+        env.gen.set_state(gen_state)
+        expected = 0.5 + 2.5 * torch.rand(4000, generator=env.gen)
+        assert torch.equal(uniform, expected)  # no focus: Sec. III.A's draw, the random stream unchanged
+        env.cfg = dataclasses.replace(env.cfg, focus_speed_fraction=0.4, focus_speed_range=(0.6, 0.8))
+        v = env._draw_speed(4000)
+        in_focus = ((v >= 0.6) & (v <= 0.8)).float().mean().item()
+        # 40% from the focus range plus the uniform draws that land in it (0.2 / 2.5 of the other 60%).
+        assert abs(in_focus - (0.4 + 0.6 * 0.2 / 2.5)) < 0.03
+        assert v.min() >= 0.5 and v.max() <= 3.0
+    finally:
+        env.close()
+
+
+def test_bad_focus_speed_settings_are_refused():
+    with pytest.raises(QuadinspectError, match="focus_speed"):
+        _env(n=1, focus_speed_fraction=1.5)
+    with pytest.raises(QuadinspectError, match="focus_speed"):
+        _env(n=1, focus_speed_fraction=0.2, focus_speed_range=(1.0, 0.5))
 
 
 def test_time_limit_is_a_truncation():

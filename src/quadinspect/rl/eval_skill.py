@@ -98,8 +98,8 @@ class SkillEvalConfig:
 
 def eval_task(task: NavigationConfig, cfg: SkillEvalConfig) -> NavigationConfig:
     """The task the trials run: ``cfg``'s seed and batch, a fresh held-out instance every trial, the full
-    scenario space (no curriculum; at ``cfg.level`` < 1 that level's space, fixed) and ``cfg``'s speed
-    range where it sets one."""
+    scenario space (no curriculum; at ``cfg.level`` < 1 that level's space, fixed), v* uniform over the
+    speed range (no training focus) and ``cfg``'s speed range where it sets one."""
     if not (math.isfinite(cfg.level) and 0.0 <= cfg.level <= 1.0):
         raise QuadinspectError(f"--level must be in [0, 1], got {cfg.level}")
     fixed = CurriculumConfig(enabled=True, init_min_level=cfg.level, init_max_level=cfg.level, step=0.0)
@@ -108,6 +108,7 @@ def eval_task(task: NavigationConfig, cfg: SkillEvalConfig) -> NavigationConfig:
         num_envs=min(cfg.trials, cfg.parallel),
         seed=cfg.seed,
         world_refresh_prob=1.0,
+        focus_speed_fraction=0.0,
         scenario_seed_offset=EVAL_SEED_OFFSET,
         curriculum=fixed if cfg.level < 1.0 else CurriculumConfig(),
     )

@@ -95,6 +95,12 @@ class NavigationConfig:
     num_envs: int = 256
     speed_range: tuple[float, float] = (0.5, 3.0)
     """Desired speed v* ~ U(lo, hi) (m/s), constant per episode (Sec. III.A)."""
+    focus_speed_fraction: float = 0.0
+    """Training only: the share of episodes whose v* is drawn from ``focus_speed_range`` instead (0 =
+    Sec. III.A's uniform draw). The held-out evaluation always draws from ``speed_range`` alone."""
+    focus_speed_range: tuple[float, float] = (0.5, 1.0)
+    """Where the focused episodes draw v* (m/s): by default the slow commands, where a student that walks
+    slower than its teacher stalls (docs/skill_log.md, "Slow commands")."""
     flat_target_range: tuple[float, float] = (15.0, 20.0)
     """Target distance on ``flat`` (m); the other scenarios place their own target 15–20 m away."""
     flat_bearing_range: float = math.pi
@@ -179,6 +185,12 @@ class NavigationEnv:
         lo, hi = cfg.speed_range
         if not (0 < lo <= hi):
             raise QuadinspectError(f"speed_range must satisfy 0 < lo <= hi, got {cfg.speed_range}")
+        flo, fhi = cfg.focus_speed_range
+        if not (0.0 <= cfg.focus_speed_fraction <= 1.0 and 0 < flo <= fhi):
+            raise QuadinspectError(
+                "focus_speed_fraction must be in [0, 1] and focus_speed_range satisfy 0 < lo <= hi, got "
+                f"{cfg.focus_speed_fraction} and {cfg.focus_speed_range}"
+            )
         cur = cfg.curriculum
         if cur.enabled:
             if cfg.scenario == "flat":
@@ -228,7 +240,8 @@ class NavigationEnv:
         two and ``done_distance_m`` above it circled the target instead of stopping short of it."""
         self.episode_length_buf = torch.zeros(n, dtype=torch.long)
         self.time_limit = torch.ones(n, dtype=torch.long)
-        self.max_episode_length = int(round((cfg.time_factor * 20.0 / lo + cfg.time_extra_s) / self.dt))
+        slowest = min(lo, flo) if cfg.focus_speed_fraction > 0.0 else lo
+        self.max_episode_length = int(round((cfg.time_factor * 20.0 / slowest + cfg.time_extra_s) / self.dt))
         self.layout = observation_layout(cfg)
         self._bounds = torch.zeros(n, 4)
         self._reset_envs(torch.arange(n), refresh=False)
@@ -289,8 +302,7 @@ class NavigationEnv:
         self.sim.reset(idn, qpos=self._start_qpos(idn))
         self._bounds[ids] = torch.tensor([self.sim.env_worlds[i].bounds for i in idn], dtype=torch.float32)
         self.target_xy[ids] = torch.as_tensor(self.episode_geo.target[idn], dtype=torch.float32)
-        lo, hi = self.cfg.speed_range
-        self.v_cmd[ids] = lo + (hi - lo) * torch.rand(len(ids), generator=self.gen)
+        self.v_cmd[ids] = self._draw_speed(len(ids))
         self._read_state()
         d = (self.target_xy[ids] - self.root_pos[ids, :2]).norm(dim=-1)
         self.d0[ids] = d.clamp(min=1e-3)
@@ -301,6 +313,17 @@ class NavigationEnv:
         self.targets[ids] = self.joint_pos[ids]
         self.episode_length_buf[ids] = 0
         self.history.fill(ids, self._proprio_frame()[ids])
+
+    def _draw_speed(self, n: int) -> torch.Tensor:
+        """v* for ``n`` new episodes: U(speed_range), or U(focus_speed_range) for a ``focus_speed_fraction``
+        share of them (drawn only when that share is set, so a run without it keeps its random stream)."""
+        lo, hi = self.cfg.speed_range
+        v = lo + (hi - lo) * torch.rand(n, generator=self.gen)
+        if self.cfg.focus_speed_fraction > 0.0:
+            flo, fhi = self.cfg.focus_speed_range
+            focus = torch.rand(n, generator=self.gen) < self.cfg.focus_speed_fraction
+            v = torch.where(focus, flo + (fhi - flo) * torch.rand(n, generator=self.gen), v)
+        return v
 
     def _update_levels(self, ids: np.ndarray, arrived: np.ndarray, covered: np.ndarray) -> None:
         """Curriculum: up a step for an arrival, down a step for an episode that covered less than
