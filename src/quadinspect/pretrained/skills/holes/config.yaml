@@ -1,4 +1,4 @@
-out: runs/skill/holes_v33_beta09
+out: runs/skill/holes_v38_focus
 primitive: ''
 save_every: 25
 keep: 30
@@ -9,6 +9,10 @@ task:
   speed_range:
   - 0.5
   - 3.0
+  focus_speed_fraction: 0.25
+  focus_speed_range:
+  - 0.5
+  - 1.0
   flat_target_range:
   - 15.0
   - 20.0
@@ -73,6 +77,12 @@ task:
       max_range_m: 5.0
       height_offset_m: 0.0
     march_step_m: 0.1
+  curriculum:
+    enabled: false
+    init_min_level: 0.0
+    init_max_level: 0.0
+    step: 0.1
+    demote_below: 0.5
 prior:
   iterations: 100
   num_steps_per_env: 24
@@ -89,7 +99,8 @@ prior:
   stall_progress_m: 0.2
   stall_recover_s: 2.0
   stagger_s: 20.0
-  label_temperature: 0.1
+  label_temperature: 0.25
+  label_scale: median
   spin_label_weight: 1.0
   ema_decay: 0.0
   target_features: true
@@ -117,6 +128,11 @@ prior:
     crawl_slow_m: 0.0
     step_lookahead_m: 0.6
     step_max_top_m: 0.25
+    leap_lookahead_m: 0.0
+    leap_timing: false
+    leap_timing_horizon_s: 2.0
+    leap_timing_margin_m: 0.03
+    leap_commit_m: 0.3
     detour_lookahead_m: 1.0
     detour_from: world
     gap_half_width_m: 0.3
@@ -133,7 +149,7 @@ prior:
     stall_walk_progress_m: 0.3
     use_turn_clips: false
     approach_walk_m: 0.0
-  init_checkpoint: checkpoints/skill/holes_v27_tf_lr/prior/checkpoints/model_300.pt
+  init_checkpoint: checkpoints/skill/holes_v33_beta09/prior/checkpoints/model_100.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
