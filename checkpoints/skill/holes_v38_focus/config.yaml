@@ -84,7 +84,7 @@ task:
     step: 0.1
     demote_below: 0.5
 prior:
-  iterations: 200
+  iterations: 300
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
