@@ -67,10 +67,6 @@ class LeapTiming:
         self.along = np.arange(-1.0, reach_m, PROFILE_STEP_M)
         self._bars: WorldCache[np.ndarray] = WorldCache()
 
-    def _bars_in(self, world: World) -> np.ndarray:
-        """The bars the timing checks against (:func:`~quadinspect.rl.overhead.bar_boxes`)."""
-        return bar_boxes(world, self.max_top_m)
-
     def foot_paths(self, clip: torch.Tensor, frame: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(along [M, H, 4], height [M, H, 4]) of the feet of clips ``clip`` [M] from frame ``frame`` [M] on:
         positions ahead of the root at that frame along its heading (m), heights above the ground (m)."""
@@ -93,7 +89,8 @@ class LeapTiming:
         first = torch.full((len(worlds),), float("inf"))
         grow = int(round((self.margin_m + self.foot_radius) / PROFILE_STEP_M))
         for i, world in enumerate(worlds):
-            prof = hurdle_profile(world, xy[i], float(yaw[i]), self.along, self._bars.get(world, self._bars_in))
+            bars = self._bars.get(world, lambda w: bar_boxes(w, self.max_top_m))
+            prof = hurdle_profile(world, xy[i], float(yaw[i]), self.along, bars)
             front = np.flatnonzero((prof != 0.0) & (self.along >= 0.0))
             if len(front):
                 first[i] = float(self.along[front[0]])
