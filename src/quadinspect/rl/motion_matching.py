@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 import torch
@@ -45,11 +45,14 @@ WALK_LEVEL_MPS = 0.5
 """Speed level of the ramp's start (m/s): the forward gait nearest it is a walk."""
 
 
-LABEL_SCALES = ("mean", "median")
+LabelScale = Literal["mean", "median"]
 """Statistics of the batch's squared nearest-code distances that set the soft labels' τ."""
+LABEL_SCALES: tuple[str, ...] = get_args(LabelScale)
 
 
-def soft_labels(z_e: torch.Tensor, codebook: torch.Tensor, temperature: float, scale: str = "mean") -> torch.Tensor:
+def soft_labels(
+    z_e: torch.Tensor, codebook: torch.Tensor, temperature: float, scale: LabelScale = "mean"
+) -> torch.Tensor:
     """[N, K] q_k ∝ exp(−‖z_e − e_k‖² / τ) over the codebook [K, D], τ = ``temperature`` × the batch's
     ``scale`` ("mean" or "median") squared distance to the nearest code (:meth:`MotionMatchingTeacher.act_soft`).
 
@@ -477,7 +480,9 @@ class MotionMatchingTeacher:
         return self.act_soft(obs, env)[0]
 
     @torch.no_grad()
-    def act_soft(self, obs, env, temperature: float = 1.0, scale: str = "mean") -> tuple[torch.Tensor, torch.Tensor]:
+    def act_soft(
+        self, obs, env, temperature: float = 1.0, scale: LabelScale = "mean"
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """(code indices [N], soft labels [N, K]): q_k ∝ exp(−‖z_e − e_k‖² / τ) with τ = ``temperature`` ×
         the batch's ``scale`` nearest-code distance (:func:`soft_labels`) — neighbouring codes that decode
         to nearly the same action share the label instead of one of them being "right"."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from quadinspect.rl.motion_matching import MotionMatchingConfig
+from quadinspect.rl.motion_matching import LabelScale, MotionMatchingConfig
 from quadinspect.tasks.navigation import NavigationConfig
 
 
@@ -91,7 +91,7 @@ class SkillPriorConfig:
     reached agreement 0.12 after 30 iterations; factor 1.0 made the labels nearly uniform (≈ 5.4 nats)
     and reached 0.16 after 75; 0.1 reached 0.29 after 250 — but that prior still does not walk to the
     target (0 of 30 held-out trials, argmax uses 15 codes and stands; sampled, it drifts at −0.2 m/s)."""
-    label_scale: Literal["mean", "median"] = "mean"
+    label_scale: LabelScale = "mean"
     """Which statistic of the batch's nearest-code distances τ scales with (``soft_labels`` in
     ``rl/motion_matching.py``). "mean" (the default, every shipped skill's) is blown up by the few envs
     whose latent lies far from every code: on hurdles (G3 primitive, 64 envs, leap teacher) the mean
