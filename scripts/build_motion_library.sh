@@ -12,7 +12,8 @@
 #   ROBOTS="a1" GAITS="walk run" scripts/build_motion_library.sh
 #
 # Captures go to runs/motions/capture/<robot>_<gait>.npz + .json report (not shipped). A capture
-# that is missing, fell or missed its commanded speed/yaw rate (report "within_tolerance") is left
+# that is missing, fell, missed its commanded speed/yaw rate (report "within_tolerance") or still holds
+# the start of its gait (report "steady_start") is left
 # out of the library and listed at the end. Per-robot gait parameters (crawl height, fast-run speed)
 # are command-line parameters of `motions capture` (PARAMS below), not code.
 set -euo pipefail
@@ -47,21 +48,25 @@ params() {
     # A1 slid sideways (0.6-0.9 m/s) at 0.50 h0 with the default timing; a longer, more supported cycle
     # keeps it straight, and 0.48 h0 keeps its Go2 clip under 0.24 m (0.5 h0 peaks at 0.2404 m).
     a1_crawl) echo "--params.body-height 0.48 --params.duty 0.65 --params.period 1.2 --params.swing-height 0.08" ;;
-    a1_fast_run) echo "--params.speed 3.0" ;;
-    spirit40_fast_run) echo "--params.speed 2.0" ;; # fell within 1.3 s at 2.5 and 3.0 m/s
-    laikago_fast_run) echo "--params.speed ${LAIKAGO_FAST_RUN:-2.0}" ;;
+    # The fast runs, Laikago's fast crawl and Spirit40's leap are recorded after 3 s of settling, not 1:
+    # after 1 s their first second still held the start (the capture report's steady_start; A1's fast
+    # run yawed ±2 rad/s and rode 6 cm high), and no policy tracked those clips from their first frame.
+    a1_fast_run) echo "--params.speed 3.0 --settle-s 3" ;;
+    spirit40_fast_run) echo "--params.speed 2.0 --settle-s 3" ;; # fell within 1.3 s at 2.5 and 3.0 m/s
+    laikago_fast_run) echo "--params.speed ${LAIKAGO_FAST_RUN:-2.0} --settle-s 3" ;;
+    spirit40_leap) echo "--settle-s 3" ;;
     # the fastest runs the shipped primitive tracks (6 of 6, untrained on them): Go2 2.35 and 1.86 m/s
     a1_flying_trot) echo "--params.speed 2.2" ;;
     spirit40_flying_trot) echo "--params.speed 1.8" ;;
     # at the default 0.5 h0 Laikago's Go2 clip peaks at 0.26 m; at 0.4 h0 0.238 m (0.68 m/s on Go2,
     # tracked 6 of 6); at 1.0 m/s (0.85 on Go2) it peaks at 0.27 m and the primitive tracks it 0 of 6
-    laikago_fast_crawl) echo "--params.body-height 0.4" ;;
+    laikago_fast_crawl) echo "--params.body-height 0.4 --settle-s 3" ;;
     *) echo "" ;;
   esac
 }
 
 ok_report() {
-  .venv/bin/python -c 'import json, sys; r = json.load(open(sys.argv[1])); sys.exit(r["fell"] or not r["within_tolerance"])' "$1"
+  .venv/bin/python -c 'import json, sys; r = json.load(open(sys.argv[1])); sys.exit(r["fell"] or not r["within_tolerance"] or not r.get("steady_start", True))' "$1"
 }
 
 mkdir -p "$CAPTURE" "$LIB"

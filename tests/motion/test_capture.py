@@ -92,3 +92,38 @@ def test_every_expert_performs_every_gait_for_10_s(name: str, gait: str) -> None
         assert r["airborne_fraction"] > 0.1 and r["hops"] >= 10
     else:
         assert abs(r["ratio"] - 1.0) <= 0.15, r
+
+
+def test_start_transient_ratio_tells_a_start_from_a_steady_cycle() -> None:
+    from quadinspect.motion.capture_report import START_TRANSIENT_LIMIT, start_transient_ratio
+
+    dt = 1 / 120
+    t = np.arange(0, 4, dt)
+    steady = np.stack([np.sin(2 * np.pi * 3 * t), 0.5 * np.cos(2 * np.pi * 3 * t), 0.2 * np.ones_like(t)], 1)
+    assert start_transient_ratio(steady, dt) == pytest.approx(1.0, abs=0.05)
+    start = steady.copy()
+    start[t < 0.6, 2] += 3.0  # the body still yawing hard in its first 0.6 s
+    assert start_transient_ratio(start, dt) > START_TRANSIENT_LIMIT
+    late = steady.copy()
+    late[(t > 2) & (t < 2.6), 2] += 3.0  # the same burst later is not the start
+    assert start_transient_ratio(late, dt) < START_TRANSIENT_LIMIT
+    assert np.isnan(start_transient_ratio(steady[:180], dt))  # 1.5 s: too short to tell
+
+
+def test_a_fast_run_recorded_too_soon_is_reported_unsteady(tmp_path: Path) -> None:
+    """A1's fast run 1 s after the start still swings its body (the library's first fast-run clips
+    did); after 3 s of settling it is in its cycle. The report says which, and the line says so."""
+    from quadinspect.motion.capture import GaitParams
+    from quadinspect.motion.capture_report import capture_summary_line
+
+    reports = {}
+    for settle in (1.0, 3.0):
+        out = tmp_path / f"s{settle:g}"
+        cfg = CaptureConfig(duration_s=3.0, settle_s=settle)
+        assert capture_command("a1", "fast_run", out, capture=cfg, params=GaitParams(speed_mps=3.0)) == 0
+        reports[settle] = json.loads((out / "a1_fast_run.json").read_text())
+    early, late = reports[1.0], reports[3.0]
+    assert early["within_tolerance"] and late["within_tolerance"]  # both at speed: speed alone cannot tell
+    assert early["steady_start"] is False and early["start_transient_ratio"] > 2.0
+    assert late["steady_start"] is True and late["start_transient_ratio"] < 1.3
+    assert "UNSTEADY START" in capture_summary_line(early) and "UNSTEADY" not in capture_summary_line(late)

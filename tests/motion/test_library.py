@@ -197,3 +197,18 @@ def test_recomputed_keypoints_are_a_fresh_copy_each_load_and_follow_a_rewritten_
     entry = {"file": "a1_walk.npz", "sha256": file_sha256(lib / "a1_walk.npz")}
     third = load_entry(lib, entry)
     np.testing.assert_allclose(third.keypoints[..., 0], second.keypoints[..., 0] + 1.0, atol=1e-5)
+
+
+def test_every_library_clip_starts_in_its_steady_cycle():
+    """No clip still holds the start of its gait (the capture's ``steady_start``, read on the Go2
+    clip): a policy is checked from each clip's first frame, and the fast runs recorded after 1 s of
+    settling could not be tracked from there (their first second turned the body 2.5–2.8× its steady
+    peak)."""
+    from quadinspect.motion.capture_report import START_TRANSIENT_LIMIT, start_transient_ratio
+
+    ratios = {
+        e["name"]: start_transient_ratio(load_library_clip(e["name"]).root_ang_vel, 1 / e["fps"])
+        for e in load_manifest()
+    }
+    unsteady = {n: round(r, 2) for n, r in ratios.items() if not r <= START_TRANSIENT_LIMIT}
+    assert not unsteady

@@ -250,6 +250,33 @@ def test_a_teacher_through_a_primitive_without_its_evaluation_warns(tmp_path):
         env.close()
 
 
+def test_the_teacher_leaves_the_fast_runs_out_unless_asked_and_then_only_the_tracked_ones():
+    """The shipped primitive tracks Spirit40's and Laikago's fast runs 6 of 6 and A1's 3 of 6 (its
+    eval.json); the teacher drives none of them by default (they cost every scenario's teacher 10–26
+    points), and with ``fast_runs`` only those the primitive tracks."""
+    import json
+
+    from quadinspect.policies.primitive import shipped_primitive_path
+    from quadinspect.rl.codebook_env import teacher_for
+    from quadinspect.rl.motion_matching import MotionMatchingConfig
+
+    rates = {
+        n: c["success_rate"]
+        for n, c in json.loads((shipped_primitive_path().parent / "eval.json").read_text())["clips"].items()
+    }
+    tracked = {n for n in ("a1_fast_run", "spirit40_fast_run", "laikago_fast_run") if rates[n] >= 0.9}
+    assert tracked == {"spirit40_fast_run", "laikago_fast_run"}
+    env = CodebookEnv(_env(n=2), _primitive())
+    try:
+        default = set(teacher_for(env.env, None).bank.names)
+        with_runs = set(teacher_for(env.env, None, MotionMatchingConfig(fast_runs=True)).bank.names)
+    finally:
+        env.close()
+    assert not {n for n in default if "fast_run" in n}
+    assert with_runs - default == tracked
+    assert "a1_walk" in default and "spirit40_run" in default
+
+
 def test_curriculum_levels_rise_on_arrival_fall_on_a_short_failure_and_pick_the_next_world():
     from quadinspect.tasks.navigation import CurriculumConfig
 

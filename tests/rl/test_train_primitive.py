@@ -413,3 +413,92 @@ def test_second_teacher_clips_without_a_second_teacher_are_refused(tiny_run: Pat
         assert train_student(cfg, tiny_run / "teacher" / "teacher.pt", resume=False, stop=flag) is not None
     finally:
         flag.restore()
+
+
+def _library_files(*names: str) -> list[str]:
+    from quadinspect.motion.library import library_dir
+
+    return [str(library_dir() / f"{n}.npz") for n in names]
+
+
+def test_a_teacher_is_evaluated_like_a_primitive_without_codes(tiny_run: Path, tmp_path: Path):
+    """``eval primitive --teacher``: the PPO teacher on the same episodes, eval.json marked as a
+    teacher's, no codes and so no codebook figure."""
+    out = tmp_path / "t"
+    rc = main(
+        ["eval", "primitive", "--teacher", str(tiny_run / "teacher" / "teacher.pt"), "--out", str(out)]
+        + ["--clip", *_library_files("a1_walk")]
+        + ["--episodes-per-clip", "2", "--max-seconds", "0.5", "--no-tsne"]
+    )
+    assert rc == 0
+    doc = json.loads((out / "eval.json").read_text())
+    assert doc["policy"] == "teacher" and doc["codes_in_use"] == 0 and doc["episodes"] == 2
+    assert set(doc["clips"]) == {"a1_walk"}
+    assert (out / "per_clip.png").is_file() and not (out / "codebook_usage.png").exists()
+
+
+@pytest.mark.parametrize("which", ["both", "primitive_as_teacher"])
+def test_bad_teacher_arguments_are_one_line_errors(tiny_run: Path, tmp_path: Path, capsys, which):
+    teacher, student = tiny_run / "teacher" / "teacher.pt", tiny_run / "student" / "student.pt"
+    args = ["--teacher", str(teacher), "--checkpoint", str(student)] if which == "both" else ["--teacher", str(student)]
+    rc = main(["eval", "primitive", *args, "--out", str(tmp_path / "e"), "--clip", *_library_files("a1_walk")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert ("not both" in err) if which == "both" else (str(student) in err and "actor_state_dict" in err)
+
+
+def test_the_teacher_acts_on_the_reference_and_the_student_on_the_current_pose():
+    """``base_pose``: what a teacher's (reference) and a student's (current) action is a residual on;
+    ``targets_to_actions`` inverts it (the DAgger label of a teacher's targets)."""
+    from quadinspect.tasks.imitation import ImitationEnv
+
+    env = ImitationEnv(ImitationConfig(num_envs=3, clips=CLIPS, sim=SimConfig(num_workers=0), start_uniform=True))
+    try:
+        env.step_targets(env.joint_pos.clone())  # off the reset pose: current and reference differ
+        ref_next = env.ref.joint_pos[env._row(env.frame + 1)]
+        assert torch.equal(env.base_pose("reference"), ref_next)
+        assert torch.equal(env.base_pose("current"), env.joint_pos)
+        assert not torch.allclose(ref_next, env.joint_pos)
+        a = torch.randn(3, 12)
+        targets = env.base_pose("reference") + env.cfg.action_scale * a
+        assert torch.allclose(env.targets_to_actions(targets, "reference"), a, atol=1e-5)
+        current = env.targets_to_actions(targets, "current")
+        assert torch.allclose(env.joint_pos + env.cfg.action_scale * current, targets, atol=1e-5)
+    finally:
+        env.close()
+
+
+def test_a_third_teacher_takes_its_clips_and_leaves_the_others_routed_as_before():
+    from quadinspect.rl.student import ClipRoutedTeacher
+    from quadinspect.tasks.imitation import ImitationEnv
+
+    clips = ("a1_walk", "a1_jump", "a1_run")
+    env = ImitationEnv(ImitationConfig(num_envs=3, clips=clips, sim=SimConfig(num_workers=0)))
+    try:
+        pair = ClipRoutedTeacher(_Constant(0.0), _Constant(1.0), env, ("a1_jump",))
+        three = ClipRoutedTeacher(pair, _Constant(2.0), env, ("a1_run",), "--dagger.third-teacher-clips")
+        env.clip[:] = torch.tensor([env.ref.names.index(n) for n in clips])
+        assert three(env.get_observations())[:, 0].tolist() == [0.0, 1.0, 2.0]
+        with pytest.raises(QuadinspectError, match="third-teacher-clips"):
+            ClipRoutedTeacher(pair, _Constant(2.0), env, ("a1_moonwalk",), "--dagger.third-teacher-clips")
+    finally:
+        env.close()
+
+
+def test_third_teacher_clips_are_checked_before_the_run(tiny_run: Path, tmp_path: Path):
+    from quadinspect.rl.student import train_student
+
+    teacher = str(tiny_run / "teacher" / "teacher.pt")
+    flag = StopFlag()
+    try:
+        cfg = _cfg(tmp_path / "a", student=1)
+        cfg.dagger.third_teacher_clips = ("a1_jump",)
+        with pytest.raises(QuadinspectError, match="needs --dagger.third-teacher"):
+            train_student(cfg, tiny_run / "teacher" / "teacher.pt", resume=False, stop=flag)
+        cfg = _cfg(tmp_path / "b", student=1)
+        cfg.dagger.second_teacher, cfg.dagger.second_teacher_clips = teacher, ("a1_jump",)
+        cfg.dagger.third_teacher, cfg.dagger.third_teacher_clips = teacher, ("a1_jump",)
+        with pytest.raises(QuadinspectError, match="second teacher's already"):
+            train_student(cfg, tiny_run / "teacher" / "teacher.pt", resume=False, stop=flag)
+    finally:
+        flag.restore()

@@ -54,7 +54,9 @@ class CaptureConfig:
     fps: float = 120.0
     """Clip frame rate (Hz), as in the paper."""
     settle_s: float = 1.0
-    """Time the gait runs before recording starts (s): the start from a stand is not part of the clip."""
+    """Time the gait runs before recording starts (s): the start from a stand is not part of the clip.
+    1 s suits the walks, trots and turns; the fast runs, the fast crawl and the leaps need about 3 s to
+    reach their steady cycle (the report's ``steady_start`` says when a clip still holds the start)."""
     seed: int = 0
     """Seed of the small random perturbation of the initial joint angles."""
     init_noise_rad: float = 0.02

@@ -17,6 +17,29 @@ if TYPE_CHECKING:
 SPEED_TOLERANCE = 0.15
 """Measured speed (or yaw rate) must be within this fraction of the command (issue 3)."""
 
+START_TRANSIENT_LIMIT = 1.8
+"""A clip whose first second turns the body faster than this many times its steady peak (see
+:func:`start_transient_ratio`) still carries the start of the gait. Measured on the 47 library clips
+captured after 1 s of settling: 0.8–1.6 for every steady gait; the fast runs 2.5–2.8 (A1's body yawed
+±2 rad/s and rode 6 cm high in its first 0.75 s, and no policy tracked the clip from its first frame
+while a specialist tracked it from 1.5 s on), Laikago's fast crawl 2.2, Spirit40's leap 2.1; with 3 s of
+settling the fast runs read 0.97–0.98."""
+
+
+def start_transient_ratio(ang_vel: np.ndarray, dt: float, head_s: float = 1.0, window_s: float = 0.25) -> float:
+    """Peak body angular rate of the first ``head_s`` over the 95th percentile of the later peaks, each
+    peak over a ``window_s`` window: ≈ 1 for a gait recorded in its steady cycle, well above 1 when the
+    recording starts in the controller's transient (``settle_s`` too short for the gait). NaN when the
+    clip is shorter than twice ``head_s``."""
+    w = np.linalg.norm(np.asarray(ang_vel, dtype=np.float64), axis=-1)
+    n = max(1, int(round(window_s / dt)))
+    head = int(round(head_s / window_s))
+    peaks = np.array([w[i : i + n].max() for i in range(0, len(w) - n + 1, n)])
+    if len(peaks) < 2 * head:
+        return float("nan")
+    steady = float(np.percentile(peaks[head:], 95))
+    return float(peaks[:head].max() / max(steady, 1e-6))
+
 
 def capture_report(
     robot: RobotSpec,
@@ -47,6 +70,7 @@ def capture_report(
     else:
         primary, commanded, measured, ratio, ok = _judge(gait, cmd, speed_cmd, along, cross, yaw_rate, airborne)
     fell = fell_at is not None
+    transient = start_transient_ratio(vel_log[:, 3:6], dt)
     return {
         "robot": robot.name,
         "gait": gait,
@@ -74,6 +98,8 @@ def capture_report(
         "airborne_fraction": airborne,
         "takeoffs": takeoffs,
         "flight_speed_mps": flight_vx,
+        "start_transient_ratio": transient,
+        "steady_start": bool(not transient > START_TRANSIENT_LIMIT),  # NaN (too short to tell) passes
     }
 
 
@@ -143,4 +169,10 @@ def capture_summary_line(report: dict) -> str:
             what += f", yaw rate {r['yaw_rate_rps']:+.2f} rad/s (ratio {r['yaw_ratio']:.2f})"
     state = f"FELL at {r['fall_time_s']:.2f} s" if r["fell"] else "upright"
     z = f"root z {r['root_height_min_m']:.3f}..{r['root_height_max_m']:.3f} m"
-    return f"{r['robot']} {r['gait']}: {r['duration_s']:.1f} s, {what}, {z}, {state}"
+    line = f"{r['robot']} {r['gait']}: {r['duration_s']:.1f} s, {what}, {z}, {state}"
+    if not r.get("steady_start", True):
+        line += (
+            f"; UNSTEADY START (first second turns {r['start_transient_ratio']:.1f}× the steady peak: "
+            "record later with a longer --settle-s)"
+        )
+    return line

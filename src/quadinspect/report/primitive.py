@@ -168,14 +168,18 @@ def learning_curves_figure(progress: dict[str, Path], path: Path) -> Path | None
     return _save(fig, path)
 
 
-def primitive_figures(directory: Path, progress: dict[str, Path] | None = None, tsne: bool = True) -> list[Path]:
-    """All figures of an evaluation directory (``eval.json`` + ``eval_raw.npz``)."""
+def primitive_figures(
+    directory: Path, progress: dict[str, Path] | None = None, tsne: bool = True, codebook: bool = True
+) -> list[Path]:
+    """All figures of an evaluation directory (``eval.json`` + ``eval_raw.npz``); ``codebook`` False
+    for a policy without codes (a teacher)."""
     directory = Path(directory)
     doc = json.loads((directory / "eval.json").read_text())
     out = [per_clip_figure(doc, directory / "per_clip.png")]
     with np.load(directory / "eval_raw.npz", allow_pickle=False) as z:
         raw = {k: z[k] for k in z.files}
-    out.append(codebook_figure(raw["code_counts"], directory / "codebook_usage.png"))
+    if codebook:
+        out.append(codebook_figure(raw["code_counts"], directory / "codebook_usage.png"))
     if tsne and len(raw["features"]) >= 20:
         out.append(tsne_figure(raw["features"], raw["feature_gaits"], directory / "tsne.png"))
     fps = 1.0 / float(raw["dt"])

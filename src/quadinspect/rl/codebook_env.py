@@ -161,6 +161,8 @@ def teacher_for(
         )
     clips = load_clips(ImitationConfig())
     skip = untracked_clips(path.parent / "eval.json", cfg.min_primitive_success, [n for n, _ in clips])
+    if not cfg.fast_runs:
+        skip |= {n for n, c in clips if c.gait == "fast_run"}
     bank = build_clip_bank(clips, env.sim.robot, env.dt, exclude=skip | set(cfg.exclude_clips))
     return MotionMatchingTeacher(net, bank, env.num_envs, offsets, env.dt, cfg)
 

@@ -39,6 +39,7 @@ def eval_primitive_command(
     clip: tuple[Path, ...] = (),
     cfg: Annotated[EvalConfig, tyro.conf.arg(name="")] = EvalConfig(),  # noqa: B008 - tyro reads the default
     progress: tuple[Path, ...] = (),
+    teacher: Path | None = None,
 ) -> int:
     """Evaluate a primitive on every library clip (or on --clip files): eval.json + figures.
 
@@ -49,7 +50,11 @@ def eval_primitive_command(
         cfg: Evaluation settings.
         progress: Training progress.jsonl files to draw learning curves from (default: the run's own,
             found next to the checkpoint, or the shipped curves).
+        teacher: Evaluate this PPO imitation teacher (``teacher.pt`` or ``model_<iter>.pt`` of a primitive
+            run's teacher stage) instead of a primitive, on the same episodes: what a specialist tracks
+            before it is distilled. No codes, so no codebook or t-SNE figure.
     """
+    from quadinspect.errors import QuadinspectError
     from quadinspect.policies.primitive import load_vqvae, shipped_primitive_path
     from quadinspect.report.primitive import primitive_figures
     from quadinspect.rl.evaluate import evaluate, vqvae_policy, write_json
@@ -57,7 +62,6 @@ def eval_primitive_command(
 
     _check_out_dir(out)
     for p in progress:  # before the (long) evaluation, not silently skipped in the figure afterwards
-        from quadinspect.errors import QuadinspectError
         from quadinspect.report.primitive import read_progress
 
         if not p.is_file():
@@ -68,21 +72,46 @@ def eval_primitive_command(
             raise QuadinspectError(f"--progress {e}") from None
         if not rows:
             raise QuadinspectError(f"--progress {p}: holds no progress rows")
-    net, meta = load_vqvae(checkpoint)
-    ckpt = Path(checkpoint) if checkpoint else shipped_primitive_path()
+    if teacher is not None:
+        if checkpoint is not None:
+            raise QuadinspectError("give --checkpoint (a primitive) or --teacher (a PPO teacher), not both")
+        policy, task = _teacher_for_eval(teacher)
+        ckpt, num_codes, label = teacher, 1, str(teacher)
+    else:
+        net, meta = load_vqvae(checkpoint)
+        ckpt = Path(checkpoint) if checkpoint else shipped_primitive_path()
+        policy, task, num_codes = vqvae_policy(net), ImitationConfig(**_task_fields(meta["task"])), net.cfg.num_codes
+        label = str(checkpoint) if checkpoint else "shipped: quadinspect/pretrained/primitive/primitive.pt"
     found = _progress_files(ckpt, progress)
-    task = ImitationConfig(**_task_fields(meta["task"]))
-    doc, raw = evaluate(vqvae_policy(net), task, cfg, tuple(str(c) for c in clip), net.cfg.num_codes)
-    doc["checkpoint"] = str(checkpoint) if checkpoint else "shipped: quadinspect/pretrained/primitive/primitive.pt"
+    doc, raw = evaluate(policy, task, cfg, tuple(str(c) for c in clip), num_codes)
+    doc["checkpoint"] = label
+    doc["policy"] = "teacher" if teacher is not None else "primitive"
     doc["config"] = dataclasses.asdict(cfg)
     # eval.json, eval_raw.npz and the figures drawn from them change together (fresh folder, swapped in).
     with staged_dir(out, "--out") as stage:
         write_json(stage / "eval.json", doc)
         save_npz(stage / "eval_raw.npz", compressed=True, **raw)
-        figs = primitive_figures(stage, found, tsne=cfg.tsne)
+        figs = primitive_figures(stage, found, tsne=cfg.tsne and teacher is None, codebook=teacher is None)
     _print_eval(doc)
     print(f"wrote {out / 'eval.json'} and {len(figs)} figures")
     return 0
+
+
+def _teacher_for_eval(path: Path):
+    """(policy, task config) of a PPO imitation teacher checkpoint, from the run config it records."""
+    from quadinspect.errors import QuadinspectError
+    from quadinspect.policies.checkpoint import load_checkpoint
+    from quadinspect.rl.evaluate import teacher_policy
+    from quadinspect.rl.primitive_config import PPOConfig
+    from quadinspect.tasks.imitation import ImitationConfig
+
+    d = load_checkpoint(path, ("actor_state_dict",))
+    run = d.get("config")
+    if not isinstance(run, dict) or not isinstance(run.get("task"), dict) or not isinstance(run.get("ppo"), dict):
+        raise QuadinspectError(f"--teacher {path}: records no run config (task, ppo); not a primitive run's teacher")
+    names = {f.name for f in dataclasses.fields(PPOConfig)}
+    ppo = PPOConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in run["ppo"].items() if k in names})
+    return teacher_policy(path, ppo), ImitationConfig(**_task_fields(run["task"]))
 
 
 def _check_out_dir(out: Path) -> None:

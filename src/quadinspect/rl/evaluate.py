@@ -87,6 +87,22 @@ def vqvae_policy(net) -> Policy:
     return act
 
 
+def teacher_policy(path: Path, ppo) -> Policy:
+    """Policy of a PPO imitation teacher (``teacher.pt``): target = reference's next frame + action_scale ·
+    actor mean, as it acts in training and as DAgger labels with it. The actor is built on the
+    evaluation's own env at the first step (rsl-rl sizes it from the observations)."""
+    from quadinspect.rl.teacher import load_teacher_actor
+
+    actor: list[torch.nn.Module] = []
+
+    def act(env: ImitationEnv, obs) -> tuple[torch.Tensor, None, None]:
+        if not actor:
+            actor.append(load_teacher_actor(path, env, ppo))
+        return env.base_pose("reference") + env.cfg.action_scale * actor[0](obs), None, None
+
+    return act
+
+
 def evaluate(
     policy: Policy,
     task: ImitationConfig,

@@ -125,6 +125,13 @@ class MotionMatchingConfig:
     """Leave out clips the primitive completes in fewer than this share of its evaluation episodes
     (``eval.json`` beside the primitive checkpoint; all clips when there is none): a clip it cannot track
     only makes the teacher fall (the shipped primitive: A1 and Spirit40 fast runs, 0/6)."""
+    fast_runs: bool = False
+    """Let the teacher drive the ``fast_run`` clips the primitive tracks. Off: the shipped primitive
+    tracks Spirit40's (2.07 m/s) and Laikago's (1.69 m/s) fast runs 6 of 6 from their first frames (A1's
+    3.19 m/s 3 of 6) since they were recorded in their steady cycle, but entered from the other gaits
+    and steered they fall. 50 held-out trials (seed 1) of each scenario's teacher, without / with them:
+    holes 94 / 68% (0 / 10 falls), cubes (rays) 78 / 60% (13 falls), rough (stall cue) 68 / 54% (11
+    falls); flat at v* 2.5–3 (40) 100 / 90% (0 / 4 falls)."""
     exclude_clips: tuple[str, ...] = ("laikago_run", "a1_run")
     """Library clips the teacher never uses, by name (besides those the primitive does not track; names
     not in the library are ignored). Laikago's run: the primitive tracks it from frame 0 (6/6), but

@@ -74,6 +74,11 @@ class DAggerConfig:
     Laikago's run 6 → 0; ``docs/skill_log.md``, fourteenth session)."""
     second_teacher_clips: tuple[str, ...] = ()
     """Library clip names the ``second_teacher`` labels (each must be in the run's clip set)."""
+    third_teacher: str = ""
+    """A third specialist, as ``second_teacher``, for ``third_teacher_clips`` (none of them the second's):
+    e.g. the leaps by one specialist and the fast runs by another, each trained on its clips alone."""
+    third_teacher_clips: tuple[str, ...] = ()
+    """Library clip names the ``third_teacher`` labels."""
 
 
 @dataclass(kw_only=True)

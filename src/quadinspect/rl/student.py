@@ -147,14 +147,19 @@ class ClipRoutedTeacher(torch.nn.Module):
     """Two frozen imitation teachers, each labelling the envs that play its clips: ``second`` those of
     ``clips`` (by library name), ``main`` every other one (:attr:`DAggerConfig.second_teacher`)."""
 
-    def __init__(self, main: torch.nn.Module, second: torch.nn.Module, env: ImitationEnv, clips: tuple[str, ...]):
+    def __init__(
+        self,
+        main: torch.nn.Module,
+        second: torch.nn.Module,
+        env: ImitationEnv,
+        clips: tuple[str, ...],
+        flag: str = "--dagger.second-teacher-clips",
+    ):
         super().__init__()
         names = env.ref.names
         unknown = sorted(set(clips) - set(names))
         if not clips or unknown:
-            raise QuadinspectError(
-                f"--dagger.second-teacher-clips must name clips of the run's set; not in it: {unknown or 'none given'}"
-            )
+            raise QuadinspectError(f"{flag} must name clips of the run's set; not in it: {unknown or 'none given'}")
         self.main, self.second, self.env = main, second, env
         self.register_buffer("routed", torch.tensor([n in clips for n in names]))
         """[C] bool: clip c is labelled by ``second``."""
@@ -171,8 +176,8 @@ class ClipRoutedTeacher(torch.nn.Module):
 def _setup(
     cfg: PrimitiveTrainConfig, teacher_path: Path, env: ImitationEnv
 ) -> tuple[torch.nn.Module, VQVAEPolicy, torch.optim.Optimizer]:
-    """The frozen teacher actor (routed with ``--dagger.second-teacher``), a fresh student with the
-    teacher's normaliser, the student's optimiser."""
+    """The frozen teacher actor (routed with ``--dagger.second-teacher`` / ``--dagger.third-teacher``), a
+    fresh student with the teacher's normaliser, the student's optimiser."""
     teacher = load_teacher_actor(teacher_path, env, cfg.ppo)
     student = make_student(cfg, env)
     # The student reads the same observations as the teacher's actor: reuse its normaliser.
@@ -190,6 +195,14 @@ def _setup(
             raise QuadinspectError("--dagger.second-teacher-clips needs --dagger.second-teacher")
         second = load_teacher_actor(Path(dc.second_teacher), env, cfg.ppo)
         teacher = ClipRoutedTeacher(teacher, second, env, tuple(dc.second_teacher_clips))
+    if dc.third_teacher or dc.third_teacher_clips:
+        if not dc.third_teacher:
+            raise QuadinspectError("--dagger.third-teacher-clips needs --dagger.third-teacher")
+        if both := sorted(set(dc.second_teacher_clips) & set(dc.third_teacher_clips)):
+            raise QuadinspectError(f"--dagger.third-teacher-clips: {both} are the second teacher's already")
+        third = load_teacher_actor(Path(dc.third_teacher), env, cfg.ppo)
+        # routed on top of the (main, second) pair: its clips go to it, every other env as before
+        teacher = ClipRoutedTeacher(teacher, third, env, tuple(dc.third_teacher_clips), "--dagger.third-teacher-clips")
     return teacher, student, opt
 
 
@@ -248,8 +261,7 @@ def _collect(
         teacher_driven = torch.rand(n, generator=gen) < beta
         for _ in range(n_steps):
             t_mean = teacher(obs)  # deterministic teacher action (residual on the reference)
-            ref_next = env.ref.joint_pos[env._row(env.frame + 1)]
-            t_targets = ref_next + env.cfg.action_scale * t_mean
+            t_targets = env.base_pose("reference") + env.cfg.action_scale * t_mean
             label = env.targets_to_actions(t_targets, "current")
             s_action, idx, _ = student(obs["proprio"], obs["reference"])
             codes.append(idx)

@@ -304,21 +304,20 @@ class ImitationEnv:
 
     def action_base(self) -> torch.Tensor:
         """[N, 12] what the scaled action is added to under ``cfg.action_base``."""
-        if self.cfg.action_base == "current":
+        return self.base_pose(self.cfg.action_base)
+
+    def base_pose(self, base: ActionBase) -> torch.Tensor:
+        """[N, 12] the joint angles an action of parameterisation ``base`` is a residual on, now:
+        the current pose, the reference's next frame, or the stand."""
+        if base == "current":
             return self.joint_pos
-        if self.cfg.action_base == "reference":
+        if base == "reference":
             return self.ref.joint_pos[self._row(self.frame + 1)]
         return self.stand.expand(self.num_envs, -1)
 
     def targets_to_actions(self, targets: torch.Tensor, base: ActionBase) -> torch.Tensor:
         """Express PD targets as actions of parameterisation ``base`` in the current state (DAgger labels)."""
-        if base == "current":
-            b = self.joint_pos
-        elif base == "reference":
-            b = self.ref.joint_pos[self._row(self.frame + 1)]
-        else:
-            b = self.stand.expand(self.num_envs, -1)
-        return (targets - b) / self.cfg.action_scale
+        return (targets - self.base_pose(base)) / self.cfg.action_scale
 
     def step_targets(self, targets: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Advance one policy step with PD ``targets`` directly (rad); see :meth:`step`."""
