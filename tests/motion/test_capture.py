@@ -50,6 +50,7 @@ def test_fall_is_reported_not_raised(tmp_path: Path) -> None:
     assert capture_command("a1", "walk", tmp_path, capture=cfg) == 1
     report = json.loads((tmp_path / "a1_walk.json").read_text())
     assert report["fell"] is True and report["config"] == asdict(cfg)  # the report records the resolved config
+    assert report["start_transient_ratio"] is None and report["steady_start"]  # too short to tell: no NaN in JSON
 
 
 def test_bad_arguments_raise_user_errors(tmp_path: Path) -> None:

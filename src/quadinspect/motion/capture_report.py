@@ -70,7 +70,8 @@ def capture_report(
     else:
         primary, commanded, measured, ratio, ok = _judge(gait, cmd, speed_cmd, along, cross, yaw_rate, airborne)
     fell = fell_at is not None
-    transient = start_transient_ratio(vel_log[:, 3:6], dt)
+    transient: float | None = start_transient_ratio(vel_log[:, 3:6], dt)
+    transient = transient if np.isfinite(transient) else None  # too short to tell (JSON has no NaN)
     return {
         "robot": robot.name,
         "gait": gait,
@@ -99,7 +100,7 @@ def capture_report(
         "takeoffs": takeoffs,
         "flight_speed_mps": flight_vx,
         "start_transient_ratio": transient,
-        "steady_start": bool(not transient > START_TRANSIENT_LIMIT),  # NaN (too short to tell) passes
+        "steady_start": transient is None or transient <= START_TRANSIENT_LIMIT,
     }
 
 
