@@ -76,7 +76,7 @@ def eval_primitive_command(
         if checkpoint is not None:
             raise QuadinspectError("give --checkpoint (a primitive) or --teacher (a PPO teacher), not both")
         policy, task = _teacher_for_eval(teacher)
-        ckpt, num_codes, label = teacher, 1, str(teacher)
+        ckpt, num_codes, label = teacher, 0, str(teacher)  # no codebook
     else:
         net, meta = load_vqvae(checkpoint)
         ckpt = Path(checkpoint) if checkpoint else shipped_primitive_path()

@@ -145,7 +145,8 @@ def train_student(cfg: PrimitiveTrainConfig, teacher_path: Path, resume: bool, s
 
 class ClipRoutedTeacher(torch.nn.Module):
     """Two frozen imitation teachers, each labelling the envs that play its clips: ``second`` those of
-    ``clips`` (by library name), ``main`` every other one (:attr:`DAggerConfig.second_teacher`)."""
+    ``clips`` (by library name), ``main`` every other one (:attr:`DAggerConfig.second_teacher`); a third
+    specialist routes on top of such a pair, with the pair as its ``main``."""
 
     def __init__(
         self,
@@ -190,19 +191,19 @@ def _setup(
     student.encoder.requires_grad_(not cfg.dagger.freeze_encoder)
     opt = torch.optim.Adam([p for m in trained for p in m.parameters()], lr=cfg.dagger.learning_rate)
     dc = cfg.dagger
-    if dc.second_teacher or dc.second_teacher_clips:
-        if not dc.second_teacher:
-            raise QuadinspectError("--dagger.second-teacher-clips needs --dagger.second-teacher")
-        second = load_teacher_actor(Path(dc.second_teacher), env, cfg.ppo)
-        teacher = ClipRoutedTeacher(teacher, second, env, tuple(dc.second_teacher_clips))
-    if dc.third_teacher or dc.third_teacher_clips:
-        if not dc.third_teacher:
-            raise QuadinspectError("--dagger.third-teacher-clips needs --dagger.third-teacher")
-        if both := sorted(set(dc.second_teacher_clips) & set(dc.third_teacher_clips)):
-            raise QuadinspectError(f"--dagger.third-teacher-clips: {both} are the second teacher's already")
-        third = load_teacher_actor(Path(dc.third_teacher), env, cfg.ppo)
-        # routed on top of the (main, second) pair: its clips go to it, every other env as before
-        teacher = ClipRoutedTeacher(teacher, third, env, tuple(dc.third_teacher_clips), "--dagger.third-teacher-clips")
+    if both := sorted(set(dc.second_teacher_clips) & set(dc.third_teacher_clips)):
+        raise QuadinspectError(f"--dagger.third-teacher-clips: {both} are the second teacher's already")
+    # each specialist routed on top of the teachers before it: its clips go to it, every other env as before
+    for which, path, clips in (
+        ("second", dc.second_teacher, dc.second_teacher_clips),
+        ("third", dc.third_teacher, dc.third_teacher_clips),
+    ):
+        if not (path or clips):
+            continue
+        if not path:
+            raise QuadinspectError(f"--dagger.{which}-teacher-clips needs --dagger.{which}-teacher")
+        specialist = load_teacher_actor(Path(path), env, cfg.ppo)
+        teacher = ClipRoutedTeacher(teacher, specialist, env, tuple(clips), f"--dagger.{which}-teacher-clips")
     return teacher, student, opt
 
 
