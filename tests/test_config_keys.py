@@ -144,3 +144,21 @@ def test_committed_configs_and_checkpoints_give_todays_pd_and_physics(path: Path
     up = upgrade_keys(sim, SimConfig)
     assert PDConfig(**up["pd"]) == PDConfig()
     assert PhysicsConfig(**up["physics"]) == PhysicsConfig()
+
+
+def test_flat_config_from_record_restores_tuples_and_old_names() -> None:
+    """Saved records (lists for tuples, an old unit-less name) rebuild the same configs."""
+    from quadinspect.config_keys import flat_config_from_record
+    from quadinspect.policies.vqvae import VQVAEConfig
+
+    net = VQVAEConfig()
+    rec = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(net).items()}
+    assert any(isinstance(v, list) for v in rec.values())
+    back = flat_config_from_record(VQVAEConfig, rec)
+    assert back == net and all(not isinstance(v, list) for v in dataclasses.asdict(back).values())
+    rays = dataclasses.asdict(RayRingConfig(max_range_m=7.5))
+    rays["max_range"] = rays.pop("max_range_m")
+    assert flat_config_from_record(RayRingConfig, rays) == RayRingConfig(max_range_m=7.5)
+    with pytest.raises(QuadinspectError, match="not_a_field"):
+        flat_config_from_record(RayRingConfig, dict(rays, not_a_field=1))
+    assert flat_config_from_record(RayRingConfig, dict(rays, not_a_field=1), drop_unknown=True).max_range_m == 7.5

@@ -123,3 +123,16 @@ def upgrade_keys(record: Mapping[str, Any], cls: type) -> dict[str, Any]:
         elif (sub := _config_class(hint)) is not None:
             out[f.name] = upgrade_keys(value, sub)
     return out
+
+
+def flat_config_from_record(cls: type, record: Mapping[str, Any], *, drop_unknown: bool = False) -> Any:
+    """An instance of the flat config dataclass ``cls`` from its saved ``asdict`` record: old field
+    names upgraded and JSON/YAML lists back to the tuples the configs hold. Unknown keys are an error
+    (a record of another class), unless ``drop_unknown`` (a record from a newer or older version whose
+    extra fields do not matter to the reader). Nested config fields are the caller's to rebuild."""
+    rec = upgrade_keys(record, cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(rec) - names)
+    if unknown and not drop_unknown:
+        raise QuadinspectError(f"{cls.__name__} record has fields it does not know: {', '.join(unknown)}")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in rec.items() if k in names})

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from quadinspect.config_keys import upgrade_keys
+from quadinspect.config_keys import flat_config_from_record, upgrade_keys
 from quadinspect.errors import QuadinspectError
 from quadinspect.mission.controllers import Command, MissionSim, Observation
 from quadinspect.mission.learned_step import EXTERO, observation_np, onnx_step
@@ -61,7 +61,7 @@ def sensor_config_from_record(rec: dict[str, Any] | None) -> SensorConfig:
         r = rec.get(key)
         if r is None:
             return None
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in r.items()})
+        return flat_config_from_record(cls, r)
 
     return SensorConfig(
         height_map=sub(HeightMapConfig, "height_map"),

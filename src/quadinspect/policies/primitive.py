@@ -16,6 +16,7 @@ from pathlib import Path
 
 import torch
 
+from quadinspect.config_keys import flat_config_from_record
 from quadinspect.errors import QuadinspectError
 from quadinspect.policies.checkpoint import load_checkpoint
 from quadinspect.policies.vqvae import VQVAEConfig, VQVAEPolicy
@@ -38,7 +39,10 @@ def load_vqvae(path: str | Path | None = None) -> tuple[VQVAEPolicy, dict]:
     d = load_checkpoint(path, ("student_state_dict",))
     if d.get("kind") != PRIMITIVE_KIND:
         raise QuadinspectError(f"{path}: not a primitive checkpoint (kind {d.get('kind')!r})")
-    cfg = VQVAEConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in d["vqvae"].items()})
+    try:
+        cfg = flat_config_from_record(VQVAEConfig, d["vqvae"])
+    except (QuadinspectError, TypeError, AttributeError) as e:
+        raise QuadinspectError(f"{path}: its network record is not a VQ-VAE config ({e})") from e
     net = VQVAEPolicy(cfg, int(d["proprio_dim"]), int(d["reference_dim"]))
     try:
         net.load_state_dict(d["student_state_dict"])

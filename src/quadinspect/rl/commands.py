@@ -99,6 +99,7 @@ def eval_primitive_command(
 
 def _teacher_for_eval(path: Path):
     """(policy, task config) of a PPO imitation teacher checkpoint, from the run config it records."""
+    from quadinspect.config_keys import flat_config_from_record
     from quadinspect.errors import QuadinspectError
     from quadinspect.policies.checkpoint import load_checkpoint
     from quadinspect.rl.evaluate import teacher_policy
@@ -109,8 +110,7 @@ def _teacher_for_eval(path: Path):
     run = d.get("config")
     if not isinstance(run, dict) or not isinstance(run.get("task"), dict) or not isinstance(run.get("ppo"), dict):
         raise QuadinspectError(f"--teacher {path}: records no run config (task, ppo); not a primitive run's teacher")
-    names = {f.name for f in dataclasses.fields(PPOConfig)}
-    ppo = PPOConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in run["ppo"].items() if k in names})
+    ppo = flat_config_from_record(PPOConfig, run["ppo"], drop_unknown=True)
     return teacher_policy(path, ppo), ImitationConfig(**_task_fields(run["task"]))
 
 
