@@ -6,8 +6,10 @@
 # encoder anchored as stages F–G3 (decoder at weight 12 as G3). The 47-clip library. Run from the repo root.
 set -e
 P=src/quadinspect/pretrained/primitive/primitive.pt
-G=runs/primitive/routed4
-A=$G/anchors
+# G, ANCHORS and ANCHOR_W override the run folder, the anchors' folder and the decoder anchor's weight
+# (stage G5's recipe runs this one with weight 48).
+G=${G:-runs/primitive/routed4}
+A=${ANCHORS:-$G/anchors}
 LEAPS="a1_leap laikago_leap spirit40_leap a1_high_leap spirit40_high_leap laikago_fast_crawl"
 RUNS="a1_fast_run spirit40_fast_run laikago_fast_run"
 mkdir -p $A $G/teacher
@@ -29,7 +31,7 @@ fi
 CLIPS=$(.venv/bin/python -c "from quadinspect.motion.library import load_manifest; print(' '.join(e['name'] for e in load_manifest()))")
 .venv/bin/quadinspect train primitive --out $G --resume --teacher-iterations 700 --student-iterations ${ITERS:-400} \
   --task.incline-share 0.5 --task.incline-deg-range 2 15 --task.incline-planes 16 --task.clips $CLIPS \
-  --student-init $P --dagger.freeze-codebook --dagger.anchor $A/anchor.npz --dagger.anchor-weight 12 \
+  --student-init $P --dagger.freeze-codebook --dagger.anchor $A/anchor.npz --dagger.anchor-weight ${ANCHOR_W:-12} \
   --dagger.encoder-anchor $A/encoder_anchor.npz --dagger.encoder-anchor-weight 4 \
   --dagger.second-teacher checkpoints/primitive/leap_teacher_v2/teacher.pt --dagger.second-teacher-clips $LEAPS \
   --dagger.third-teacher checkpoints/primitive/fastrun_teacher_v1/teacher.pt --dagger.third-teacher-clips $RUNS
