@@ -179,6 +179,10 @@ def test_short_mission_on_a_30m_site_runs_with_the_skill_policy(controller) -> N
     t = controller.timing()
     assert t["calls"] >= 300 and set(t["per_call_ms"]) == {"inputs", "network", "decode"}
     assert rec["timing"]["controller_parts"] == t  # the controller's own split lands in mission.json
+    # ... and so do its weights and the primitive that decoded them
+    about = rec["controller_detail"]
+    assert about["checkpoint"] == str(controller.checkpoint)
+    assert about["primitive_fingerprint"] == controller.primitive.fingerprint()
 
 
 PRIOR = Path(__file__).resolve().parents[2] / "checkpoints/skill/flat_v4/prior/prior.pt"

@@ -276,6 +276,7 @@ class SkillController:
             "checkpoint": str(self.checkpoint),
             "iteration": self.iteration,
             "primitive": self.primitive.meta.get("kind", "quadinspect.primitive"),
+            "primitive_fingerprint": self.primitive.fingerprint(),
             "codes": "sampled" if self.sample else "argmax",
             "backend": self.backend,
             "history": self.history_len,

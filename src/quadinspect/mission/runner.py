@@ -260,6 +260,12 @@ def run_mission(
         "first_controller_error": mission.first_error,
     }
     record["timing"]["setup_s"] = round(timer.s.get("setup_s", 0.0), 3)
+    about = getattr(controller, "describe", None)  # a learned controller names its weights and primitive
+    if callable(about):
+        try:
+            record["controller_detail"] = about()
+        except Exception as e:  # as for timing(): the record survives a broken describe()
+            record["controller_detail"] = {"error": f"{type(e).__name__}: {e}"[:200]}
     split = getattr(controller, "timing", None)  # a controller that times its own parts says so here
     if callable(split):
         try:

@@ -1,15 +1,62 @@
-out: runs/primitive/incline_v5
+out: runs/primitive/routed5
 teacher_iterations: 700
-student_iterations: 300
+student_iterations: 400
 save_every: 50
 keep: 2
-teacher_init: checkpoints/primitive/v4/teacher/teacher.pt
-student_init: runs/prim_d2/hybrid.pt
+teacher_init: ''
+student_init: checkpoints/primitive/stage_e/primitive.pt  # the shipped stage E, which this stage (F) fine-tuned
 seed: 0
 task:
   num_envs: 256
   library: ''
-  clips: []
+  clips:
+  - a1_backward
+  - a1_crawl
+  - a1_fast_crawl
+  - a1_fast_run
+  - a1_flying_trot
+  - a1_high_leap
+  - a1_high_step
+  - a1_jump
+  - a1_leap
+  - a1_run
+  - a1_side_left
+  - a1_side_right
+  - a1_spin
+  - a1_spin_cw
+  - a1_turn_left
+  - a1_turn_right
+  - a1_walk
+  - laikago_backward
+  - laikago_crawl
+  - laikago_fast_crawl
+  - laikago_fast_run
+  - laikago_high_step
+  - laikago_jump
+  - laikago_leap
+  - laikago_run
+  - laikago_side_left
+  - laikago_side_right
+  - laikago_spin
+  - laikago_spin_cw
+  - laikago_turn_left
+  - laikago_turn_right
+  - laikago_walk
+  - spirit40_backward
+  - spirit40_fast_run
+  - spirit40_flying_trot
+  - spirit40_high_leap
+  - spirit40_high_step
+  - spirit40_jump
+  - spirit40_leap
+  - spirit40_run
+  - spirit40_side_left
+  - spirit40_side_right
+  - spirit40_spin
+  - spirit40_spin_cw
+  - spirit40_turn_left
+  - spirit40_turn_right
+  - spirit40_walk
   clip_files: []
   ref_offsets_s:
   - 0.01
@@ -89,10 +136,23 @@ dagger:
   beta_iterations: 150
   freeze_codebook: true
   freeze_encoder: false
-  anchor: runs/prim_d2/anchor.npz
-  anchor_weight: 4.0
-  encoder_anchor: runs/prim_d2/enc_anchor.npz
+  anchor: runs/primitive/routed4/anchors/anchor.npz
+  anchor_weight: 48.0
+  encoder_anchor: runs/primitive/routed4/anchors/encoder_anchor.npz
   encoder_anchor_weight: 4.0
+  second_teacher: checkpoints/primitive/leap_teacher_v2/teacher.pt
+  second_teacher_clips:
+  - a1_leap
+  - laikago_leap
+  - spirit40_leap
+  - a1_high_leap
+  - spirit40_high_leap
+  - laikago_fast_crawl
+  third_teacher: checkpoints/primitive/fastrun_teacher_v1/teacher.pt
+  third_teacher_clips:
+  - a1_fast_run
+  - spirit40_fast_run
+  - laikago_fast_run
 vqvae:
   encoder_hidden:
   - 256

@@ -1,5 +1,5 @@
-out: runs/skill/holes_v38_focus
-primitive: ''
+out: runs/skill/holes_v46_g5
+primitive: checkpoints/primitive/routed_v5/primitive.pt
 save_every: 25
 keep: 30
 seed: 0
@@ -84,7 +84,7 @@ task:
     step: 0.1
     demote_below: 0.5
 prior:
-  iterations: 200
+  iterations: 100
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
@@ -103,7 +103,7 @@ prior:
   label_scale: median
   spin_label_weight: 1.0
   ema_decay: 0.0
-  target_features: true
+  target_features: false
   target_features_lr: 0.001
   teacher:
     spin_bearing_rad: 0.9
@@ -121,6 +121,7 @@ prior:
     resync_every_step: false
     anchor_lead_s: 0.0
     min_primitive_success: 0.9
+    fast_runs: false
     exclude_clips:
     - laikago_run
     - a1_run
@@ -149,7 +150,7 @@ prior:
     stall_walk_progress_m: 0.3
     use_turn_clips: false
     approach_walk_m: 0.0
-  init_checkpoint: checkpoints/skill/holes_v33_beta09/prior/checkpoints/model_100.pt
+  init_checkpoint: checkpoints/skill/holes_v38_focus/prior/checkpoints/model_200.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
