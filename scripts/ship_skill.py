@@ -29,6 +29,7 @@ import yaml
 from quadinspect.errors import QuadinspectError
 from quadinspect.fileio import save_npz, write_json, write_text
 from quadinspect.policies.checkpoint import load_checkpoint
+from quadinspect.policies.primitive import shipped_primitive_path
 from quadinspect.policies.shipped_skills import SKILL_FILE, checkpoint_label, shipped_skills_dir
 from quadinspect.report.skill import skill_figures
 from quadinspect.rl.codebook_env import PRIMITIVE_KEY, SKILL_WEIGHT_KEYS
@@ -198,9 +199,10 @@ def ship(name: str, cfg: ShipConfig) -> Path:
         write_json(stage_dir / "eval.json", doc)
         save_npz(stage_dir / "eval_raw.npz", compressed=True, **raw)
         skill_figures(stage_dir)
-        # from the source checkpoint (same weights), so the ONNX metadata names where they came from
+        # from the source checkpoint (same weights), so the ONNX metadata names where they came from, and
+        # through the shipped primitive, as evaluated (the checkpoint may record a run folder's copy of it)
         with contextlib.chdir(REPO):  # so the metadata records the checkpoint relative to the repository
-            onnx = export_skill(Path(_rel(cfg.checkpoint)), stage_dir / "onnx")
+            onnx = export_skill(Path(_rel(cfg.checkpoint)), stage_dir / "onnx", shipped_primitive_path())
         write_text(stage_dir / "README.md", _readme(name, links[0], doc, links, onnx, cfg))
     except BaseException:
         shutil.rmtree(stage_dir, ignore_errors=True)
