@@ -182,3 +182,21 @@ def test_a_choice_outside_its_set_is_refused_at_parse_time(flag, tmp_path, capsy
     """These were free strings: 'foo' was an AttributeError/KeyError deep inside, or (schedule) silently fixed."""
     rc, o, err = cli(["train", "primitive", "--out", tmp_path / "run", *TINY_PRIMITIVE, flag, "foo"], capsys)
     assert_clean_error(rc, err, flag)
+
+
+@pytest.mark.parametrize("damage", ["no_vqvae", "vqvae_not_a_dict", "unknown_field"])
+def test_a_primitive_whose_network_record_is_damaged_is_a_clean_error(damage, tmp_path):
+    from quadinspect.errors import QuadinspectError
+    from quadinspect.policies.primitive import load_vqvae
+
+    d = load_checkpoint(shipped_primitive_path())
+    if damage == "no_vqvae":
+        del d["vqvae"]
+    elif damage == "vqvae_not_a_dict":
+        d["vqvae"] = [1, 2]
+    else:
+        d["vqvae"] = dict(d["vqvae"], not_a_field=3)
+    p = tmp_path / "damaged.pt"
+    torch.save(d, p)
+    with pytest.raises(QuadinspectError, match="damaged.pt"):
+        load_vqvae(p)

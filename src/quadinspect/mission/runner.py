@@ -220,6 +220,18 @@ class _Mission:
         self.sample()
 
 
+def _controller_says(controller: Controller, method: str) -> Any:
+    """``controller.method()`` for the mission record, None where the controller has no such method; a
+    broken one leaves an error entry instead of costing the mission's record."""
+    fn = getattr(controller, method, None)
+    if not callable(fn):
+        return None
+    try:
+        return fn()
+    except Exception as e:
+        return {"error": f"{type(e).__name__}: {e}"[:200]}
+
+
 def run_mission(
     world: World,
     waypoints: np.ndarray,
@@ -260,16 +272,9 @@ def run_mission(
         "first_controller_error": mission.first_error,
     }
     record["timing"]["setup_s"] = round(timer.s.get("setup_s", 0.0), 3)
-    about = getattr(controller, "describe", None)  # a learned controller names its weights and primitive
-    if callable(about):
-        try:
-            record["controller_detail"] = about()
-        except Exception as e:  # as for timing(): the record survives a broken describe()
-            record["controller_detail"] = {"error": f"{type(e).__name__}: {e}"[:200]}
-    split = getattr(controller, "timing", None)  # a controller that times its own parts says so here
-    if callable(split):
-        try:
-            record["timing"]["controller_parts"] = split()
-        except Exception as e:  # a broken timing() must not cost the mission's record
-            record["timing"]["controller_parts"] = {"error": f"{type(e).__name__}: {e}"[:200]}
+    # what a controller says of itself: a learned one names its weights and primitive, and times its parts
+    if (detail := _controller_says(controller, "describe")) is not None:
+        record["controller_detail"] = detail
+    if (split := _controller_says(controller, "timing")) is not None:
+        record["timing"]["controller_parts"] = split
     return MissionResult(record=record, trajectory=trajectory)

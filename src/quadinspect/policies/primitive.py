@@ -39,9 +39,11 @@ def load_vqvae(path: str | Path | None = None) -> tuple[VQVAEPolicy, dict]:
     d = load_checkpoint(path, ("student_state_dict",))
     if d.get("kind") != PRIMITIVE_KIND:
         raise QuadinspectError(f"{path}: not a primitive checkpoint (kind {d.get('kind')!r})")
+    if not isinstance(d.get("vqvae"), dict):
+        raise QuadinspectError(f"{path}: records no VQ-VAE config ('vqvae'); not a primitive checkpoint")
     try:
         cfg = flat_config_from_record(VQVAEConfig, d["vqvae"])
-    except (QuadinspectError, TypeError, AttributeError) as e:
+    except (QuadinspectError, TypeError) as e:
         raise QuadinspectError(f"{path}: its network record is not a VQ-VAE config ({e})") from e
     net = VQVAEPolicy(cfg, int(d["proprio_dim"]), int(d["reference_dim"]))
     try:
