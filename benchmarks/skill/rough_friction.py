@@ -24,19 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from quadinspect.sim.config import SKILL_FRICTION_RANGE
-from quadinspect.terrain.rough import RoughSpace
+from quadinspect.terrain.rough import RoughSpace, friction_margin
 
 SLOPE_BANDS = ((0.0, 5.0), (5.0, 10.0), (10.0, 15.0001))
 """Incline bands (deg)."""
 RATIO_BANDS = ((0.0, 1.0), (1.0, 1.5), (1.5, 2.0), (2.0, 3.0), (3.0, math.inf))
 """Bands of μ / tan θ (the friction cone's margin: < 1 slides even standing)."""
-
-
-def friction_ratio(mu: np.ndarray, slope_deg: np.ndarray) -> np.ndarray:
-    """μ / tan θ per trial (inf on level ground)."""
-    t = np.tan(np.radians(np.asarray(slope_deg, dtype=float)))
-    with np.errstate(divide="ignore"):
-        return np.where(t > 0, np.asarray(mu, dtype=float) / np.where(t > 0, t, 1.0), np.inf)
 
 
 def cell_of(slope_deg: np.ndarray, ratio: np.ndarray) -> np.ndarray:
@@ -56,7 +49,7 @@ def space_shares(samples: int, seed: int = 0) -> np.ndarray:
     lo, hi = RoughSpace().slope_deg
     slope = rng.uniform(lo, hi, samples)
     mu = rng.uniform(*SKILL_FRICTION_RANGE, samples)
-    cells = cell_of(slope, friction_ratio(mu, slope))
+    cells = cell_of(slope, friction_margin(mu, slope))
     shares = np.zeros((len(SLOPE_BANDS), len(RATIO_BANDS)))
     np.add.at(shares, (cells[:, 0], cells[:, 1]), 1.0)
     return shares / samples
@@ -66,7 +59,7 @@ def tabulate(trials: list[dict], shares: np.ndarray) -> dict:
     """Per cell: trials, arrivals, falls, time-outs and the space share; plus the ceiling."""
     slope = np.array([t["params"]["slope_deg"] for t in trials])
     mu = np.array([t["foot_friction"] for t in trials])
-    cells = cell_of(slope, friction_ratio(mu, slope))
+    cells = cell_of(slope, friction_margin(mu, slope))
     rows, blocked = [], 0.0
     for i, (slo, shi) in enumerate(SLOPE_BANDS):
         for j, (rlo, rhi) in enumerate(RATIO_BANDS):

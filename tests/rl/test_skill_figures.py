@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadinspect.report.skill import skill_figures
+from quadinspect.report.skill import param_columns, skill_figures
 
 
 def _write(directory: Path, trials: list[dict]) -> None:
@@ -33,3 +33,21 @@ def test_no_trials_draws_no_success_figure(tmp_path: Path):
     _write(tmp_path, [])
     names = {p.name for p in skill_figures(tmp_path)}
     assert names == {"speed_trace.png", "codes.png"}
+
+
+def test_rough_trials_are_also_binned_by_friction_margin():
+    trials = [
+        {"success": True, "speed_cmd_mps": 1.0, "foot_friction": mu, "params": {"seed": i, "slope_deg": s}}
+        for i, (mu, s) in enumerate([(0.2, 15.0), (0.7, 5.0), (0.5, 0.0)])
+    ]
+    columns = param_columns(trials)
+    (name,) = [k for k in columns if k.startswith("friction margin")]
+    # 0.2 / tan 15° = 0.746; 0.7 / tan 5° = 8.0 and level ground (inf) both drawn at the cap
+    np.testing.assert_allclose(columns[name], [0.2 / np.tan(np.radians(15.0)), 6.0, 6.0], rtol=1e-6)
+    assert columns["slope_deg"] == [15.0, 5.0, 0.0]
+
+
+def test_courses_without_a_hill_get_no_friction_margin():
+    trials = [{"success": True, "speed_cmd_mps": 1.0, "foot_friction": 0.4, "params": {"seed": 0, "height_m": 0.1}}]
+    assert not [k for k in param_columns(trials) if k.startswith("friction margin")]
+    assert "foot friction (-)" in param_columns(trials)

@@ -172,6 +172,13 @@ def test_rough_noise_depends_on_seed_but_not_the_hill():
     assert np.abs(a - b).max() <= 2 * p.amplitude_m + 1e-6
 
 
+def test_rough_friction_margin_is_mu_over_the_slope_tangent():
+    m = rough.friction_margin([0.2, 0.4, 0.7], [15.0, 45.0, 0.0])
+    np.testing.assert_allclose(m[:2], [0.2 / np.tan(np.radians(15.0)), 0.4], rtol=1e-9)
+    assert m[2] == np.inf  # level ground: no slope to hold against
+    assert m[0] < 1.0  # a 15° hill at μ 0.2 cannot hold a robot standing still
+
+
 def test_cubes_keep_a_lane_and_block_the_straight_line():
     for seed in range(10):
         sc = make_scenario("cubes", seed)

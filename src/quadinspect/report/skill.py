@@ -18,6 +18,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from quadinspect.fileio import save_figure  # noqa: E402
+from quadinspect.terrain.rough import friction_margin  # noqa: E402
+
+FRICTION_MARGIN_CAP = 6.0
+"""μ / tan θ is drawn capped here: gentler hills (up to level ground's inf) share the last bin."""
 
 
 def _save(fig, path: Path) -> Path:
@@ -28,7 +32,33 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def param_columns(trials: list[dict]) -> dict[str, list[float]]:
+    """The per-trial values the success figure bins: the speed command, the foot friction, each numeric
+    scenario parameter and, on courses with a hill (``slope_deg``), the friction margin μ / tan θ."""
+    if not trials:
+        return {}
+    keys = sorted(
+        k
+        for k in trials[0]["params"]
+        if k != "seed"
+        and all(
+            isinstance(t["params"].get(k), (int, float)) and not isinstance(t["params"].get(k), bool) for t in trials
+        )
+    )
+    columns = {"speed command v* (m/s)": [t["speed_cmd_mps"] for t in trials]}
+    with_friction = all("foot_friction" in t for t in trials)  # older records lack it
+    if with_friction:
+        columns["foot friction (-)"] = [t["foot_friction"] for t in trials]
+    if with_friction and "slope_deg" in keys:
+        margin = friction_margin([t["foot_friction"] for t in trials], [t["params"]["slope_deg"] for t in trials])
+        columns[f"friction margin μ/tan θ (cap {FRICTION_MARGIN_CAP:g})"] = np.minimum(
+            margin, FRICTION_MARGIN_CAP
+        ).tolist()
+    return columns | {k: [t["params"][k] for t in trials] for k in keys}
+
+
 def skill_figures(directory: Path) -> list[Path]:
+    """Write the evaluation's figures into ``directory`` (beside its ``eval.json``); returns their paths."""
     directory = Path(directory)
     doc = json.loads((directory / "eval.json").read_text())
     with np.load(directory / "eval_raw.npz") as z:
@@ -51,20 +81,9 @@ def skill_figures(directory: Path) -> list[Path]:
     ax.set_title(f"{doc['scenario']}: code selection ({int((counts > 0).sum())} codes used)")
     fig.tight_layout()
     out.append(_save(fig, directory / "codes.png"))
-    trials = doc["per_trial"]
-    keys = sorted(
-        k
-        for k in (trials[0]["params"] if trials else {})
-        if k != "seed"
-        and all(
-            isinstance(t["params"].get(k), (int, float)) and not isinstance(t["params"].get(k), bool) for t in trials
-        )
-    )
-    columns = {"speed command v* (m/s)": [t["speed_cmd_mps"] for t in trials]} if trials else {}
-    if trials and all("foot_friction" in t for t in trials):  # older records lack it
-        columns["foot friction (-)"] = [t["foot_friction"] for t in trials]
-    columns |= {k: [t["params"][k] for t in trials] for k in keys}
+    columns = param_columns(doc["per_trial"])
     if columns:
+        trials = doc["per_trial"]
         fig, axes = plt.subplots(1, len(columns), figsize=(3.2 * len(columns), 3), squeeze=False)
         ok = np.array([t["success"] for t in trials], dtype=float)
         for ax, (k, col) in zip(axes[0], columns.items(), strict=True):

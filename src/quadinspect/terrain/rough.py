@@ -108,6 +108,21 @@ def hill_profile(x: np.ndarray, p: RoughParams) -> np.ndarray:
     return np.interp(x, [x1, x2, x3, x4], [0.0, rise, rise, 0.0])
 
 
+def friction_margin(foot_friction: np.ndarray | float, slope_deg: np.ndarray | float) -> np.ndarray:
+    """μ / tan θ: the foot friction over the hill slope's tangent (inf on level ground).
+
+    Below 1 the ground cannot hold even a robot standing still on the slope; a walking gait, whose feet
+    also push along the ground, needs a margin above it. The skill level draws μ from U(0.2, 0.7) and
+    the hill from U(0°, 15°) independently, so some courses leave little: the shipped rough skill
+    arrives in 177 of 184 held-out trials at a margin ≥ 3 and in 8 of 81 below 2
+    (``benchmarks/skill/rough_friction.py``).
+    """
+    t = np.tan(np.radians(np.asarray(slope_deg, dtype=float)))
+    mu = np.asarray(foot_friction, dtype=float)
+    with np.errstate(divide="ignore"):
+        return np.where(t > 0, mu / np.where(t > 0, t, 1.0), np.inf)
+
+
 def generate(p: RoughParams, seed: int = 0) -> Scenario:
     """Build the rough-terrain heightfield; the noise lattice is drawn from ``seed``."""
     if not (p.amplitude_m >= 0 and p.frequency_per_m > 0 and 0 < p.roughness <= 1 and p.octaves >= 1):
