@@ -211,3 +211,12 @@ def test_a_level_below_one_fixes_every_trial_at_that_curriculum_level_and_bad_le
     for bad in (-0.5, 1.5, float("nan")):
         with pytest.raises(QuadinspectError, match="--level"):
             eval_task(NavigationConfig(scenario="hurdles"), SkillEvalConfig(level=bad))
+
+
+def test_the_speed_trace_holds_one_trial_only():
+    env = _FakeEnv()
+    cfg = SkillEvalConfig(trials=4, parallel=2, trace_trial=0)
+    _, _, trace, _ = _run_trials(env, None, cfg, _CountingModel(), None)
+    t = np.array(trace)[:, 0]
+    # trial 0 is env 0's first episode (7 steps): its time rises 0.01 … 0.06, never back to the reset's 0
+    np.testing.assert_allclose(t, np.arange(1, 7) * 0.01)
