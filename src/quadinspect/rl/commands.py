@@ -58,7 +58,6 @@ def eval_primitive_command(
     from quadinspect.policies.primitive import load_vqvae, shipped_primitive_path
     from quadinspect.report.primitive import primitive_figures
     from quadinspect.rl.evaluate import evaluate, vqvae_policy, write_json
-    from quadinspect.tasks.imitation import ImitationConfig
 
     _check_out_dir(out)
     for p in progress:  # before the (long) evaluation, not silently skipped in the figure afterwards
@@ -80,7 +79,7 @@ def eval_primitive_command(
     else:
         net, meta = load_vqvae(checkpoint)
         ckpt = Path(checkpoint) if checkpoint else shipped_primitive_path()
-        policy, task, num_codes = vqvae_policy(net), ImitationConfig(**_task_fields(meta["task"])), net.cfg.num_codes
+        policy, task, num_codes = vqvae_policy(net), _imitation_config(meta["task"]), net.cfg.num_codes
         label = str(checkpoint) if checkpoint else "shipped: quadinspect/pretrained/primitive/primitive.pt"
     found = _progress_files(ckpt, progress)
     doc, raw = evaluate(policy, task, cfg, tuple(str(c) for c in clip), num_codes)
@@ -104,14 +103,13 @@ def _teacher_for_eval(path: Path):
     from quadinspect.policies.checkpoint import load_checkpoint
     from quadinspect.rl.evaluate import teacher_policy
     from quadinspect.rl.primitive_config import PPOConfig
-    from quadinspect.tasks.imitation import ImitationConfig
 
     d = load_checkpoint(path, ("actor_state_dict",))
     run = d.get("config")
     if not isinstance(run, dict) or not isinstance(run.get("task"), dict) or not isinstance(run.get("ppo"), dict):
         raise QuadinspectError(f"--teacher {path}: records no run config (task, ppo); not a primitive run's teacher")
     ppo = flat_config_from_record(PPOConfig, run["ppo"], drop_unknown=True)
-    return teacher_policy(path, ppo), ImitationConfig(**_task_fields(run["task"]))
+    return teacher_policy(path, ppo), _imitation_config(run["task"])
 
 
 def _check_out_dir(out: Path) -> None:
@@ -123,22 +121,18 @@ def _check_out_dir(out: Path) -> None:
     ensure_dir(out.parent, "--out")
 
 
-def _task_fields(d: dict) -> dict:
-    """ImitationConfig fields from a checkpoint's task dict (lists back to tuples, nested configs rebuilt)."""
+def _imitation_config(d: dict):
+    """The ImitationConfig a checkpoint's task record describes, for an evaluation: its own fields (old
+    names upgraded, lists back to tuples), its reward weights, the primitive level's simulator and no
+    clip selection (the evaluation names its clips)."""
+    from quadinspect.config_keys import flat_config_from_record
     from quadinspect.sim.config import primitive_sim_config
     from quadinspect.tasks.imitation import ImitationConfig, RewardWeights
 
-    names = {f.name for f in dataclasses.fields(ImitationConfig)}
-    out = {}
-    for k, v in d.items():
-        if k not in names or k in ("sim",):
-            continue
-        out[k] = tuple(v) if isinstance(v, list) else v
-    if "rewards" in d:
-        out["rewards"] = RewardWeights(**d["rewards"])
-    out["sim"] = primitive_sim_config()
-    out["clips"], out["clip_files"], out["library"] = (), (), ""
-    return out
+    flat = {k: v for k, v in d.items() if k not in ("rewards", "sim")}  # the nested configs, rebuilt below
+    cfg = flat_config_from_record(ImitationConfig, flat, drop_unknown=True)
+    rewards = flat_config_from_record(RewardWeights, d["rewards"]) if "rewards" in d else cfg.rewards
+    return dataclasses.replace(cfg, rewards=rewards, sim=primitive_sim_config(), clips=(), clip_files=(), library="")
 
 
 def _progress_files(ckpt: Path, given: tuple[Path, ...]) -> dict[str, Path]:
