@@ -490,3 +490,8 @@ def test_median_label_scale_keeps_the_labels_of_the_other_envs_when_one_latent_i
             assert (top_far < 0.1).all() and (top_alone > 0.3).all()
     with pytest.raises(QuadinspectError, match="label scale"):
         soft_labels(z, codebook, 0.1, "max")
+
+
+def test_the_crawl_margin_reaches_the_teachers_crawl_cues():
+    t = _teacher(crawl_margin_m=0.3, crawl_slow_m=0.5)
+    assert t.overhead.margin_m == 0.3 and t.overhead_slow.margin_m == 0.3

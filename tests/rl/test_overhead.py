@@ -58,3 +58,9 @@ def test_leap_cue_before_a_bar_and_a_ditch_of_a_hurdles_course_only():
     # a bar taller than max_top_m is not leapt, and flat ground never asks for a leap
     assert not LeapCue(max_top_m=0.1)([world], np.array([[bar_x - 0.3, 0.0]]), np.zeros(1))[0]
     assert not cue([World()], np.zeros((1, 2)), np.zeros(1))[0]
+
+
+def test_a_smaller_margin_ends_the_crawl_sooner_behind_the_rail():
+    xy = np.array([[2.4, 0.0]])  # 0.35 m past the rail's far edge (x = 2.05), facing on
+    assert OverheadCue(lookahead_m=0.5, margin_m=0.45)([_world()], xy, np.zeros(1))[0]
+    assert not OverheadCue(lookahead_m=0.5, margin_m=0.3)([_world()], xy, np.zeros(1))[0]

@@ -204,6 +204,10 @@ class MotionMatchingConfig:
     scenario keeps a lane 0.5 m to either side of its centre line free)."""
     crawl_clearance_m: float = 0.40
     """Underside height (m above the ground) below which an obstacle blocks a standing Go2 (its top: 0.366)."""
+    crawl_margin_m: float = 0.45
+    """The crawl zone is an overhead obstacle's footprint grown by this much (m) on every side, plus
+    ``crawl_lookahead_m`` ahead of the base: behind a rail it keeps the crouch until the trunk's rear
+    (0.19 m behind the base) and the hind legs are out from under it."""
     follow_slope: bool = True
     """Tilt the reference onto the terrain's slope along the heading (:mod:`quadinspect.rl.slope`,
     privileged: the terrain without obstacles, ±0.8 m as the height map): the trunk pitched with the
@@ -292,9 +296,10 @@ class MotionMatchingTeacher:
         # the library's clockwise spin; else a mirrored one only when asked (the primitive never learned it)
         self._cw = own_cw[0] if own_cw else cw[0] if self.cfg.mirror_spin else int(self._fixed["spin_ccw"][0])
         self._spin = torch.tensor([k.startswith("spin") for k in bank.category])
-        self.overhead = OverheadCue(self.cfg.crawl_lookahead_m if self._crawl else 0.0, self.cfg.crawl_clearance_m)
+        look = self.cfg.crawl_lookahead_m if self._crawl else 0.0
+        self.overhead = OverheadCue(look, self.cfg.crawl_clearance_m, margin_m=self.cfg.crawl_margin_m)
         slow = self.cfg.crawl_lookahead_m + self.cfg.crawl_slow_m if self._crawl and self.cfg.crawl_slow_m > 0 else 0.0
-        self.overhead_slow = OverheadCue(slow, self.cfg.crawl_clearance_m)
+        self.overhead_slow = OverheadCue(slow, self.cfg.crawl_clearance_m, margin_m=self.cfg.crawl_margin_m)
         self.detour = DetourCue(self.cfg.detour_lookahead_m, self.cfg.detour_clearance_m)
         if self.cfg.approach_walk_m > 0 and self.cfg.accel_mps2 <= 0:
             raise ValueError("teacher approach_walk_m needs the speed ramp (accel_mps2 > 0)")
