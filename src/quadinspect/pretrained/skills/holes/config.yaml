@@ -1,5 +1,5 @@
-out: runs/skill/holes_v46_g5
-primitive: checkpoints/primitive/routed_v5/primitive.pt
+out: runs/skill/holes_v48_margin025
+primitive: ''
 save_every: 25
 keep: 30
 seed: 0
@@ -141,6 +141,7 @@ prior:
     gap_max_speed_mps: 1.2
     detour_clearance_m: 0.4
     crawl_clearance_m: 0.4
+    crawl_margin_m: 0.25
     follow_slope: true
     slope_pitch_gain: 1.0
     slope_gait: none
@@ -150,7 +151,7 @@ prior:
     stall_walk_progress_m: 0.3
     use_turn_clips: false
     approach_walk_m: 0.0
-  init_checkpoint: checkpoints/skill/holes_v38_focus/prior/checkpoints/model_200.pt
+  init_checkpoint: checkpoints/skill/holes_v46_g5/prior/checkpoints/model_50.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
