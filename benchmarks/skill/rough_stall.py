@@ -33,7 +33,7 @@ from quadinspect.sim.batch import skill_sim_config
 from quadinspect.tasks import quat as Q
 from quadinspect.tasks.navigation import NavigationConfig
 from quadinspect.terrain.base import LEAD_IN, Course
-from quadinspect.terrain.rough import RoughParams
+from quadinspect.terrain.rough import RoughParams, friction_margin
 
 _COURSE_KEYS = ("distance_m", "corridor_width_m", "body_friction")
 
@@ -51,8 +51,8 @@ def probe(args: argparse.Namespace) -> dict:
     torch.set_num_threads(1)
     trials = json.loads(Path(args.eval).read_text())["per_trial"]
 
-    def margin(t: dict) -> float:  # foot friction over the incline's tangent (static slip at < 1)
-        return t.get("foot_friction", args.friction) / max(math.tan(math.radians(t["params"]["slope_deg"])), 1e-6)
+    def margin(t: dict) -> float:
+        return float(friction_margin(t.get("foot_friction", args.friction), t["params"]["slope_deg"]))
 
     steep = [t for t in trials if t["params"]["slope_deg"] >= args.min_slope and margin(t) >= args.min_margin]
     failed = [t for t in steep if not t["success"]][: args.max_cases]

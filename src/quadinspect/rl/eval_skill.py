@@ -227,9 +227,8 @@ def _run_trials(
             obs, _, done, ex = env.step(act)
             prev = torch.where(done, -1, codes)
             age = torch.where(done, 0, age + 1)
-            if cfg.trace_trial in slot_trial and not bool(done[slot_trial.index(cfg.trace_trial)]):
-                # (on its last step the env has already reset into the next trial: time 0, a new v*)
-                k = slot_trial.index(cfg.trace_trial)
+            k = slot_trial.index(cfg.trace_trial) if cfg.trace_trial in slot_trial else -1
+            if k >= 0 and not bool(done[k]):  # on its last step the env has already reset into the next trial
                 e = env.env
                 trace.append((float(e.episode_length_buf[k]) * e.dt, float(ex["v_along"][k]), float(e.v_cmd[k])))
             if "done_ids" not in ex:
