@@ -17,6 +17,7 @@ from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingT
 from quadinspect.tasks import quat as Q
 from quadinspect.tasks.navigation import NavigationEnv
 from quadinspect.terrain.rough import RoughParams, generate
+from quadinspect.terrain.scenario import make_scenario
 
 
 def run_probe(
@@ -90,10 +91,25 @@ class FixedRoughWorlds(NavigationEnv):
 
     cases: list[tuple[RoughParams, int]] = []
 
-    def _new_instance(self):
+    def _new_instance(self, env: int):
         k = getattr(self, "_k", 0)
         self._k = k + 1
         p, seed = self.cases[k % len(self.cases)]
         sc = generate(p, seed=seed)
+        self._last_params = {"seed": seed, **sc.params}
+        return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))
+
+
+class SeededWorlds(NavigationEnv):
+    """A navigation env whose k-th world is the scenario of its kind drawn with the k-th of ``seeds`` from
+    the full space (as ``eval skill`` draws them: a trial record's ``params["seed"]``); no sampling."""
+
+    seeds: list[int] = []
+
+    def _new_instance(self, env: int):
+        k = getattr(self, "_k", 0)
+        self._k = k + 1
+        seed = self.seeds[k % len(self.seeds)]
+        sc = make_scenario(self.cfg.scenario, seed)
         self._last_params = {"seed": seed, **sc.params}
         return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))

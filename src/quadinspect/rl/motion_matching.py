@@ -193,7 +193,12 @@ class MotionMatchingConfig:
     gap_half_width_m: float = 0.3
     """``"rays"``: half width of the corridor that must be free of ray hits (m; the cubes lane: 0.5)."""
     gap_length_m: float = 2.0
-    """``"rays"``: how far ahead that corridor must be free (m), or to the target if nearer."""
+    """``"rays"``: how far ahead that corridor must be free (m), or to the target if nearer. Longer starts
+    the detour earlier, with a gentler turn: the cubes teacher (the shipped cubes skill's flags) replaying
+    the shipped skill's 200 held-out trials (seed 2; ``benchmarks/skill/course_time.py``) arrives in 159
+    at 2.0 m, 172 at 4.0, 179 at 5.0 (the ray range) — as many as the world detour (179), which plans over
+    the world's obstacles; at v* 2.2–3.0 (50, seed 1) 28 / 37 / 38 / 39 of 50 at 2 / 3 / 4 / 5 m, spins
+    7% → 4% of the time (`benchmarks/skill/results/course_time/`)."""
     gap_max_speed_mps: float = 1.2
     """``"rays"``: cap the speed level at this (m/s) while the line to the target is blocked (the cue
     steers round what the rays see), so that the flying trot (2.35 m/s) does not run into the obstacle;
