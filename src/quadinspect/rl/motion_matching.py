@@ -198,7 +198,9 @@ class MotionMatchingConfig:
     the shipped skill's 200 held-out trials (seed 2; ``benchmarks/skill/course_time.py``) arrives in 159
     at 2.0 m, 172 at 4.0, 179 at 5.0 (the ray range) — as many as the world detour (179), which plans over
     the world's obstacles; at v* 2.2–3.0 (50, seed 1) 28 / 37 / 38 / 39 of 50 at 2 / 3 / 4 / 5 m, spins
-    7% → 4% of the time (`benchmarks/skill/results/course_time/`)."""
+    7% → 4% of the time (`benchmarks/skill/results/course_time/`). Its student (the shipped cubes skill
+    refit 100 DAgger iterations, `checkpoints/skill/cubes_v21_gap5/`) arrives in 76.5% of those 200
+    trials, the shipped skill in 78.5%: the default stays what every shipped command was trained with."""
     gap_max_speed_mps: float = 1.2
     """``"rays"``: cap the speed level at this (m/s) while the line to the target is blocked (the cue
     steers round what the rays see), so that the flying trot (2.35 m/s) does not run into the obstacle;
