@@ -285,6 +285,8 @@ def test_the_averaged_student_is_checkpointed_beside_it_and_resumes(tiny_primiti
         for policy, key in (("prior", "student_state_dict"), ("average", "average_state_dict")):
             got = load_skill_policy(obs, ckpt, policy, env.primitive, "flat").state_dict()["head.weight"]
             assert torch.equal(got, two[key]["head.weight"]), policy
+        with pytest.warns(UserWarning, match=r"model_2.pt: a flat skill run on holes"):
+            load_skill_policy(obs, ckpt, "prior", env.primitive, "holes")
         with pytest.raises(
             QuadinspectError, match=r"model_1.pt: not a skill checkpoint \(none of \['average_state_dict'\]\)"
         ):

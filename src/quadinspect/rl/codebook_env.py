@@ -125,6 +125,13 @@ def read_skill_weights(
     return state
 
 
+def trained_scenario(path: Path) -> str | None:
+    """The scenario the skill checkpoint ``path`` was trained in (its run config's ``task.scenario``), or
+    None where it does not say."""
+    task = load_checkpoint(path).get("config", {}).get("task", {})
+    return task.get("scenario") if isinstance(task, dict) else None
+
+
 def apply_skill_weights(model: SkillModel, state: dict, path: Path) -> None:
     """Load ``state`` (read from ``path``) into ``model``; a clear error when the weights do not fit."""
     try:
