@@ -194,13 +194,14 @@ class MotionMatchingConfig:
     """``"rays"``: half width of the corridor that must be free of ray hits (m; the cubes lane: 0.5)."""
     gap_length_m: float = 2.0
     """``"rays"``: how far ahead that corridor must be free (m), or to the target if nearer. Longer starts
-    the detour earlier, with a gentler turn: the cubes teacher (the shipped cubes skill's flags) replaying
+    the detour earlier, with a gentler turn: the cubes teacher (the cubes skills' other flags) replaying
     the shipped skill's 200 held-out trials (seed 2; ``benchmarks/skill/course_time.py``) arrives in 159
-    at 2.0 m, 172 at 4.0, 179 at 5.0 (the ray range) — as many as the world detour (179), which plans over
+    at 2.0 m, 170 at 3.0, 172 at 4.0, 179 at 5.0 (the ray range) — as many as the world detour (179), which plans over
     the world's obstacles; at v* 2.2–3.0 (50, seed 1) 28 / 37 / 38 / 39 of 50 at 2 / 3 / 4 / 5 m, spins
-    7% → 4% of the time (`benchmarks/skill/results/course_time/`). Its student (the shipped cubes skill
-    refit 100 DAgger iterations, `checkpoints/skill/cubes_v21_gap5/`) arrives in 76.5% of those 200
-    trials, the shipped skill in 78.5%: the default stays what every shipped command was trained with."""
+    7% → 4% of the time (`benchmarks/skill/results/course_time/`). The students: at 5 m
+    (``checkpoints/skill/cubes_v21_gap5/``) 76.5% of those 200 trials, at 3 m (the shipped cubes skill,
+    ``checkpoints/skill/cubes_v24_gap3/``, whose command sets 3.0) 78.5%, and 79.3% of 550 over seeds 1–4
+    against 76.4% for its 2 m start. The default stays 2.0, which the other skills' commands used."""
     gap_max_speed_mps: float = 1.2
     """``"rays"``: cap the speed level at this (m/s) while the line to the target is blocked (the cue
     steers round what the rays see), so that the flying trot (2.35 m/s) does not run into the obstacle;

@@ -1,4 +1,4 @@
-out: runs/skill/cubes_v15_e
+out: runs/skill/cubes_v24_gap3
 primitive: ''
 save_every: 25
 keep: 30
@@ -9,6 +9,10 @@ task:
   speed_range:
   - 0.5
   - 3.0
+  focus_speed_fraction: 0.0
+  focus_speed_range:
+  - 0.5
+  - 1.0
   flat_target_range:
   - 15.0
   - 20.0
@@ -73,8 +77,14 @@ task:
       max_range_m: 5.0
       height_offset_m: 0.0
     march_step_m: 0.1
+  curriculum:
+    enabled: false
+    init_min_level: 0.0
+    init_max_level: 0.0
+    step: 0.1
+    demote_below: 0.5
 prior:
-  iterations: 150
+  iterations: 100
   num_steps_per_env: 24
   learning_rate: 0.0001
   epochs: 4
@@ -90,6 +100,7 @@ prior:
   stall_recover_s: 2.0
   stagger_s: 20.0
   label_temperature: 0.1
+  label_scale: mean
   spin_label_weight: 1.0
   ema_decay: 0.0
   target_features: false
@@ -110,6 +121,7 @@ prior:
     resync_every_step: false
     anchor_lead_s: 0.0
     min_primitive_success: 0.9
+    fast_runs: false
     exclude_clips:
     - laikago_run
     - a1_run
@@ -119,19 +131,29 @@ prior:
     crawl_slow_m: 0.5
     step_lookahead_m: 0.6
     step_max_top_m: 0.25
+    leap_lookahead_m: 0.0
+    leap_timing: false
+    leap_timing_horizon_s: 2.0
+    leap_timing_margin_m: 0.03
+    leap_commit_m: 0.3
     detour_lookahead_m: 1.0
     detour_from: rays
     gap_half_width_m: 0.3
-    gap_length_m: 2.0
+    gap_length_m: 3.0
     gap_max_speed_mps: 0.0
     detour_clearance_m: 0.4
     crawl_clearance_m: 0.4
+    crawl_margin_m: 0.45
     follow_slope: true
+    slope_pitch_gain: 1.0
     slope_gait: none
     slope_gait_deg: 5.0
+    slope_cap_mps: 1.5
+    stall_walk_s: 0.0
+    stall_walk_progress_m: 0.3
     use_turn_clips: false
     approach_walk_m: 0.0
-  init_checkpoint: checkpoints/skill/cubes_rays/prior/prior.pt
+  init_checkpoint: checkpoints/skill/cubes_v15_e/prior/checkpoints/model_125.pt
 ppo:
   iterations: 2000
   num_steps_per_env: 24
