@@ -16,6 +16,7 @@ from quadinspect.rl.eval_skill import load_skill_policy
 from quadinspect.rl.motion_matching import MotionMatchingConfig, MotionMatchingTeacher
 from quadinspect.tasks import quat as Q
 from quadinspect.tasks.navigation import NavigationEnv
+from quadinspect.terrain.base import Scenario
 from quadinspect.terrain.rough import RoughParams, generate
 from quadinspect.terrain.scenario import make_scenario
 
@@ -85,31 +86,38 @@ def drive_student(env: CodebookEnv, args, record: Callable, finish: Callable) ->
                 teacher.reset(ex["done_ids"])
 
 
-class FixedRoughWorlds(NavigationEnv):
-    """A navigation env whose k-th world is the k-th of a fixed list of rough instances (no sampling):
-    set ``cases`` to (parameters, scenario seed) pairs before building it."""
+class _ListedWorlds(NavigationEnv):
+    """A navigation env whose k-th world is ``_scenario(k)`` (no sampling)."""
+
+    def _scenario(self, k: int) -> tuple[Scenario, int]:
+        """(the k-th scenario, its seed)."""
+        raise NotImplementedError
+
+    def _new_instance(self, env: int):
+        k = getattr(self, "_k", 0)
+        self._k = k + 1
+        sc, seed = self._scenario(k)
+        self._last_params = {"seed": seed, **sc.params}
+        return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))
+
+
+class FixedRoughWorlds(_ListedWorlds):
+    """The k-th world is the k-th of a fixed list of rough instances: set ``cases`` to (parameters,
+    scenario seed) pairs before building it."""
 
     cases: list[tuple[RoughParams, int]] = []
 
-    def _new_instance(self, env: int):
-        k = getattr(self, "_k", 0)
-        self._k = k + 1
+    def _scenario(self, k: int) -> tuple[Scenario, int]:
         p, seed = self.cases[k % len(self.cases)]
-        sc = generate(p, seed=seed)
-        self._last_params = {"seed": seed, **sc.params}
-        return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))
+        return generate(p, seed=seed), seed
 
 
-class SeededWorlds(NavigationEnv):
-    """A navigation env whose k-th world is the scenario of its kind drawn with the k-th of ``seeds`` from
-    the full space (as ``eval skill`` draws them: a trial record's ``params["seed"]``); no sampling."""
+class SeededWorlds(_ListedWorlds):
+    """The k-th world is the scenario of its kind drawn with the k-th of ``seeds`` from the full space (as
+    ``eval skill`` draws them: a trial record's ``params["seed"]``)."""
 
     seeds: list[int] = []
 
-    def _new_instance(self, env: int):
-        k = getattr(self, "_k", 0)
-        self._k = k + 1
+    def _scenario(self, k: int) -> tuple[Scenario, int]:
         seed = self.seeds[k % len(self.seeds)]
-        sc = make_scenario(self.cfg.scenario, seed)
-        self._last_params = {"seed": seed, **sc.params}
-        return sc.world, (np.asarray(sc.start_pos), float(sc.start_yaw), np.asarray(sc.target))
+        return make_scenario(self.cfg.scenario, seed), seed

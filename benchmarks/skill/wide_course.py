@@ -17,20 +17,15 @@ import sys
 import torch
 
 from quadinspect.cli import main
-from quadinspect.tasks.navigation import NavigationEnv
+from quadinspect.tasks.navigation import NavigationEnv, outside
 
 
 def widened(margin_m: float):
     """``NavigationEnv._off_course`` with the side edges ``margin_m`` further out."""
+    grow = torch.tensor([0.0, -margin_m, 0.0, margin_m])
 
     def off_course(self: NavigationEnv) -> torch.Tensor:
-        b, xy = self.bounds, self.root_pos[:, :2]
-        return (
-            (xy[:, 0] < b[:, 0])
-            | (xy[:, 1] < b[:, 1] - margin_m)
-            | (xy[:, 0] > b[:, 2])
-            | (xy[:, 1] > b[:, 3] + margin_m)
-        )
+        return outside(self.root_pos[:, :2], self.bounds + grow)
 
     return off_course
 

@@ -116,7 +116,11 @@ def read_skill_weights(
     """The skill-network weights of checkpoint ``path``: the first of ``keys`` it holds (a PPO checkpoint's
     actor, a prior's student); a clear error when it holds none or was trained on another ``primitive``
     than the given one."""
-    d = load_checkpoint(path)
+    return _skill_state(load_checkpoint(path), path, keys, primitive)
+
+
+def _skill_state(d: dict, path: Path, keys: tuple[str, ...], primitive: FrozenPrimitive | None) -> dict:
+    """:func:`read_skill_weights` of the checkpoint ``d`` already read from ``path``."""
     if primitive is not None:
         check_primitive(d, primitive.code_fingerprints(), path)
     state = next((d[k] for k in keys if isinstance(d.get(k), dict)), None)
@@ -125,10 +129,10 @@ def read_skill_weights(
     return state
 
 
-def trained_scenario(path: Path) -> str | None:
-    """The scenario the skill checkpoint ``path`` was trained in (its run config's ``task.scenario``), or
-    None where it does not say."""
-    task = load_checkpoint(path).get("config", {}).get("task", {})
+def trained_scenario(d: dict) -> str | None:
+    """The scenario a skill checkpoint ``d`` was trained in (its run config's ``task.scenario``), or None
+    where it does not say."""
+    task = d.get("config", {}).get("task", {})
     return task.get("scenario") if isinstance(task, dict) else None
 
 
@@ -143,10 +147,12 @@ def apply_skill_weights(model: SkillModel, state: dict, path: Path) -> None:
 
 def load_skill_weights(
     model: SkillModel, path: Path, keys: tuple[str, ...] = SKILL_WEIGHT_KEYS, primitive: FrozenPrimitive | None = None
-) -> None:
+) -> str | None:
     """Load the skill-network weights of checkpoint ``path`` into ``model`` (:func:`read_skill_weights`,
-    then :func:`apply_skill_weights`)."""
-    apply_skill_weights(model, read_skill_weights(path, keys, primitive), path)
+    then :func:`apply_skill_weights`); returns the scenario it was trained in (:func:`trained_scenario`)."""
+    d = load_checkpoint(path)
+    apply_skill_weights(model, _skill_state(d, path, keys, primitive), path)
+    return trained_scenario(d)
 
 
 def teacher_for(

@@ -38,7 +38,6 @@ from quadinspect.rl.codebook_env import (
     load_skill_weights,
     make_skill_model,
     teacher_for,
-    trained_scenario,
 )
 from quadinspect.rl.motion_matching import MotionMatchingConfig
 from quadinspect.tasks.navigation import CurriculumConfig, NavigationConfig, NavigationEnv
@@ -168,8 +167,7 @@ def load_skill_policy(obs, checkpoint: Path | None, policy: str, primitive, scen
             )
         checkpoint = shipped_skill_path(scenario)
     keys = {"skill": SKILL_WEIGHT_KEYS, "average": (AVERAGE_KEY,)}.get(policy, ("student_state_dict",))
-    load_skill_weights(model, checkpoint, keys, primitive)
-    trained = trained_scenario(checkpoint)
+    trained = load_skill_weights(model, checkpoint, keys, primitive)
     if trained and trained != scenario:
         # Allowed (the flat skill on hurdles is a baseline), but an easy slip with a run folder's file.
         warnings.warn(f"{checkpoint}: a {trained} skill run on {scenario}", stacklevel=2)

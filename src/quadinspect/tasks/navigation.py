@@ -176,6 +176,11 @@ class _Episode:
     target: np.ndarray  # [N, 2]
 
 
+def outside(xy: torch.Tensor, bounds: torch.Tensor) -> torch.Tensor:
+    """[N] bool: points ``xy`` [N, 2] outside their boxes ``bounds`` [N, 4] (xmin, ymin, xmax, ymax)."""
+    return (xy < bounds[:, :2]).any(-1) | (xy > bounds[:, 2:]).any(-1)
+
+
 class NavigationEnv:
     """Batched navigation task with rsl-rl's VecEnv interface."""
 
@@ -491,9 +496,7 @@ class NavigationEnv:
 
     def _off_course(self) -> torch.Tensor:
         """[N] bool: the root is outside the scenario's walkable area (an ending counted as a fall)."""
-        b = self.bounds
-        xy = self.root_pos[:, :2]
-        return (xy[:, 0] < b[:, 0]) | (xy[:, 1] < b[:, 1]) | (xy[:, 0] > b[:, 2]) | (xy[:, 1] > b[:, 3])
+        return outside(self.root_pos[:, :2], self.bounds)
 
     def close(self) -> None:
         self.sim.close()
